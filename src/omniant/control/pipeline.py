@@ -162,13 +162,25 @@ class Controller:
     ) -> ControlOutput:
         """Everything a cycle does after the odometry, from a pose estimate ``(3,)`` ``[x, y, theta]``.
 
-        Waypoint direction, perception, avoidance, heading hold and inverse kinematics; advances the
-        follower's, the avoidance's and the ego-motion estimate's state. A replay of a recording
-        calls it with the recorded odometry pose."""
+        :meth:`observe` (perception) then :meth:`plan` (waypoint direction, avoidance, heading hold,
+        inverse kinematics). A replay of a recording calls it with the recorded odometry pose; the
+        node graph runs the two halves in different nodes (``omniant.nodes.graph``)."""
         est = np.asarray(est, dtype=np.float64).copy()
-        preferred = self.follower.update(est)
+        return self.plan(est, self.observe(est, scan, cloud))
+
+    def observe(self, est: FloatArray, scan: LaserScan | None, cloud: RadarPointCloud | None) -> Clusters:
+        """Perception for the cycle at pose estimate ``est``: :meth:`perceive`, then remember ``est``
+        for the next cycle's ego-motion estimate. Call it once per cycle, with or without data."""
+        est = np.asarray(est, dtype=np.float64).copy()
         clusters = self.perceive(scan, cloud, est)
         self._prev = est
+        return clusters
+
+    def plan(self, est: FloatArray, clusters: Clusters) -> ControlOutput:
+        """The decision for the cycle at pose estimate ``est`` among robot-frame ``clusters``:
+        waypoint direction (advances the follower), avoidance, heading hold, inverse kinematics."""
+        est = np.asarray(est, dtype=np.float64).copy()
+        preferred = self.follower.update(est)
         decision = self.avoidance.step(preferred, clusters)
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
         limit = self.params.max_turn_rate_rad_s

@@ -101,6 +101,15 @@ TOPICS: Final[dict[str, str]] = {
 }
 """The topics a trial publishes and their ROS 2 types."""
 
+GROUND_TRUTH_TOPIC: Final = "/ground_truth"
+"""Where a simulator or the emulator publishes the robot's true pose and world twist: ``nav_msgs/msg/
+Odometry`` with ``header.frame_id`` ``"world"`` (the course frame) and ``child_frame_id``
+``"base_link"``; the twist is in ``base_link`` as for ``/odom``. Never published by the real robot."""
+JOINT_STATES_TOPIC: Final = "/joint_states"
+JOINT_STATE: Final = "sensor_msgs/msg/JointState"
+WHEEL_JOINTS: Final = ("wheel_1_joint", "wheel_2_joint", "wheel_3_joint")
+"""``/joint_states`` names of the three wheels, in the order of ``RobotParams.wheel_drive_angles_deg``."""
+
 RADAR_FIELDS: Final = ("x", "y", "z", "doppler", "snr")
 """PointCloud2 field names of a RADAR cloud, each float32, packed in this order."""
 

@@ -11,6 +11,9 @@ bytes back, so the same node code runs over any transport.
 - ``ZenohTransport`` (``"zenoh"``, ``omniant.nodes.zenoh_transport``): rmw_zenoh's key expressions and
   attachments, so ROS 2 nodes on ``rmw_zenoh_cpp`` see the data. Needs the optional ``eclipse-zenoh``
   package (``pip install 'omniant[zenoh]'``).
+- ``DdsTransport`` (``"dds"``, ``omniant.nodes.dds_transport``): Cyclone DDS with rmw_cyclonedds' topic
+  and type names (``rt/scan``, ``sensor_msgs::msg::dds_::LaserScan_``) and ROS QoS (:func:`qos_for`).
+  Needs the optional ``cyclonedds`` package (``pip install 'omniant[dds]'``; no aarch64 wheel).
 
 ``open_transport(name, **options)`` builds one by name; an unknown name or a missing optional package
 raises :class:`TransportError` with a one-line message.
@@ -21,15 +24,19 @@ from __future__ import annotations
 import re
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Final, Protocol
 
 from omniant.core.config import suggest
 from omniant.core.errors import OmniantError
 
 __all__ = [
+    "SENSOR_DATA",
+    "SYSTEM_DEFAULT",
     "TRANSPORTS",
     "Callback",
     "InProcessTransport",
+    "QosProfile",
     "Subscription",
     "Transport",
     "TransportError",
@@ -37,6 +44,7 @@ __all__ = [
     "check_stamp",
     "check_topic",
     "open_transport",
+    "qos_for",
 ]
 
 Callback = Callable[[bytes, int], None]
@@ -46,6 +54,33 @@ _INT64_MIN: Final = -(1 << 63)
 _INT64_MAX: Final = (1 << 63) - 1
 _TOPIC_RE: Final = re.compile(r"^/[A-Za-z_~{][A-Za-z0-9_/{}~]*$")
 _MSGTYPE_RE: Final = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True, slots=True)
+class QosProfile:
+    """The ROS 2 QoS a topic is published and subscribed with (the fields rmw implementations map).
+
+    ``reliability`` ``"reliable"`` | ``"best_effort"``; ``durability`` ``"volatile"`` |
+    ``"transient_local"``; history is always keep-last ``depth``.
+    """
+
+    reliability: str
+    durability: str
+    depth: int
+
+
+SYSTEM_DEFAULT: Final = QosProfile("reliable", "volatile", 10)
+"""rclcpp's default profile (``rmw_qos_profile_default``): reliable, volatile, keep-last 10."""
+SENSOR_DATA: Final = QosProfile("best_effort", "volatile", 5)
+"""``rmw_qos_profile_sensor_data``: best effort, volatile, keep-last 5 (what ROS LIDAR drivers use)."""
+_SENSOR_TOPICS: Final = frozenset({"/scan", "/radar/points", "/joint_states"})
+
+
+def qos_for(topic: str) -> QosProfile:
+    """The QoS omniant uses on ``topic``: sensor data on ``/scan``, ``/radar/points`` and
+    ``/joint_states`` (a late or lost sample is replaced by the next one), the default elsewhere
+    (commands, odometry, goals: every sample matters)."""
+    return SENSOR_DATA if check_topic(topic) in _SENSOR_TOPICS else SYSTEM_DEFAULT
 
 
 class TransportError(OmniantError):
@@ -197,15 +232,30 @@ def _open_zenoh(**options: object) -> Transport:
         raise TransportError(f"transport 'zenoh': {exc}") from None
 
 
+def _open_dds(**options: object) -> Transport:
+    try:
+        from omniant.nodes.dds_transport import DdsTransport
+    except ImportError as exc:
+        raise TransportError(
+            f"transport 'dds' needs the cyclonedds package ({exc}): pip install 'omniant[dds]' "
+            "(x86-64 and macOS wheels only; on a Raspberry Pi use --transport zenoh)"
+        ) from None
+    try:
+        return DdsTransport(**options)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise TransportError(f"transport 'dds': {exc}") from None
+
+
 TRANSPORTS: Final[dict[str, Callable[..., Transport]]] = {
     "inprocess": _open_inprocess,
     "zenoh": _open_zenoh,
+    "dds": _open_dds,
 }
 """Transport factories by name; ``open_transport`` looks names up here."""
 
 
 def open_transport(name: str = "inprocess", **options: object) -> Transport:
-    """The transport called ``name`` (``"inprocess"`` or ``"zenoh"``) built with ``options``."""
+    """The transport called ``name`` (``"inprocess"``, ``"zenoh"`` or ``"dds"``) built with ``options``."""
     factory = TRANSPORTS.get(name)
     if factory is None:
         raise TransportError(
