@@ -64,17 +64,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--publish",
-        choices=("zenoh",),
+        choices=("zenoh", "dds"),
         default=None,
         help="also publish every cycle's messages live (see `omniant echo`)",
     )
-    run.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="with --publish: zenoh endpoint to connect to (default tcp/127.0.0.1:7447); loopback only",
-    )
+    from omniant.nodes.cli import add_launch_parser, add_node_parser, add_transport_args
+
+    add_transport_args(run, with_transport=False)
     run.add_argument(
         "--config",
         type=Path,
@@ -156,20 +152,7 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument(
         "--timeout", type=float, default=60.0, help="give up after this many seconds (default 60)"
     )
-    echo.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="zenoh endpoint to listen on (default tcp/127.0.0.1:7447); loopback only",
-    )
-    echo.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="connect as a peer instead of listening (e.g. to `omniant robot --listen`); loopback only",
-    )
+    add_transport_args(echo)
 
     send = sub.add_parser(
         "send-waypoint",
@@ -181,25 +164,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     send.add_argument("x", type=float, help="goal x in metres (the robot's world frame)")
     send.add_argument("y", type=float, help="goal y in metres")
-    send.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="zenoh endpoint to connect to as a peer (default tcp/127.0.0.1:7447); loopback only",
-    )
-    send.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="open a router listening here instead (for a robot that connects as a peer); loopback only",
-    )
+    add_transport_args(send)
     send.add_argument("--repeat", type=int, default=5, help="send the goal N times over ~1 s (default 5)")
 
     from omniant.runtime.cli import add_robot_parser
 
     add_robot_parser(sub)
+    add_launch_parser(sub)
+    add_node_parser(sub)
+    from omniant.nodes.compare import add_compare_parser
+
+    add_compare_parser(sub)
     return p
 
 
@@ -217,10 +192,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         observers: list[Observer] = []
         recorder = None
         if args.publish is not None:
+            from omniant.nodes.cli import open_cli_transport
             from omniant.nodes.live import publishing_observer
-            from omniant.nodes.transport import open_transport
 
-            transport = open_transport("zenoh", mode="peer", connect=args.connect or ["tcp/127.0.0.1:7447"])
+            args.transport = args.publish
+            transport, where, _ = open_cli_transport(args, "peer")
+            print(f"publishing on {where}", file=sys.stderr, flush=True)
             stack.callback(transport.close)
             observers.append(publishing_observer(transport))
         if args.record is not None:
@@ -271,19 +248,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_echo(args: argparse.Namespace) -> int:
+    from omniant.nodes.cli import open_cli_transport
     from omniant.nodes.live import echo
-    from omniant.nodes.transport import open_transport
 
     if args.count < 1:
         raise OmniantError(f"--count: expected at least 1, got {args.count}")
     with ExitStack() as stack:
-        if args.connect and not args.listen:
-            transport = open_transport("zenoh", mode="peer", connect=args.connect)
-            where = f"connected to {', '.join(args.connect)}"
-        else:
-            listen = args.listen or ["tcp/127.0.0.1:7447"]
-            transport = open_transport("zenoh", mode="router", listen=listen, connect=args.connect or [])
-            where = f"listening on {', '.join(listen)}"
+        transport, where, _ = open_cli_transport(args, "hub")
         stack.callback(transport.close)
         print(f"{where} for {args.topic}", file=sys.stderr, flush=True)
         got = echo(transport, args.topic, count=args.count, timeout_s=args.timeout, out=sys.stdout)
@@ -297,8 +268,8 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     import math
     import time
 
+    from omniant.nodes.cli import open_cli_transport
     from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED, goal_cdr
-    from omniant.nodes.transport import open_transport
 
     if args.repeat < 1:
         raise OmniantError(f"--repeat: expected at least 1, got {args.repeat}")
@@ -307,10 +278,7 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     stamp_s = time.time()
     data = goal_cdr(args.x, args.y, stamp_s)
     with ExitStack() as stack:
-        if args.listen:
-            transport = open_transport("zenoh", mode="router", listen=args.listen, connect=args.connect or [])
-        else:
-            transport = open_transport("zenoh", mode="peer", connect=args.connect or ["tcp/127.0.0.1:7447"])
+        transport, _, _ = open_cli_transport(args, "peer")
         stack.callback(transport.close)
         gap = 1.0 / max(1, args.repeat - 1) if args.repeat > 1 else 0.0
         for i in range(args.repeat):
@@ -392,6 +360,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_send_waypoint(args)
         if args.command == "replay":
             return _cmd_replay(args)
+        if args.command == "launch":
+            from omniant.nodes.cli import run_launch
+
+            return run_launch(args)
+        if args.command == "node":
+            from omniant.nodes.launch import run_node
+
+            return run_node(args.name, args.spec)
+        if args.command == "compare":
+            from omniant.nodes.compare import run_compare
+
+            return run_compare(args)
         if args.command == "robot":
             from omniant.runtime.cli import run_robot
 

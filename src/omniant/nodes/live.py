@@ -80,6 +80,25 @@ def runtime_publisher(
     return on_cycle
 
 
+def runtime_recorder(
+    recorder: Any, clock: Callable[[], float] = time.time
+) -> Callable[[Runtime, ControlOutput | None], None]:
+    """An ``on_cycle`` hook recording what :func:`runtime_publisher` publishes, to ``recorder`` (an
+    open :class:`omniant.nodes.record.McapRecorder`), stamped ``clock()`` (host time, seconds)."""
+    last: dict[str, object] = {"scan": None, "cloud": None}
+
+    def on_cycle(runtime: Runtime, out: ControlOutput | None) -> None:
+        t = clock()
+        scan = runtime.scan if runtime.scan is not last["scan"] else None
+        cloud = runtime.cloud if runtime.cloud is not last["cloud"] else None
+        last["scan"] = runtime.scan if runtime.scan is not None else last["scan"]
+        last["cloud"] = runtime.cloud if runtime.cloud is not None else last["cloud"]
+        for topic, msgtype, msg in cycle_messages(t, scan, cloud, out):
+            recorder.write(topic, msgtype, msg, t)
+
+    return on_cycle
+
+
 def describe(msgtype: str, data: bytes) -> str:
     """A one-line human summary of a CDR message of type ``msgtype``."""
     msg: Any = from_cdr(data, msgtype)

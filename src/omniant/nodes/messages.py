@@ -18,7 +18,10 @@ Conventions (ROS REPs):
 - ``/cmd_vel`` ``geometry_msgs/msg/Twist`` ``[vx, vy, omega]`` in the robot frame;
 - clusters ``visualization_msgs/msg/MarkerArray``: a DELETEALL marker first (so a viewer forgets the
   previous cycle's clusters), then one CYLINDER per cluster (position = centroid, diameter =
-  ``2 * radius``) and one ARROW per cluster with a measured velocity (centroid to centroid + v * 1 s).
+  ``2 * radius``) and one ARROW per cluster with a measured velocity (posed at the centroid, points
+  ``(0, 0, 0)`` to ``v * 1 s``, so :func:`clusters_from_markers` recovers the velocity exactly);
+- wheel encoders ``/joint_states`` ``sensor_msgs/msg/JointState``: the three wheels' cumulative
+  angles ``2 pi * counts / counts_per_rev`` (rad, float64, so the integer counts come back exactly).
 
 Nothing here does I/O; the type store is a read-only constant.
 """
@@ -34,7 +37,7 @@ from rosbags.typesys.stores import ros2_jazzy as _ros
 
 from omniant.control.pipeline import ControlOutput
 from omniant.core.errors import OmniantError
-from omniant.core.types import Clusters, FloatArray, LaserScan, RadarPointCloud
+from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 
 Duration = _ros.builtin_interfaces__msg__Duration
 Time = _ros.builtin_interfaces__msg__Time
@@ -51,12 +54,16 @@ LaserScanMsg = _ros.sensor_msgs__msg__LaserScan
 PointCloud2 = _ros.sensor_msgs__msg__PointCloud2
 PointField = _ros.sensor_msgs__msg__PointField
 ColorRGBA = _ros.std_msgs__msg__ColorRGBA
+JointStateMsg = _ros.sensor_msgs__msg__JointState
 Header = _ros.std_msgs__msg__Header
 Marker = _ros.visualization_msgs__msg__Marker
 MarkerArray = _ros.visualization_msgs__msg__MarkerArray
 MeshFile = _ros.visualization_msgs__msg__MeshFile
 
 __all__ = [
+    "GROUND_TRUTH_TOPIC",
+    "JOINT_STATE",
+    "JOINT_STATES_TOPIC",
     "LASER_SCAN",
     "MARKER_ARRAY",
     "ODOMETRY",
@@ -65,12 +72,16 @@ __all__ = [
     "TOPICS",
     "TWIST",
     "TYPESTORE",
+    "WHEEL_JOINTS",
     "MessageError",
     "cdr",
+    "clusters_from_markers",
     "clusters_to_markers",
+    "counts_from_joint_state",
     "cycle_messages",
     "from_cdr",
     "header",
+    "joint_state_from_counts",
     "laser_scan_from_msg",
     "laser_scan_to_msg",
     "odometry_to_msg",
@@ -389,14 +400,82 @@ def clusters_to_markers(
                 k,
                 Marker.ARROW,
                 Marker.ADD,
-                origin,
+                pose,
                 Vector3(x=0.03, y=0.06, z=0.06),
                 arrow_color,
             )
-            arrow.points = [Point(x=cx, y=cy, z=z), Point(x=cx + vx, y=cy + vy, z=z)]
+            arrow.points = [Point(x=0.0, y=0.0, z=0.0), Point(x=vx, y=vy, z=0.0)]
             markers.append(arrow)
     # rosbags' Jazzy MarkerArray is Dashing's class, annotated with Dashing's Marker: same fields.
     return MarkerArray(markers=cast("list[Any]", markers))
+
+
+def clusters_from_markers(msg: MarkerArray) -> Clusters:
+    """The clusters of a :func:`clusters_to_markers` array, exactly (float64 throughout).
+
+    CYLINDER ``ADD`` markers of namespace ``clusters`` give centroids and radii (``scale.x / 2``),
+    ARROW markers of ``cluster_velocity`` with the same id give velocities (``points[1]``); other
+    markers (DELETEALL, other namespaces) are ignored. Raises :class:`MessageError` naming the
+    marker for an arrow without a cylinder or with fewer than two points, or a repeated id."""
+    cyl: dict[int, tuple[float, float, float]] = {}
+    vel: dict[int, tuple[float, float]] = {}
+    for i, m in enumerate(msg.markers):
+        if m.action != Marker.ADD:
+            continue
+        if m.ns == "clusters" and m.type == Marker.CYLINDER:
+            if m.id in cyl:
+                raise MessageError(f"MarkerArray: markers[{i}]: cluster id {m.id} repeated")
+            p = m.pose.position
+            cyl[m.id] = (float(p.x), float(p.y), 0.5 * float(m.scale.x))
+        elif m.ns == "cluster_velocity" and m.type == Marker.ARROW:
+            if len(m.points) < 2:
+                raise MessageError(f"MarkerArray: markers[{i}]: velocity arrow {m.id} needs 2 points")
+            vel[m.id] = (float(m.points[1].x), float(m.points[1].y))
+    orphans = sorted(set(vel) - set(cyl))
+    if orphans:
+        raise MessageError(f"MarkerArray: velocity arrows {orphans} have no cluster cylinder")
+    ids = sorted(cyl)
+    centroid = np.array([cyl[k][:2] for k in ids], dtype=np.float64).reshape(-1, 2)
+    radius = np.array([cyl[k][2] for k in ids], dtype=np.float64)
+    velocity = np.array([vel.get(k, (0.0, 0.0)) for k in ids], dtype=np.float64).reshape(-1, 2)
+    has = np.array([k in vel for k in ids], dtype=bool)
+    return Clusters(centroid=centroid, radius=radius, velocity=velocity, has_velocity=has)
+
+
+# --- Wheel encoders -------------------------------------------------------------------------------
+
+
+def joint_state_from_counts(stamp_s: float, counts: IntArray, counts_per_rev: int) -> JointStateMsg:
+    """``sensor_msgs/msg/JointState`` of cumulative encoder counts ``(3,)`` as wheel angles (rad):
+    names :data:`WHEEL_JOINTS`, ``position = 2 pi * counts / counts_per_rev``, no velocity or effort."""
+    c = np.asarray(counts, dtype=np.int64).reshape(3)
+    return JointStateMsg(
+        header=header(stamp_s, "base_link"),
+        name=list(WHEEL_JOINTS),
+        position=c.astype(np.float64) * (2.0 * math.pi / counts_per_rev),
+        velocity=np.zeros(0, dtype=np.float64),
+        effort=np.zeros(0, dtype=np.float64),
+    )
+
+
+def counts_from_joint_state(msg: JointStateMsg, counts_per_rev: int) -> IntArray:
+    """The cumulative encoder counts ``(3,)`` of a :func:`joint_state_from_counts` message.
+
+    The wheels are looked up by name (any order, other joints ignored); raises :class:`MessageError`
+    for a missing wheel, a non-finite angle or one that is not a whole number of counts (1e-6)."""
+    names = list(msg.name)
+    pos = np.asarray(msg.position, dtype=np.float64)
+    if len(pos) != len(names):
+        raise MessageError(f"JointState: {len(names)} names but {len(pos)} positions")
+    out = np.zeros(3, dtype=np.int64)
+    for k, joint in enumerate(WHEEL_JOINTS):
+        if joint not in names:
+            raise MessageError(f"JointState: no joint {joint!r} (have {names})")
+        value = float(pos[names.index(joint)]) * counts_per_rev / (2.0 * math.pi)
+        if not math.isfinite(value) or abs(value - round(value)) > 1e-6:
+            raise MessageError(f"JointState: {joint} = {pos[names.index(joint)]!r} rad is not whole counts")
+        out[k] = round(value)
+    return out
 
 
 def cycle_messages(

@@ -39,14 +39,8 @@ def _point(text: str) -> tuple[float, float]:
     return x, y
 
 
-def add_robot_parser(subparsers: Any) -> None:
-    """Add the ``robot`` command to an ``argparse`` subparsers object."""
-    p = subparsers.add_parser(
-        "robot",
-        help="run the real-time controller on the robot (or on the emulated robot with --emulate)",
-        epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def add_device_args(p: Any) -> None:
+    """The robot's device, waypoint and emulation options (shared by ``robot`` and ``launch``)."""
     p.add_argument("--lidar", metavar="PORT", help="URG-04LX port, e.g. /dev/ttyACM0")
     p.add_argument("--radar-cli", metavar="PORT", help="AWR1642 CLI port (115200)")
     p.add_argument("--radar-data", metavar="PORT", help="AWR1642 data port (921600)")
@@ -66,52 +60,74 @@ def add_robot_parser(subparsers: Any) -> None:
     p.add_argument("--plant", choices=("ideal", "prototype"), default="ideal", help="--emulate: plant preset")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S s (default 120)")
     p.add_argument(
+        "--goal-bound", type=float, default=100.0, metavar="M", help="reject goals with |x| or |y| > M m"
+    )
+
+
+def real_devices(args: argparse.Namespace) -> dict[str, Any]:
+    """The real robot's ports from the options, checked: what the launch's nodes open."""
+    if not args.md25:
+        raise ConfigError("--md25", "the robot needs the MD25 ports (PORT_A,PORT_B or i2c:BUS)")
+    from omniant.runtime.devices import parse_md25
+
+    md25 = parse_md25(args.md25)
+    dev: dict[str, Any] = {"md25": md25 if isinstance(md25, int) else list(md25)}
+    if args.sensors in ("lidar", "fusion"):
+        if not args.lidar:
+            raise ConfigError("--lidar", f"sensor set {args.sensors!r} needs the LIDAR port")
+        dev["lidar"] = args.lidar
+    if args.sensors in ("radar", "fusion"):
+        if not (args.radar_cli and args.radar_data and args.radar_cfg):
+            raise ConfigError(
+                "--radar-cli", f"sensor set {args.sensors!r} needs --radar-cli, --radar-data, --radar-cfg"
+            )
+        if not Path(args.radar_cfg).is_file():
+            raise ConfigError(args.radar_cfg, "cannot read the RADAR configuration: no such file")
+        dev.update(radar_cli=args.radar_cli, radar_data=args.radar_data, radar_cfg=str(args.radar_cfg))
+    return dev
+
+
+def add_robot_parser(subparsers: Any) -> None:
+    """Add the ``robot`` command to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "robot",
+        help="run the real-time controller on the robot (or on the emulated robot with --emulate)",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_device_args(p)
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        default=None,
+        help="record /scan, /radar/points, /odom, /cmd_vel, /clusters of every cycle (ROS 2 MCAP)",
+    )
+    p.add_argument(
         "--publish",
-        choices=("zenoh",),
+        choices=("zenoh", "dds"),
         default=None,
         help="publish /odom /cmd_vel /clusters /scan /radar/points each cycle and take goals on /goal_pose",
     )
-    p.add_argument(
-        "--connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="with --publish: zenoh endpoint to connect to as a peer (default tcp/127.0.0.1:7447)",
-    )
-    p.add_argument(
-        "--listen",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="with --publish: open a zenoh router listening here (stands in for rmw_zenohd); loopback only",
-    )
-    p.add_argument(
-        "--goal-bound", type=float, default=100.0, metavar="M", help="reject goals with |x| or |y| > M m"
-    )
+    from omniant.nodes.cli import add_transport_args
+
+    add_transport_args(p, with_transport=False)
 
 
 class _Live:
     """The ``--publish`` session: a transport, its ``on_cycle`` publisher and the goal inbox."""
 
     def __init__(self, args: argparse.Namespace) -> None:
+        from omniant.nodes.cli import open_cli_transport
         from omniant.nodes.goal import GoalInbox, GoalLimits
         from omniant.nodes.live import runtime_publisher
-        from omniant.nodes.transport import open_transport
 
         limits = GoalLimits(args.goal_bound)
-        if args.listen:
-            self.transport = open_transport(
-                "zenoh", mode="router", listen=args.listen, connect=args.connect or []
-            )
-            where = f"router listening on {', '.join(args.listen)}"
-        else:
-            connect = args.connect or ["tcp/127.0.0.1:7447"]
-            self.transport = open_transport("zenoh", mode="peer", connect=connect)
-            where = f"peer connecting to {', '.join(connect)}"
+        args.transport = args.publish
+        self.transport, where, _ = open_cli_transport(args, "hub")
         self.inbox = GoalInbox(limits).subscribe(self.transport)
         self.on_cycle = runtime_publisher(self.transport)
         self.before_cycle = self.inbox.apply
-        print(f"robot: zenoh {where}; goals on /goal_pose", file=sys.stderr, flush=True)
+        print(f"robot: {where}; goals on /goal_pose", file=sys.stderr, flush=True)
 
     def summary(self) -> str:
         return "; " + self.inbox.summary()
@@ -121,10 +137,71 @@ class _Live:
         self.transport.close()
 
 
+class _Hooks:
+    """The runtime's ``on_cycle`` / ``before_cycle`` hooks of ``--publish`` and ``--record``."""
+
+    def __init__(self, args: argparse.Namespace, source: str) -> None:
+        self.live = _live(args)
+        self.recorder: Any = None
+        self.path = args.record
+        if args.record:
+            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
+            from omniant.trials.config import TrialConfig, resolve_config
+
+            config = TrialConfig()
+            if args.emulate:
+                from omniant.sim.course import load_course
+
+                config = resolve_config(load_course(args.course), args.plant)
+            self.recorder = McapRecorder(args.record).open()
+            self.recorder.add_metadata(
+                RUN_METADATA,
+                run_metadata(
+                    args.course if args.emulate else "none",
+                    moving=args.moving,
+                    sensors=args.sensors,
+                    seed=args.seed,
+                    plant=args.plant if args.emulate else "robot",
+                    config=config,
+                    source=source,
+                ),
+            )
+        hooks = []
+        if self.live is not None:
+            hooks.append(self.live.on_cycle)
+        if self.recorder is not None:
+            from omniant.nodes.live import runtime_recorder
+
+            hooks.append(runtime_recorder(self.recorder))
+        self.on_cycle = None if not hooks else _chain(hooks)
+        self.before_cycle = None if self.live is None else self.live.before_cycle
+
+    def summary(self) -> str:
+        text = self.live.summary() if self.live is not None else ""
+        if self.recorder is not None:
+            counts = ", ".join(f"{t} {n}" for t, n in sorted(self.recorder.counts.items()))
+            text += f"; recorded {self.path}: {counts}"
+        return text
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
+        if self.recorder is not None:
+            self.recorder.close()
+
+
+def _chain(hooks: list[Any]) -> Any:
+    def on_cycle(runtime: Any, out: Any) -> None:
+        for hook in hooks:
+            hook(runtime, out)
+
+    return on_cycle
+
+
 def _live(args: argparse.Namespace) -> _Live | None:
     if args.publish is None:
         if args.connect or args.listen:
-            raise ConfigError("--connect/--listen", "only meaningful with --publish zenoh")
+            raise ConfigError("--connect/--listen", "only meaningful with --publish zenoh|dds")
         return None
     return _Live(args)
 
@@ -142,7 +219,7 @@ def _run_emulated(args: argparse.Namespace) -> int:
 
     course = load_course(args.course)
     config = resolve_config(course, args.plant)
-    live = _live(args)
+    live = _Hooks(args, "emulated")
     try:
         res = run_emulated(
             course,
@@ -153,12 +230,11 @@ def _run_emulated(args: argparse.Namespace) -> int:
             timeout_s=args.timeout,
             waypoints=_waypoints(args),
             radar_cfg=args.radar_cfg,
-            on_cycle=None if live is None else live.on_cycle,
-            before_cycle=None if live is None else live.before_cycle,
+            on_cycle=live.on_cycle,
+            before_cycle=live.before_cycle,
         )
     finally:
-        if live is not None:
-            live.close()
+        live.close()
     r = res.run
     print(
         f"robot (emulated {course.name}, {args.sensors}): {r.reason} after {r.time_s:.1f} s, "
@@ -167,7 +243,7 @@ def _run_emulated(args: argparse.Namespace) -> int:
         f"read errors {r.counters.total_read_errors}, overruns {r.counters.overruns}; "
         f"ground truth: min distance {res.min_distance_m:.3f} m, "
         f"{'COLLISION' if res.collided else 'no collision'}, goal error {res.goal_error_m:.3f} m"
-        + (live.summary() if live is not None else "")
+        + live.summary()
         + (f"; {r.message}" if r.message else "")
     )
     return 0 if res.success else 1
@@ -207,9 +283,9 @@ def _run_real(args: argparse.Namespace) -> int:
         radar_cfg=cfg_lines,
         cfg_name=str(args.radar_cfg),
     )
-    live = None
+    live: _Hooks | None = None
     try:
-        live = _live(args)
+        live = _Hooks(args, "robot")
         controller = build_controller(config, args.sensors, wps, args.goal_tolerance, np.zeros(3))
         timeout = config.loop.timeout_s if args.timeout is None else args.timeout
         runtime = Runtime(
@@ -219,8 +295,8 @@ def _run_real(args: argparse.Namespace) -> int:
             radar=dev.radar,
             period_s=period,
             timeout_s=timeout,
-            on_cycle=None if live is None else live.on_cycle,
-            before_cycle=None if live is None else live.before_cycle,
+            on_cycle=live.on_cycle,
+            before_cycle=live.before_cycle,
         )
         r = runtime.run()
     finally:

@@ -22,7 +22,16 @@ from omniant.drivers.urg import open_serial as open_urg_serial
 from omniant.runtime.robot import RadarSource, UrgStream
 from omniant.trials.config import TrialConfig
 
-__all__ = ["I2C_ADDRESSES", "MINIMAL_CFG", "Devices", "open_devices", "parse_md25"]
+__all__ = [
+    "I2C_ADDRESSES",
+    "MINIMAL_CFG",
+    "Devices",
+    "open_devices",
+    "open_lidar",
+    "open_motors",
+    "open_radar",
+    "parse_md25",
+]
 
 I2C_ADDRESSES = (0x58, 0x59)
 MD25_BAUD = 38400
@@ -88,6 +97,57 @@ def _open_motors(
     return MotorBase(a, b, config.motor)
 
 
+def open_motors(
+    md25: tuple[str, str] | int, config: TrialConfig
+) -> tuple[MotorBase, list[Callable[[], None]]]:
+    """The MD25 base on two UARTs or an I2C bus, and its closers, run last to first (the last
+    appended stops the motors before the ports close)."""
+    closers: list[Callable[[], None]] = []
+    try:
+        motors = _open_motors(md25, config, closers)
+    except BaseException:
+        _close_all(closers)
+        raise
+    closers.append(motors.stop)
+    return motors, closers
+
+
+def open_lidar(port: str) -> tuple[UrgStream, list[Callable[[], None]]]:
+    """The URG-04LX on ``port``, streaming (MD) into a :class:`UrgStream`, and its closers."""
+    closers: list[Callable[[], None]] = []
+    try:
+        urg = Urg(lambda: open_urg_serial(port))
+        urg.open()
+        closers.append(urg.close)
+        closers.append(lambda: _quiet(urg.stop))  # QT, after the stream thread has ended
+        stream = UrgStream(urg).start()
+        closers.append(stream.stop)
+    except BaseException:
+        _close_all(closers)
+        raise
+    return stream, closers
+
+
+def open_radar(
+    radar_cli: str, radar_data: str, radar_cfg: Sequence[tuple[int, str]], cfg_name: str = "cfg"
+) -> tuple[RadarSource, list[Callable[[], None]]]:
+    """The AWR1642 configured with ``radar_cfg`` over its CLI port, read from its data port."""
+    closers: list[Callable[[], None]] = []
+    try:
+        cli_port = open_radar_serial(radar_cli, CLI_BAUD, 0.05)
+        closers.append(getattr(cli_port, "close", lambda: None))
+        data_port = open_radar_serial(radar_data, DATA_BAUD, 0.0)  # non-blocking reads
+        closers.append(getattr(data_port, "close", lambda: None))
+        cli = Awr1642Cli(cli_port)
+        cli.sync()
+        cli.configure(radar_cfg, where=cfg_name)
+        closers.append(lambda: _quiet(lambda: cli.command("sensorStop")))
+    except BaseException:
+        _close_all(closers)
+        raise
+    return RadarSource(Awr1642Data(data_port, chunk=65536)), closers
+
+
 def open_devices(
     *,
     sensors: str,
@@ -102,40 +162,31 @@ def open_devices(
     """Open the motors and the sensors ``sensors`` uses; configure the RADAR, start the LIDAR stream."""
     closers: list[Callable[[], None]] = []
     try:
-        motors = _open_motors(md25, config, closers)
-        closers.append(motors.stop)
+        motors, more = open_motors(md25, config)
+        closers += more
         dev = Devices(motors, closers=closers)
         if sensors in ("lidar", "fusion"):
             if not lidar_port:
                 raise ConfigError("--lidar", f"sensor set {sensors!r} needs the LIDAR port")
-            port = lidar_port
-            urg = Urg(lambda: open_urg_serial(port))
-            urg.open()
-            closers.append(urg.close)
-            closers.append(lambda: _quiet(urg.stop))  # QT, after the stream thread has ended
-            stream = UrgStream(urg).start()
-            closers.append(stream.stop)
-            dev.lidar = stream
+            dev.lidar, more = open_lidar(lidar_port)
+            closers += more
         if sensors in ("radar", "fusion"):
             if not (radar_cli and radar_data and radar_cfg is not None):
                 raise ConfigError(
                     "--radar-cli", f"sensor set {sensors!r} needs --radar-cli, --radar-data, --radar-cfg"
                 )
-            cli_port = open_radar_serial(radar_cli, CLI_BAUD, 0.05)
-            closers.append(getattr(cli_port, "close", lambda: None))
-            data_port = open_radar_serial(radar_data, DATA_BAUD, 0.0)  # non-blocking reads
-            closers.append(getattr(data_port, "close", lambda: None))
-            cli = Awr1642Cli(cli_port)
-            cli.sync()
-            cli.configure(radar_cfg, where=cfg_name)
-            closers.append(lambda: _quiet(lambda: cli.command("sensorStop")))
-            dev.radar = RadarSource(Awr1642Data(data_port, chunk=65536))
+            dev.radar, more = open_radar(radar_cli, radar_data, radar_cfg, cfg_name)
+            closers += more
         return dev
     except BaseException:
-        while closers:
-            with contextlib.suppress(Exception):
-                closers.pop()()
+        _close_all(closers)
         raise
+
+
+def _close_all(closers: list[Callable[[], None]]) -> None:
+    while closers:
+        with contextlib.suppress(Exception):
+            closers.pop()()
 
 
 def _quiet(fn: Callable[[], object]) -> None:

@@ -1,0 +1,251 @@
+"""Command-line surface of the node network: transport options, ``launch`` and ``node``.
+
+Every networked command (``echo``, ``send-waypoint``, ``launch``, ``run --publish``, ``robot
+--publish``) takes the same options (:func:`add_transport_args`):
+
+- ``--transport zenoh|dds`` (default zenoh);
+- ``--listen EP`` / ``--connect EP`` (Zenoh endpoints, repeatable);
+- ``--lan``: also reach other machines (Zenoh listens on every interface, ``tcp/0.0.0.0:7447``, and
+  accepts non-loopback endpoints; DDS uses Cyclone's default interfaces and multicast discovery).
+  Without it everything stays on the loopback interface;
+- ``--domain N``: ROS_DOMAIN_ID (default: the environment's ``ROS_DOMAIN_ID``, else 0).
+
+Roles (:func:`open_cli_transport`): a *hub* (``echo``, ``launch``, ``robot --publish``) stands in
+for ``rmw_zenohd``: it listens on ``tcp/127.0.0.1:7447``, and if that is taken (another hub or a
+real ``rmw_zenohd`` is there) it connects to it as a peer; a *peer* (``send-waypoint``, ``run
+--publish``) connects to ``tcp/127.0.0.1:7447``. So ``omniant launch`` in one shell and ``omniant
+echo /scan`` or ``omniant send-waypoint X Y`` in another find each other with no options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any, Final
+
+from omniant.core.errors import ConfigError
+from omniant.nodes.transport import Transport, TransportError, open_transport
+
+__all__ = ["add_launch_parser", "add_node_parser", "add_transport_args", "open_cli_transport", "run_launch"]
+
+HUB_ENDPOINT: Final = "tcp/127.0.0.1:7447"
+LAN_HUB_ENDPOINT: Final = "tcp/0.0.0.0:7447"
+
+
+def add_transport_args(p: argparse.ArgumentParser, *, with_transport: bool = True) -> None:
+    """``--transport``, ``--listen``, ``--connect``, ``--lan``, ``--domain`` (module docstring)."""
+    if with_transport:
+        p.add_argument(
+            "--transport", choices=("zenoh", "dds"), default="zenoh", help="middleware (default zenoh)"
+        )
+    p.add_argument(
+        "--listen", action="append", default=None, metavar="ENDPOINT", help="zenoh endpoint to listen on"
+    )
+    p.add_argument(
+        "--connect", action="append", default=None, metavar="ENDPOINT", help="zenoh endpoint to connect to"
+    )
+    p.add_argument(
+        "--lan",
+        action="store_true",
+        help="reach other machines (default: loopback only): zenoh on every interface, DDS multicast",
+    )
+    p.add_argument("--domain", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID (default: env or 0)")
+
+
+def _domain(args: argparse.Namespace) -> int:
+    if getattr(args, "domain", None) is not None:
+        return int(args.domain)
+    text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError("ROS_DOMAIN_ID", f"expected an integer, got {text!r}") from None
+
+
+def transport_options(args: argparse.Namespace, role: str) -> tuple[str, dict[str, Any], str]:
+    """``(name, options, description)`` of the session a command opens, without opening it."""
+    kind = getattr(args, "transport", None) or "zenoh"
+    lan = bool(getattr(args, "lan", False))
+    domain = _domain(args)
+    if kind == "dds":
+        if args.listen or args.connect:
+            raise ConfigError("--listen/--connect", "zenoh endpoints; DDS finds its peers by discovery")
+        return "dds", {"domain_id": domain, "allow_remote": lan}, f"DDS domain {domain}"
+    base = {"domain_id": domain, "allow_remote": lan}
+    if args.listen:
+        return "zenoh", {**base, "mode": "router", "listen": args.listen, "connect": args.connect or []}, (
+            f"zenoh router listening on {', '.join(args.listen)}"
+        )
+    if args.connect or role == "peer":
+        connect = args.connect or [HUB_ENDPOINT]
+        where = f"zenoh peer connecting to {', '.join(connect)}"
+        return "zenoh", {**base, "mode": "peer", "connect": connect}, where
+    listen = [LAN_HUB_ENDPOINT if lan else HUB_ENDPOINT]
+    return "zenoh", {**base, "mode": "router", "listen": listen, "connect": []}, (
+        f"zenoh router listening on {listen[0]}"
+    )
+
+
+def open_cli_transport(args: argparse.Namespace, role: str) -> tuple[Transport, str, dict[str, Any]]:
+    """Open the session of a command in ``role`` ``"hub"`` or ``"peer"`` (module docstring).
+
+    Returns the transport, a description, and the options a *node* process should use to join it
+    (peer mode, connecting to where this session listens)."""
+    name, options, where = transport_options(args, role)
+    if name == "dds":
+        return open_transport(name, **options), where, options
+    try:
+        transport = open_transport(name, **options)
+    except TransportError:
+        if role != "hub" or args.listen or options["mode"] != "router":
+            raise
+        # the hub's endpoint is taken (another omniant hub or rmw_zenohd): join it as a peer
+        options = {**options, "mode": "peer", "connect": [HUB_ENDPOINT], "listen": None}
+        options.pop("listen")
+        transport = open_transport(name, **options)
+        where = f"zenoh peer connecting to {HUB_ENDPOINT} (a router was already there)"
+    join = dict(options)
+    if join.get("mode") == "router":
+        endpoints = [e.replace("0.0.0.0", "127.0.0.1") for e in join.pop("listen")]
+        join.update(mode="peer", connect=endpoints)
+    return transport, where, join
+
+
+# ---------------------------------------------------------------------------------------------- launch
+
+EXAMPLES = """\
+examples:
+  omniant launch --emulate --course course1 --sensors fusion --transport zenoh
+      (in other shells: omniant echo /scan; omniant send-waypoint 1.0 0.5)
+  omniant launch --emulate --course course2 --moving --sensors lidar --record out/launch.mcap
+  omniant launch --lidar /dev/ttyACM0 --md25 /dev/ttyAMA1,/dev/ttyAMA2 --waypoints 2,0 --sensors lidar --lan
+"""
+
+
+def add_launch_parser(subparsers: Any) -> None:
+    """``omniant launch``: the node graph as separate processes."""
+    p = subparsers.add_parser(
+        "launch",
+        help="start the node graph as separate processes (emulated with --emulate, else the real robot)",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    from omniant.runtime.cli import add_device_args
+
+    add_device_args(p)
+    add_transport_args(p)
+    p.add_argument("--record", metavar="FILE.mcap", default=None, help="record every topic of the graph")
+
+
+def run_launch(args: argparse.Namespace) -> int:
+    """Run ``omniant launch``; returns the exit code (0: goal reached, no collision)."""
+    import numpy as np
+
+    from omniant.nodes.launch import launch, make_spec
+    from omniant.trials.config import TrialConfig, resolve_config
+
+    if args.emulate:
+        from omniant.sim.course import load_course
+
+        course = load_course(args.course)
+        config = resolve_config(course, args.plant)
+        waypoints = course.waypoints if not args.waypoints else np.asarray(args.waypoints, dtype=np.float64)
+        tolerance, start, course_name = course.goal_tolerance_m, course.start_pose, args.course
+        devices: dict[str, Any] = {"radar_cfg": args.radar_cfg} if args.radar_cfg else {}
+    else:
+        from omniant.runtime.cli import real_devices
+
+        if not args.waypoints:
+            raise ConfigError("--waypoints", "give at least one waypoint X,Y (metres, from the start pose)")
+        config, devices = TrialConfig(), real_devices(args)
+        waypoints = np.asarray(args.waypoints, dtype=np.float64)
+        tolerance, start, course_name = args.goal_tolerance, np.zeros(3), None
+    timeout = config.loop.timeout_s if args.timeout is None else args.timeout
+    transport, where, join = open_cli_transport(args, "hub")
+    recorder = None
+    try:
+        name = getattr(args, "transport", "zenoh")
+        spec = make_spec(
+            transport_name=name,
+            transport_options=join,
+            config=config,
+            sensors=args.sensors,
+            waypoints=waypoints,
+            goal_tolerance_m=tolerance,
+            start_pose=start,
+            course=course_name,
+            moving=args.moving,
+            seed=args.seed,
+            devices=devices,
+            goal_bound_m=args.goal_bound,
+        )
+        if args.record:
+            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
+
+            recorder = McapRecorder(args.record).open()
+            recorder.add_metadata(
+                RUN_METADATA,
+                run_metadata(
+                    course_name or "none",
+                    moving=args.moving,
+                    sensors=args.sensors,
+                    seed=args.seed,
+                    plant=args.plant if args.emulate else "robot",
+                    config=config,
+                    source="emulated" if args.emulate else "robot",
+                ),
+            )
+        print(f"launch: {where}", file=sys.stderr)
+        result = launch(
+            spec=spec,
+            emulate=args.emulate,
+            timeout_s=timeout,
+            record=recorder,
+            transport=transport,
+            on_status=lambda text: print(f"launch: {text}", file=sys.stderr),
+        )
+    finally:
+        if recorder is not None:
+            recorder.close()
+        transport.close()
+    print(_summary(result, args))
+    if recorder is not None:
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(recorder.counts.items()))
+        print(f"recorded {args.record}: {counts}")
+    emu = result.summaries.get("emulator", {})
+    return 0 if result.reached and not emu.get("collided", False) else 1
+
+
+def _summary(result: Any, args: argparse.Namespace) -> str:
+    s = result.summaries
+    head = f"launch ({args.sensors}, {len(result.exit_codes)} processes): {result.reason}"
+    parts = [f"{head} after {result.time_s:.1f} s"]
+    if "planner" in s:
+        pub = s["planner"].get("published", {}).get("/cmd_vel", 0)
+        parts.append(f"{pub} commands; {s['planner'].get('goals', '')}")
+    if "perception" in s:
+        parts.append(f"stale cycles {s['perception'].get('stale_cycles', 0)}")
+    if "base" in s:
+        b = s["base"]
+        parts.append(
+            f"base: command timeouts {b.get('timeout_stops', 0)}, encoder errors {b.get('encoder_errors', 0)}"
+        )
+    rejected = {name: sum(v.get("rejected", {}).values()) for name, v in s.items() if v.get("rejected")}
+    parts.append(f"rejected messages {sum(rejected.values())}")
+    if "emulator" in s:
+        e = s["emulator"]
+        parts.append(
+            f"ground truth: min distance {e['min_distance_m']:.3f} m, "
+            + ("COLLISION" if e["collided"] else "no collision")
+        )
+    if result.message:
+        parts.append(result.message)
+    return "; ".join(parts)
+
+
+def add_node_parser(subparsers: Any) -> None:
+    """``omniant node NAME SPEC``: one node process of a launch (started by ``omniant launch``)."""
+    p = subparsers.add_parser("node", help="run one node of a launch (started by `omniant launch`)")
+    p.add_argument("name", help="emulator, lidar, radar, base, odometry, perception or planner")
+    p.add_argument("spec", help="the launch's JSON spec file")

@@ -1,0 +1,554 @@
+"""The robot as a graph of nodes that talk only through a transport, in ROS 2 messages.
+
+The nodes and what they exchange (every message is the CDR of a standard ROS 2 type):
+
+=============  =====================================  =========================================
+node           subscribes                             publishes
+=============  =====================================  =========================================
+``lidar``      (the URG driver)                       ``/scan`` LaserScan
+``radar``      (the AWR1642 driver)                   ``/radar/points`` PointCloud2
+``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
+``odometry``   ``/joint_states``                      ``/odom`` Odometry
+``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray
+``planner``    ``/odom``, ``/clusters``, ``/goal_pose`` ``/cmd_vel``
+=============  =====================================  =========================================
+
+One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
+``odometry`` integrates them into ``/odom``; the ``perception`` runs ``Controller.observe`` on the
+newest scan and RADAR frame at that pose and publishes ``/clusters``; the ``planner`` runs
+``Controller.plan`` (waypoints, minimal-deviation velocity obstacles, heading hold) and publishes
+``/cmd_vel``, which the ``base`` turns into wheel speeds at once. ``/odom``, ``/clusters`` and
+``/cmd_vel`` of a cycle carry the stamp of its ``/joint_states``, so every decision names the
+encoder reading it came from. The perception and the planner are the two halves of
+:class:`omniant.control.pipeline.Controller`, the class the simulator and the single-process runtime
+use, so a graph decides exactly what the controller decides.
+
+Safety, spread over the graph as the single-process runtime does it in one loop:
+
+- the ``perception`` publishes nothing for a cycle whose used sensors' newest data are older than
+  ``stale_after_s`` (0.3 s) by their stamps (counted in ``stale_cycles``), so the planner never
+  plans on old data;
+- the ``base`` stops the motors when no ``/cmd_vel`` arrived for ``cmd_timeout_s`` (two control
+  periods) by its own clock, or when the encoders cannot be read; the MD25's 2 s timeout stays on;
+- a message that does not decode, or that a node rejects, is counted in ``rejected[topic]`` and
+  dropped; it never raises into the transport's thread.
+
+With :class:`omniant.nodes.transport.InProcessTransport` the graph is synchronous: one
+``BaseNode.tick`` runs the whole cycle before it returns (:class:`GraphController` drives a
+simulated trial this way). Over Zenoh or DDS each node may be its own process
+(``omniant.nodes.launch``); callbacks then run on the transport's threads and every node guards its
+state with a lock.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import Counter, OrderedDict
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any, Final
+
+import numpy as np
+
+from omniant.control.pipeline import Controller, ControlOutput
+from omniant.core.errors import OmniantError
+from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud
+from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED, GoalInbox, GoalLimits
+from omniant.nodes.messages import (
+    GROUND_TRUTH_TOPIC,
+    JOINT_STATE,
+    JOINT_STATES_TOPIC,
+    LASER_SCAN,
+    MARKER_ARRAY,
+    ODOMETRY,
+    POINT_CLOUD2,
+    TWIST,
+    cdr,
+    clusters_from_markers,
+    clusters_to_markers,
+    counts_from_joint_state,
+    from_cdr,
+    joint_state_from_counts,
+    laser_scan_from_msg,
+    laser_scan_to_msg,
+    odometry_to_msg,
+    point_cloud_from_msg,
+    point_cloud_to_msg,
+    twist_to_msg,
+    yaw_from_quaternion,
+)
+from omniant.nodes.transport import Transport
+from omniant.robot.kinematics import inverse_kinematics
+from omniant.robot.odometry import Odometry
+from omniant.robot.params import RobotParams
+from omniant.runtime.robot import CloudSource, Motors, ScanSource
+
+__all__ = [
+    "GRAPH_TOPICS",
+    "BaseNode",
+    "GraphController",
+    "LidarNode",
+    "Node",
+    "OdometryNode",
+    "PerceptionNode",
+    "PlannerNode",
+    "RadarNode",
+    "RecorderNode",
+]
+
+GRAPH_TOPICS: Final[dict[str, str]] = {
+    "/scan": LASER_SCAN,
+    "/radar/points": POINT_CLOUD2,
+    JOINT_STATES_TOPIC: JOINT_STATE,
+    "/odom": ODOMETRY,
+    "/clusters": MARKER_ARRAY,
+    "/cmd_vel": TWIST,
+    GOAL_TOPIC: POSE_STAMPED,
+    GROUND_TRUTH_TOPIC: ODOMETRY,
+}
+"""Every topic of the graph and its ROS 2 type (``/ground_truth`` only from a simulator/emulator)."""
+
+_NS: Final = 1_000_000_000
+Handler = Callable[[Any, int], None]
+
+
+class Node:
+    """A named participant of the graph: typed publish and subscribe with counters.
+
+    ``publish(topic, msgtype, msg, stamp_ns)`` serialises and sends; ``subscribe(topic, msgtype,
+    handler)`` decodes every sample and calls ``handler(msg, stamp_ns)``. A sample that does not
+    decode, or whose handler raises an :class:`OmniantError` (or ``ValueError``), is counted in
+    ``rejected[topic]`` and dropped. ``clock()`` gives the node's time in seconds (host time on a
+    robot, simulation time in a simulated graph).
+    """
+
+    def __init__(self, name: str, transport: Transport, clock: Callable[[], float] = time.time) -> None:
+        self.name, self.transport, self.clock = name, transport, clock
+        self.lock = threading.RLock()
+        self.published: Counter[str] = Counter()
+        self.received: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()
+        self._subs: list[Any] = []
+
+    def publish(self, topic: str, msgtype: str, msg: object, stamp_ns: int) -> None:
+        self.transport.publish(topic, msgtype, cdr(msg, msgtype), stamp_ns)
+        self.published[topic] += 1
+
+    def subscribe(self, topic: str, msgtype: str, handler: Handler) -> None:
+        def on_sample(data: bytes, stamp_ns: int) -> None:
+            try:
+                msg = from_cdr(data, msgtype)
+            except Exception:  # any malformed payload is dropped and counted, never raised
+                self.rejected[topic] += 1
+                return
+            self.received[topic] += 1
+            try:
+                handler(msg, stamp_ns)
+            except (OmniantError, ValueError):
+                self.rejected[topic] += 1
+
+        self._subs.append(self.transport.subscribe(topic, msgtype, on_sample))
+
+    def summary(self) -> dict[str, Any]:
+        """Counters as plain data (what a node process prints when it ends)."""
+        return {
+            "node": self.name,
+            "published": dict(self.published),
+            "received": dict(self.received),
+            "rejected": dict(self.rejected),
+        }
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.close()
+        self._subs.clear()
+
+
+def _ns(t: float) -> int:
+    return round(t * 1e9)
+
+
+class LidarNode(Node):
+    """Publishes each new scan of ``source`` on ``/scan``, stamped with the node's clock (ROS
+    convention: host time at reception; the URG's own clock is not synchronised)."""
+
+    def __init__(self, transport: Transport, source: ScanSource | None = None, **kw: Any) -> None:
+        super().__init__("lidar", transport, **kw)
+        self.source = source
+        self.read_errors = 0
+
+    def publish_scan(self, scan: LaserScan, stamp_s: float) -> None:
+        self.publish("/scan", LASER_SCAN, laser_scan_to_msg(replace(scan, stamp=stamp_s)), _ns(stamp_s))
+
+    def spin_once(self) -> bool:
+        """Poll the source once; True if a scan was published. Driver errors are counted."""
+        if self.source is None:
+            return False
+        try:
+            scan = self.source.poll()
+        except OmniantError:
+            self.read_errors += 1
+            return False
+        if scan is None:
+            return False
+        self.publish_scan(scan, self.clock())
+        return True
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "read_errors": self.read_errors}
+
+
+class RadarNode(Node):
+    """Publishes each new RADAR frame of ``source`` on ``/radar/points``, stamped with the clock."""
+
+    def __init__(self, transport: Transport, source: CloudSource | None = None, **kw: Any) -> None:
+        super().__init__("radar", transport, **kw)
+        self.source = source
+        self.read_errors = 0
+
+    def publish_cloud(self, cloud: RadarPointCloud, stamp_s: float) -> None:
+        msg = point_cloud_to_msg(replace(cloud, stamp=stamp_s))
+        self.publish("/radar/points", POINT_CLOUD2, msg, _ns(stamp_s))
+
+    def spin_once(self) -> bool:
+        if self.source is None:
+            return False
+        try:
+            cloud = self.source.poll()
+        except OmniantError:
+            self.read_errors += 1
+            return False
+        if cloud is None:
+            return False
+        self.publish_cloud(cloud, self.clock())
+        return True
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "read_errors": self.read_errors}
+
+
+class BaseNode(Node):
+    """The motors and encoders: ``/cmd_vel`` in (applied at once), ``/joint_states`` out each tick.
+
+    ``tick()`` (once per control period) reads the cumulative counts and publishes them, then
+    stops the motors if the newest command is older than ``cmd_timeout_s`` by the node's clock. A
+    command that is not finite is rejected (counted). The motors are only touched under the node's
+    lock (a serial port is not thread-safe).
+    """
+
+    def __init__(
+        self,
+        transport: Transport,
+        motors: Motors,
+        robot: RobotParams,
+        cmd_timeout_s: float,
+        **kw: Any,
+    ) -> None:
+        super().__init__("base", transport, **kw)
+        self.motors, self.robot, self.cmd_timeout_s = motors, robot, cmd_timeout_s
+        self._cmd_at = -math.inf
+        self.moving = False
+        self.encoder_errors = 0
+        self.motor_errors = 0
+        self.timeout_stops = 0
+        self.subscribe("/cmd_vel", TWIST, self._on_cmd)
+
+    def _on_cmd(self, msg: Any, _stamp_ns: int) -> None:
+        twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
+        if not np.all(np.isfinite(twist)):
+            raise OmniantError(f"/cmd_vel: not finite: {twist}")
+        with self.lock:
+            self._cmd_at = self.clock()
+            try:
+                if np.any(twist != 0.0):
+                    self.motors.set_wheel_speeds(inverse_kinematics(twist, self.robot))
+                    self.moving = True
+                else:
+                    self._stop()
+            except OmniantError:
+                self.motor_errors += 1
+                self._stop()
+
+    def _stop(self) -> None:
+        try:
+            self.motors.stop()
+        except OmniantError:
+            self.motor_errors += 1
+        self.moving = False
+
+    def tick(self) -> IntArray | None:
+        """Read and publish the encoders (None if the read failed: motors stopped), then the
+        command watchdog."""
+        with self.lock:
+            now = self.clock()
+            try:
+                counts = np.asarray(self.motors.read_counts(), dtype=np.int64)
+            except OmniantError:
+                self.encoder_errors += 1
+                self._stop()
+                return None
+        msg = joint_state_from_counts(now, counts, self.robot.encoder_counts_per_rev)
+        self.publish(JOINT_STATES_TOPIC, JOINT_STATE, msg, _ns(now))
+        with self.lock:
+            if self.moving and self.clock() - self._cmd_at > self.cmd_timeout_s:
+                self.timeout_stops += 1
+                self._stop()
+        return counts
+
+    def stop(self) -> None:
+        with self.lock:
+            self._stop()
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            **super().summary(),
+            "encoder_errors": self.encoder_errors,
+            "motor_errors": self.motor_errors,
+            "timeout_stops": self.timeout_stops,
+        }
+
+
+class OdometryNode(Node):
+    """Dead reckoning: ``/joint_states`` in, ``/odom`` out with the same stamp.
+
+    The pose is :class:`omniant.robot.odometry.Odometry` (thesis eq. 10, corrected); the twist is
+    the robot-frame velocity over the last interval of stamps (zero on the first message)."""
+
+    def __init__(self, transport: Transport, robot: RobotParams, start_pose: FloatArray, **kw: Any) -> None:
+        super().__init__("odometry", transport, **kw)
+        self.robot = robot
+        self.odometry = Odometry(robot, np.asarray(start_pose, dtype=np.float64))
+        self._prev: tuple[int, FloatArray] | None = None
+        self.subscribe(JOINT_STATES_TOPIC, JOINT_STATE, self._on_joints)
+
+    def _on_joints(self, msg: Any, stamp_ns: int) -> None:
+        counts = counts_from_joint_state(msg, self.robot.encoder_counts_per_rev)
+        with self.lock:
+            est = np.asarray(self.odometry.update(counts), dtype=np.float64).copy()
+            twist = np.zeros(3)
+            if self._prev is not None and stamp_ns > self._prev[0]:
+                dt = (stamp_ns - self._prev[0]) / _NS
+                d = est - self._prev[1]
+                d[2] = (d[2] + math.pi) % (2.0 * math.pi) - math.pi
+                c, s = math.cos(float(est[2])), math.sin(float(est[2]))
+                twist = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]]) / dt
+            self._prev = (stamp_ns, est)
+        self.publish("/odom", ODOMETRY, odometry_to_msg(stamp_ns / _NS, est, twist), stamp_ns)
+
+
+def _pose(msg: Any) -> FloatArray:
+    p = msg.pose.pose
+    return np.array([p.position.x, p.position.y, yaw_from_quaternion(p.orientation)], dtype=np.float64)
+
+
+class PerceptionNode(Node):
+    """``Controller.observe`` on each ``/odom`` with the newest ``/scan`` and ``/radar/points``;
+    publishes ``/clusters`` with the odometry's stamp, or nothing when a used sensor is stale."""
+
+    def __init__(self, transport: Transport, controller: Controller, stale_after_s: float = 0.3, **kw: Any):
+        super().__init__("perception", transport, **kw)
+        self.controller, self.stale_after_s = controller, stale_after_s
+        self.scan: tuple[int, LaserScan] | None = None
+        self.cloud: tuple[int, RadarPointCloud] | None = None
+        self.stale_cycles = 0
+        self._frames = 0
+        if controller.use_lidar:
+            self.subscribe("/scan", LASER_SCAN, self._on_scan)
+        if controller.use_radar:
+            self.subscribe("/radar/points", POINT_CLOUD2, self._on_cloud)
+        self.subscribe("/odom", ODOMETRY, self._on_odom)
+
+    def _on_scan(self, msg: Any, stamp_ns: int) -> None:
+        scan = laser_scan_from_msg(msg)
+        with self.lock:
+            self.scan = (stamp_ns, scan)
+
+    def _on_cloud(self, msg: Any, stamp_ns: int) -> None:
+        with self.lock:
+            self._frames += 1
+            self.cloud = (stamp_ns, point_cloud_from_msg(msg, frame_number=self._frames))
+
+    def _fresh(self, newest: tuple[int, Any] | None, now_ns: int) -> Any:
+        if newest is None or (now_ns - newest[0]) / _NS > self.stale_after_s:
+            return None
+        return newest[1]
+
+    def _on_odom(self, msg: Any, stamp_ns: int) -> None:
+        est = _pose(msg)
+        with self.lock:
+            scan = self._fresh(self.scan, stamp_ns) if self.controller.use_lidar else None
+            cloud = self._fresh(self.cloud, stamp_ns) if self.controller.use_radar else None
+            c = self.controller
+            stale = (c.use_lidar and scan is None) or (c.use_radar and cloud is None)
+            if stale:  # keep the ego-motion estimate continuous, publish nothing
+                self.controller.observe(est, None, None)
+                self.stale_cycles += 1
+                return
+            clusters = self.controller.observe(est, scan, cloud)
+        self.publish("/clusters", MARKER_ARRAY, clusters_to_markers(clusters, stamp_ns / _NS), stamp_ns)
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "stale_cycles": self.stale_cycles}
+
+
+class PlannerNode(Node):
+    """``Controller.plan`` on each ``/clusters`` at the ``/odom`` pose of the same stamp; publishes
+    ``/cmd_vel`` (zero once the last waypoint is reached: ``done`` is then set). Goals on
+    ``/goal_pose`` are validated by :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints
+    at the next plan."""
+
+    def __init__(
+        self,
+        transport: Transport,
+        controller: Controller,
+        goal_limits: GoalLimits | None = None,
+        **kw: Any,
+    ) -> None:
+        super().__init__("planner", transport, **kw)
+        self.controller = controller
+        self.inbox = GoalInbox(goal_limits or GoalLimits()).subscribe(transport)
+        self._poses: OrderedDict[int, FloatArray] = OrderedDict()
+        self.unmatched = 0
+        self.last_output: ControlOutput | None = None
+        self.done = threading.Event()
+        self.subscribe("/odom", ODOMETRY, self._on_odom)
+        self.subscribe("/clusters", MARKER_ARRAY, self._on_clusters)
+
+    def _on_odom(self, msg: Any, stamp_ns: int) -> None:
+        with self.lock:
+            self._poses[stamp_ns] = _pose(msg)
+            while len(self._poses) > 50:
+                self._poses.popitem(last=False)
+
+    def _on_clusters(self, msg: Any, stamp_ns: int) -> None:
+        clusters = clusters_from_markers(msg)
+        with self.lock:
+            est = self._poses.get(stamp_ns)
+            if est is None:
+                self.unmatched += 1
+                return
+            goal = self.inbox.take()
+            if goal is not None:
+                self.controller.set_waypoints(goal)
+                self.inbox.applied += 1
+                self.inbox.last_goal = (float(goal[0, 0]), float(goal[0, 1]))
+            out = self.controller.plan(est, clusters)
+            self.last_output = out
+        self.publish("/cmd_vel", TWIST, twist_to_msg(out.twist), stamp_ns)
+        if out.done:
+            self.done.set()
+
+    def summary(self) -> dict[str, Any]:
+        out = self.last_output
+        return {
+            **super().summary(),
+            "unmatched_clusters": self.unmatched,
+            "done": self.done.is_set(),
+            "goals": self.inbox.summary(),
+            "pose_estimate": None if out is None else [float(v) for v in out.pose_estimate],
+        }
+
+    def close(self) -> None:
+        self.inbox.close()
+        super().close()
+
+
+class RecorderNode(Node):
+    """Writes every sample of ``topics`` (name → type) to ``recorder`` (an open
+    :class:`omniant.nodes.record.McapRecorder`) as received: raw CDR, stamped with the sample's
+    stamp. Thread-safe."""
+
+    def __init__(self, transport: Transport, recorder: Any, topics: dict[str, str] | None = None) -> None:
+        super().__init__("recorder", transport)
+        self.recorder = recorder
+        for topic, msgtype in (topics or GRAPH_TOPICS).items():
+            self._subs.append(transport.subscribe(topic, msgtype, self._writer(topic, msgtype)))
+
+    def _writer(self, topic: str, msgtype: str) -> Callable[[bytes, int], None]:
+        def on_sample(data: bytes, stamp_ns: int) -> None:
+            with self.lock:
+                self.recorder.write_cdr(topic, msgtype, data, stamp_ns / _NS)
+                self.received[topic] += 1
+
+        return on_sample
+
+
+class _Motors:
+    """The simulator's side of :class:`BaseNode` in a :class:`GraphController`: counts in, speeds out."""
+
+    def __init__(self) -> None:
+        self.counts = np.zeros(3, dtype=np.int64)
+        self.speeds = np.zeros(3)
+
+    def read_counts(self) -> IntArray:
+        return self.counts.copy()
+
+    def set_wheel_speeds(self, omega: Any) -> IntArray:
+        self.speeds = np.asarray(omega, dtype=np.float64).copy()
+        return np.zeros(3, dtype=np.int64)
+
+    def stop(self) -> None:
+        self.speeds = np.zeros(3)
+
+
+class GraphController:
+    """The whole graph over an in-process transport behind ``Controller.step``'s signature.
+
+    ``factory()`` builds a fresh :class:`Controller` (the perception and the planner each get one, as
+    separate processes would). ``step(counts, scan, cloud)`` publishes the scan and frame when new
+    (stamped with the cycle's time, ``k * period_s``), then ticks the base: the odometry, the
+    perception and the planner run inside that tick, and the planner's output is returned. Used to
+    show that the graph drives a simulated trial as the controller does (the sensor data reach the
+    perception as float32, as in every ROS message).
+    """
+
+    def __init__(self, factory: Callable[[], Controller], transport: Transport, period_s: float) -> None:
+        self._t = 0.0
+        clock = self._clock
+        first = factory()
+        self.sensors, self.use_lidar, self.use_radar = first.sensors, first.use_lidar, first.use_radar
+        robot = first.params.robot
+        self.motors = _Motors()
+        self.period_s = period_s
+        self.lidar = LidarNode(transport, clock=clock)
+        self.radar = RadarNode(transport, clock=clock)
+        self.odometry = OdometryNode(transport, robot, first.odometry.pose, clock=clock)
+        self.perception = PerceptionNode(transport, factory(), clock=clock)
+        self.planner = PlannerNode(transport, first, clock=clock)
+        self.base = BaseNode(transport, self.motors, robot, cmd_timeout_s=2.0 * period_s, clock=clock)
+        self._last: tuple[object, object] = (None, None)
+        self._k = 0
+
+    def _clock(self) -> float:
+        return self._t
+
+    @property
+    def done(self) -> bool:
+        return self.planner.done.is_set()
+
+    @property
+    def follower(self) -> Any:
+        return self.planner.controller.follower
+
+    @property
+    def avoidance(self) -> Any:
+        return self.planner.controller.avoidance
+
+    def step(
+        self, counts: IntArray, scan: LaserScan | None = None, cloud: RadarPointCloud | None = None
+    ) -> ControlOutput:
+        self._t = self._k * self.period_s
+        self._k += 1
+        if scan is not None and scan is not self._last[0]:
+            self.lidar.publish_scan(scan, self._t)
+        if cloud is not None and cloud is not self._last[1]:
+            self.radar.publish_cloud(cloud, self._t)
+        self._last = (scan, cloud)
+        self.motors.counts = np.asarray(counts, dtype=np.int64).copy()
+        self.base.tick()
+        out = self.planner.last_output
+        if out is None:
+            raise OmniantError("graph: the planner produced no command this cycle (stale sensors?)")
+        return out

@@ -1,0 +1,425 @@
+"""``omniant launch``: the node graph as separate processes on one transport.
+
+The launcher opens the transport's meeting point (for Zenoh a router on ``tcp/127.0.0.1:7447``, the
+endpoint of ROS 2's ``rmw_zenohd``; if one is already listening there, it joins it), then starts one
+process per node of :mod:`omniant.nodes.graph` (``python -m omniant node NAME SPEC.json``): with
+``--emulate`` first the ``emulator`` (the course's world and plant behind pty device emulators,
+publishing ``/ground_truth``), then ``lidar`` and/or ``radar`` (the real drivers on their ports),
+``base`` (the MD25 driver), ``odometry``, ``perception`` and ``planner``. The run ends when
+
+- the planner process exits 0: the last waypoint is reached (exit code 0), or
+- any node process exits otherwise, e.g. the emulator on a collision (exit 1), or
+- the timeout passes or Ctrl-C (exit 1 / 130);
+
+then every node gets SIGTERM (the base stops the motors before it exits) and prints its counters
+as one JSON line, which the launcher collects into its summary. ``--record FILE.mcap`` records every
+topic of the graph from the launcher's own session.
+
+A node process (:func:`run_node`) reads its spec (transport, configuration, sensor set, waypoints,
+ports), builds its node and serves it until SIGTERM/SIGINT or, for the planner, the goal.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from omniant.core.config import apply_overrides, to_dict
+from omniant.core.errors import OmniantError
+from omniant.nodes.transport import Transport, open_transport
+
+__all__ = ["SUMMARY_PREFIX", "LaunchResult", "launch", "node_names", "run_node"]
+
+SUMMARY_PREFIX: Final = "omniant-node-summary "
+"""Prefix of the JSON line a node process prints on stdout when it ends."""
+PORTS_PREFIX: Final = "omniant-emulator-ports "
+"""Prefix of the JSON line the emulator prints once its ptys are ready."""
+EXIT_COLLISION: Final = 3
+_STOP = threading.Event()
+
+
+class LaunchError(OmniantError):
+    """The graph cannot be started or a node spec is wrong; the text names the node and the reason."""
+
+
+def node_names(sensors: str, emulate: bool) -> list[str]:
+    """The node processes of a launch, in start order."""
+    names = ["emulator"] if emulate else []
+    if sensors in ("lidar", "fusion"):
+        names.append("lidar")
+    if sensors in ("radar", "fusion"):
+        names.append("radar")
+    return [*names, "base", "odometry", "perception", "planner"]
+
+
+# ---------------------------------------------------------------------------------------------- nodes
+
+
+def _config(spec: Mapping[str, Any]) -> Any:
+    from omniant.trials.config import TrialConfig
+
+    return apply_overrides(TrialConfig(), spec["config"], "launch spec config:")
+
+
+def _transport(spec: Mapping[str, Any], name: str) -> Transport:
+    t = spec["transport"]
+    options = dict(t.get("options", {}))
+    if t["name"] == "zenoh" and t.get("node_names", False):
+        options["node_name"] = f"omniant_{name}"
+    return open_transport(t["name"], **options)
+
+
+def _on_signal(_signum: int, _frame: object) -> None:
+    _STOP.set()
+
+
+def _serve(period_s: float, tick: Any) -> None:
+    next_t = time.monotonic()
+    while not _STOP.is_set():
+        tick()
+        next_t += period_s
+        now = time.monotonic()
+        if now > next_t:
+            next_t = now
+        _STOP.wait(max(0.0, next_t - now))
+
+
+def _controller(spec: Mapping[str, Any], config: Any) -> Any:
+    from omniant.trials.runner import build_controller
+
+    return build_controller(
+        config,
+        spec["sensors"],
+        np.asarray(spec["waypoints"], dtype=np.float64),
+        float(spec["goal_tolerance_m"]),
+        np.asarray(spec["start_pose"], dtype=np.float64),
+    )
+
+
+def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) -> tuple[dict[str, Any], int]:
+    from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, odometry_to_msg
+    from omniant.runtime.emulate import EmulatedRobot
+    from omniant.sim.course import load_course
+
+    course = load_course(spec["course"])
+    code = 0
+    with EmulatedRobot(course, config, moving=bool(spec["moving"]), seed=int(spec["seed"])) as emu:
+        ports = {
+            "lidar": emu.urg.port_name,
+            "radar_cli": emu.radar.cli_path,
+            "radar_data": emu.radar.data_path,
+            "md25": [emu.base.board_a.port, emu.base.board_b.port],
+        }
+        print(PORTS_PREFIX + json.dumps(ports), flush=True)
+
+        def tick() -> None:
+            nonlocal code
+            with emu.lock:
+                pose, twist_w = emu.plant.pose.copy(), emu.plant.twist_world.copy()
+            c, s = np.cos(pose[2]), np.sin(pose[2])
+            twist = np.array([c * twist_w[0] + s * twist_w[1], -s * twist_w[0] + c * twist_w[1], twist_w[2]])
+            now = time.time()
+            msg = odometry_to_msg(now, pose, twist, frame_id="world")
+            transport.publish(GROUND_TRUTH_TOPIC, ODOMETRY, cdr(msg, ODOMETRY), round(now * 1e9))
+            if emu.error is not None or emu.collided:
+                code = EXIT_COLLISION if emu.collided else 1
+                _STOP.set()
+
+        _serve(0.1, tick)
+        with emu.lock:
+            pose = emu.plant.pose.copy()
+    summary = {
+        "node": "emulator",
+        "min_distance_m": emu.min_distance_m,
+        "collided": emu.collided,
+        "collision_time_s": emu.collision_time_s,
+        "final_pose": [float(v) for v in pose],
+        "error": None if emu.error is None else repr(emu.error),
+    }
+    return summary, code
+
+
+def _build(
+    name: str, spec: Mapping[str, Any], config: Any, transport: Transport
+) -> tuple[Any, Any, list[Any]]:
+    """The node, its periodic tick (or None) and its closers."""
+    from omniant.nodes import graph
+    from omniant.nodes.goal import GoalLimits
+    from omniant.runtime import devices
+    from omniant.trials.runner import control_period
+
+    dev = spec.get("devices", {})
+    period = control_period(config, spec["sensors"])
+    if name == "lidar":
+        stream, closers = devices.open_lidar(dev["lidar"])
+        lidar = graph.LidarNode(transport, stream)
+        return lidar, (0.01, lidar.spin_once), closers
+    if name == "radar":
+        from omniant.drivers.awr1642 import read_cfg
+        from omniant.runtime.devices import MINIMAL_CFG
+
+        cfg = dev.get("radar_cfg")
+        lines = read_cfg(Path(cfg)) if cfg else read_cfg(MINIMAL_CFG)
+        source, closers = devices.open_radar(dev["radar_cli"], dev["radar_data"], lines, cfg or "minimal cfg")
+        radar = graph.RadarNode(transport, source)
+        return radar, (0.01, radar.spin_once), closers
+    if name == "base":
+        md25 = dev["md25"]
+        motors, closers = devices.open_motors(md25 if isinstance(md25, int) else tuple(md25), config)
+        base = graph.BaseNode(transport, motors, config.robot, cmd_timeout_s=2.0 * period)
+        return base, (period, base.tick), [*closers, base.stop]
+    if name == "odometry":
+        start = np.asarray(spec["start_pose"], dtype=np.float64)
+        return graph.OdometryNode(transport, config.robot, start), None, []
+    if name == "perception":
+        return graph.PerceptionNode(transport, _controller(spec, config)), None, []
+    if name == "planner":
+        limits = GoalLimits(float(spec.get("goal_bound_m", 100.0)))
+        return graph.PlannerNode(transport, _controller(spec, config), limits), None, []
+    raise LaunchError(f"node {name!r}: unknown; known: {', '.join(node_names('fusion', True))}")
+
+
+def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
+    """Serve node ``name`` of the spec at ``spec_path`` until SIGTERM/SIGINT (or the goal, for the
+    planner); prints its counters as one JSON line and returns the process exit code."""
+    try:
+        spec = json.loads(Path(spec_path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise LaunchError(f"node {name}: cannot read the spec {spec_path}: {exc}") from None
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+    config = _config(spec)
+    transport = _transport(spec, name)
+    code = 0
+    try:
+        if name == "emulator":
+            summary, code = _run_emulator(spec, config, transport)
+        else:
+            node, tick, closers = _build(name, spec, config, transport)
+            try:
+                if tick is not None:
+                    _serve(tick[0], tick[1])
+                elif name == "planner":
+                    while not _STOP.is_set() and not node.done.wait(0.05):
+                        pass
+                    if node.done.is_set():
+                        time.sleep(0.3)  # let the final zero /cmd_vel reach the base
+                else:
+                    _STOP.wait()
+                summary = node.summary()
+            finally:
+                node.close()
+                for close in reversed(closers):
+                    with contextlib.suppress(Exception):
+                        close()
+    finally:
+        transport.close()
+    print(SUMMARY_PREFIX + json.dumps(summary), flush=True)
+    return code
+
+
+# ---------------------------------------------------------------------------------------------- launcher
+
+
+@dataclass
+class LaunchResult:
+    """How a launch ended: ``reason`` goal | timeout | failed | interrupted, node summaries by name."""
+
+    reason: str
+    time_s: float
+    message: str = ""
+    summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+
+    @property
+    def reached(self) -> bool:
+        return self.reason == "goal"
+
+
+def _read_lines(proc: subprocess.Popen[str], sink: list[str], ports: list[dict[str, Any]]) -> None:
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        sink.append(line.rstrip("\n"))
+        if line.startswith(PORTS_PREFIX):
+            ports.append(json.loads(line[len(PORTS_PREFIX) :]))
+
+
+@dataclass
+class _Proc:
+    name: str
+    popen: subprocess.Popen[str]
+    lines: list[str]
+    ports: list[dict[str, Any]]
+    reader: threading.Thread
+    stderr_path: Path
+
+    def summary(self) -> dict[str, Any] | None:
+        for line in reversed(self.lines):
+            if line.startswith(SUMMARY_PREFIX):
+                parsed: dict[str, Any] = json.loads(line[len(SUMMARY_PREFIX) :])
+                return parsed
+        return None
+
+    def last_error(self) -> str:
+        try:
+            text = self.stderr_path.read_text().strip().splitlines()
+        except OSError:
+            return ""
+        return text[-1] if text else ""
+
+
+def _spawn(name: str, spec_path: Path, workdir: Path) -> _Proc:
+    err = workdir / f"{name}.stderr"
+    popen = subprocess.Popen(
+        [sys.executable, "-m", "omniant", "node", name, str(spec_path)],
+        stdout=subprocess.PIPE,
+        stderr=err.open("w"),
+        text=True,
+        start_new_session=True,  # Ctrl-C in the shell reaches the launcher only; it stops the nodes
+    )
+    lines: list[str] = []
+    ports: list[dict[str, Any]] = []
+    reader = threading.Thread(target=_read_lines, args=(popen, lines, ports), daemon=True)
+    reader.start()
+    return _Proc(name, popen, lines, ports, reader, err)
+
+
+def _stop_all(procs: Sequence[_Proc], grace_s: float = 5.0) -> None:
+    for p in reversed(procs):  # the planner first, the emulator last
+        if p.popen.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.popen.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.popen.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.popen.kill()
+            p.popen.wait()
+        p.reader.join(timeout=2.0)
+
+
+def launch(
+    *,
+    spec: dict[str, Any],
+    emulate: bool,
+    timeout_s: float,
+    record: Any = None,
+    transport: Transport | None = None,
+    on_status: Any = None,
+) -> LaunchResult:
+    """Start the graph of ``spec`` (see :func:`run_node`) as processes and supervise it.
+
+    ``transport``: the launcher's own session (the meeting point the nodes join; also where
+    ``record``, an open :class:`omniant.nodes.record.McapRecorder`, takes every topic from).
+    ``on_status(text)`` is called with progress lines."""
+    from omniant.nodes.graph import RecorderNode
+
+    say = on_status or (lambda _text: None)
+    recorder = RecorderNode(transport, record) if record is not None and transport is not None else None
+    names = node_names(spec["sensors"], emulate)
+    procs: list[_Proc] = []
+    t0 = time.monotonic()
+    result = LaunchResult("failed", 0.0)
+    with tempfile.TemporaryDirectory(prefix="omniant-launch-") as tmp:
+        work = Path(tmp)
+        spec_path = work / "spec.json"
+        try:
+            if emulate:
+                spec_path.write_text(json.dumps(spec))
+                emu = _spawn("emulator", spec_path, work)
+                procs.append(emu)
+                deadline = time.monotonic() + 30.0
+                while not emu.ports and emu.popen.poll() is None and time.monotonic() < deadline:
+                    time.sleep(0.02)
+                if not emu.ports:
+                    raise LaunchError(f"emulator: no ports within 30 s ({emu.last_error() or 'no output'})")
+                spec = {**spec, "devices": {**emu.ports[0], **spec.get("devices", {})}}
+                say(f"emulator ready: {emu.ports[0]}")
+            spec_path.write_text(json.dumps(spec))
+            for name in names:
+                if name != "emulator":
+                    procs.append(_spawn(name, spec_path, work))
+            say("started " + ", ".join(f"{p.name} (pid {p.popen.pid})" for p in procs))
+            planner = procs[-1]
+            while True:
+                if planner.popen.poll() == 0:
+                    result = LaunchResult("goal", time.monotonic() - t0)
+                    break
+                failed = [p for p in procs if p.popen.poll() is not None]
+                if failed:
+                    p = failed[0]
+                    code = p.popen.returncode
+                    why = "collision (ground truth)" if code == EXIT_COLLISION else p.last_error()
+                    result = LaunchResult(
+                        "failed", time.monotonic() - t0, f"{p.name} exited {p.popen.returncode}: {why}"
+                    )
+                    break
+                if time.monotonic() - t0 > timeout_s:
+                    why = f"no goal within {timeout_s:.0f} s"
+                    result = LaunchResult("timeout", time.monotonic() - t0, why)
+                    break
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            result = LaunchResult("interrupted", time.monotonic() - t0, "interrupted (Ctrl-C)")
+        finally:
+            _stop_all(procs)
+            if recorder is not None:
+                recorder.close()
+        for p in procs:
+            summary = p.summary()
+            if summary is not None:
+                result.summaries[p.name] = summary
+            result.exit_codes[p.name] = p.popen.returncode
+    if recorder is not None:
+        result.summaries["recorder"] = recorder.summary()
+    return result
+
+
+def make_spec(
+    *,
+    transport_name: str,
+    transport_options: Mapping[str, Any],
+    config: Any,
+    sensors: str,
+    waypoints: Any,
+    goal_tolerance_m: float,
+    start_pose: Any,
+    course: str | None = None,
+    moving: bool = False,
+    seed: int = 0,
+    devices: Mapping[str, Any] | None = None,
+    goal_bound_m: float = 100.0,
+    node_names_option: bool = False,
+) -> dict[str, Any]:
+    """The JSON spec every node process of a launch reads."""
+    return {
+        "transport": {
+            "name": transport_name,
+            "options": dict(transport_options),
+            "node_names": node_names_option,
+        },
+        "config": to_dict(config),
+        "sensors": sensors,
+        "waypoints": np.asarray(waypoints, dtype=np.float64).reshape(-1, 2).tolist(),
+        "goal_tolerance_m": float(goal_tolerance_m),
+        "start_pose": [float(v) for v in np.asarray(start_pose, dtype=np.float64).reshape(3)],
+        "course": course,
+        "moving": moving,
+        "seed": seed,
+        "devices": dict(devices or {}),
+        "goal_bound_m": goal_bound_m,
+    }
