@@ -389,6 +389,8 @@ def test_cluster_markers() -> None:
     assert (cyl.scale.x, cyl.scale.y, cyl.scale.z) == (0.4, 0.4, 0.3)
     assert cyl.header.frame_id == "base_link"
     arrow = arr.markers[3]
-    assert [(p.x, p.y) for p in arrow.points] == [(2.0, -0.25), (1.7, -0.15)]
+    # posed at the centroid, points in the marker's frame: the velocity comes back exactly
+    assert (arrow.pose.position.x, arrow.pose.position.y) == (2.0, -0.25)
+    assert [(p.x, p.y) for p in arrow.points] == [(0.0, 0.0), (-0.3, 0.1)]
     no_arrows = clusters_to_markers(_clusters(), 2.0, velocity_arrows=False)
     assert len(no_arrows.markers) == 4

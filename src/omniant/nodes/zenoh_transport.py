@@ -14,19 +14,55 @@ From ros2/rmw_zenoh ``rmw_zenoh_cpp/src/detail/`` (summarised in the project's R
 - rmw_zenoh nodes are peers connecting to a router at ``tcp/localhost:7447`` with multicast scouting off.
 
 Sessions here have multicast scouting off and listen and connect only on loopback endpoints unless
-``allow_remote=True``. Not built (assumption: not needed to exchange data): liveliness tokens for ROS
-graph discovery (``@ros2_lv/…``), so ``ros2 topic list`` does not show our topics, though a ROS 2
-subscriber on the same key receives the samples.
+``allow_remote=True``.
+
+ROS graph discovery (``ros2 node list``, ``ros2 topic list``) by liveliness tokens, as rmw_zenoh does it:
+
+- layout ``@ros2_lv/<domain>/<zid>/<nid>/<id>/<kind>/<enclave>/<namespace>/<node>`` for a node (kind
+  ``NN``), plus ``/<topic>/<DDS type>/<type hash>/<qos>`` for an endpoint (``MP`` publisher, ``MS``
+  subscription, ``SS``/``SC`` service server/client); ``/`` inside every field written as ``%``, so the
+  unset namespace ``/`` is ``%`` and ``/radar/points`` is ``%radar%points`` (``liveliness_utils.cpp``:
+  ``KeyexprIndex``, ``Entity::Entity``, ``mangle_name``; examples in ``docs/design.md``, Graph Cache);
+- an unset enclave is written ``%`` (``docs/design.md``: "just ``%`` if not set"; rcl's default enclave
+  is ``/``, which mangles to ``%``); ``enclave=""`` here means unset;
+- ``nid`` is the node's id and ``id`` the entity's, both from one per-session counter starting at 0
+  (``rmw_context_impl_s.cpp``: ``next_entity_id_(0)``, ``get_next_entity_id``); a node token has
+  ``id == nid`` (``liveliness_utils.hpp``, ``rmw_node_data.cpp``); so our node is ``0/0`` and its
+  endpoints ``0/1``, ``0/2``, … in declaration order;
+- QoS text ``<reliability>:<durability>:<history>,<depth>:<deadline s>,<ns>:<lifespan s>,<ns>:
+  <liveliness>,<lease s>,<ns>`` with rmw's enum numbers (``rmw/types.h``: reliable 1, best effort 2;
+  transient local 1, volatile 2; keep-last 1, keep-all 2), each field left empty when it equals
+  rmw_zenoh's default: reliable, volatile, keep-last, depth 42, infinite deadline, lifespan and lease,
+  automatic liveliness (``liveliness_utils.cpp`` ``qos_to_keyexpr`` / ``keyexpr_to_qos``; defaults from
+  ``qos.cpp``); so ROS' default profile (depth 10) is ``::,10:,:,:,,`` and sensor data ``2::,5:,:,:,,``;
+  the separators ``:`` and ``,`` are that file's ``QOS_DELIMITER`` and ``QOS_COMPONENT_DELIMITER``;
+- a node's tokens are undeclared when it goes away (``rmw_node_data.cpp`` ``NodeData::shutdown``); a
+  reader queries ``@ros2_lv/<domain>/**`` with a liveliness get, then follows a liveliness subscriber
+  (``rmw_context_impl_s.cpp``); node names starting with ``_`` are hidden from listings (ros2cli
+  ``ros2node`` ``HIDDEN_NODE_PREFIX``).
+
+The tests rebuild ``docs/design.md``'s listener and talker tokens byte for byte (zid, ids and QoS as
+given there; the type hash from our Jazzy type store matches theirs).
+
+Assumptions (not confirmed on a ROS 2 machine): ``<zid>`` is ``str(session.zid())``; rmw_zenoh writes
+``zenoh::Id::to_string()``, which we take to be the same zenoh text (lowercase hex, no leading zeros).
+rmw_zenoh's publisher GID is XXH3-128 of the token; ours (``gid_for``) is BLAKE2b-128 of zid and key
+(readers only store it). A real ROS node's endpoint ids jump (rclcpp's parameter services take some);
+ours are consecutive. A ``transient_local`` QoS is advertised in the token, but no publication cache
+is kept for late readers.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
+import math
 import re
 import struct
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from typing import Any, Final
 
 import zenoh
@@ -34,21 +70,34 @@ import zenoh
 from omniant.nodes.messages import TYPESTORE
 from omniant.nodes.transport import (
     Callback,
+    QosProfile,
     Subscription,
     TransportError,
     check_msgtype,
     check_stamp,
     check_topic,
+    qos_for,
 )
 
 __all__ = [
     "ATTACHMENT_SIZE",
     "DEFAULT_CONNECT",
+    "ENTITY_KINDS",
+    "GraphEntity",
+    "RosGraph",
     "ZenohTransport",
     "attachment",
+    "check_namespace",
+    "check_node_name",
     "dds_type_name",
+    "format_graph",
+    "graph",
     "key_expr",
+    "liveliness_token",
     "parse_attachment",
+    "parse_liveliness_token",
+    "parse_qos",
+    "qos_text",
     "type_hash",
 ]
 
@@ -102,6 +151,240 @@ def parse_attachment(data: bytes) -> tuple[int, int, bytes]:
     return int(seq), int(stamp), bytes(gid)
 
 
+# --- ROS graph: liveliness tokens (rmw_zenoh liveliness_utils.cpp) ---------------------------------
+
+ADMIN_SPACE: Final = "@ros2_lv"
+ENTITY_KINDS: Final = ("NN", "MP", "MS", "SS", "SC")
+"""Node, message publisher, message subscription, service server, service client."""
+_NAME_RE: Final = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# rmw/types.h enum numbers; the sets keyexpr_to_qos accepts when parsing
+_RELIABILITY: Final = {"system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3}
+_DURABILITY: Final = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3}
+_HISTORY: Final = {"system_default": 0, "keep_last": 1, "keep_all": 2, "unknown": 3}
+_LIVELINESS_CODES: Final = frozenset({"0", "1", "3", "4", "5"})
+_DEFAULT_DEPTH: Final = 42
+"""rmw_zenoh's default history depth (``qos.cpp`` ``RMW_ZENOH_DEFAULT_HISTORY_DEPTH``)."""
+_SECTIONS: Final = (("MP", "Publishers"), ("MS", "Subscribers"), ("SS", "Services"), ("SC", "Clients"))
+_QOS_TAIL: Final = ":,:,:,,"
+"""Deadline, lifespan and liveliness all at rmw_zenoh's defaults (infinite, automatic)."""
+
+
+def check_node_name(name: str) -> str:
+    """``name`` if it is a ROS 2 node name (``[A-Za-z_][A-Za-z0-9_]*``), else TransportError."""
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise TransportError(f"node name {name!r}: need letters, digits and '_', not starting with a digit")
+    return name
+
+
+def check_namespace(namespace: str, what: str = "namespace") -> str:
+    """``namespace`` if it is an absolute ROS 2 namespace (``/`` or ``/a/b``), else TransportError."""
+    ok = isinstance(namespace, str) and namespace.startswith("/")
+    if ok and namespace != "/":
+        ok = all(_NAME_RE.match(part) for part in namespace[1:].split("/"))
+    if not ok:
+        raise TransportError(f"{what} {namespace!r}: need an absolute ROS 2 name such as '/' or '/robot1'")
+    return namespace
+
+
+def _mangle(name: str) -> str:
+    return name.replace("/", "%")
+
+
+def _demangle(chunk: str) -> str:
+    return chunk.replace("%", "/")
+
+
+def qos_text(qos: QosProfile) -> str:
+    """rmw_zenoh's QoS field of a token: fields at rmw_zenoh's defaults (reliable, volatile, keep-last,
+    depth 42) left empty, e.g. ``::,10:,:,:,,`` (ROS default) and ``2::,5:,:,:,,`` (sensor data).
+
+    History is always keep-last; depth 0 (rmw's "system default") is written as rmw_zenoh's 42, as its
+    ``QoS::best_available_qos`` replaces it before the token is made.
+    """
+    if qos.reliability not in ("reliable", "best_effort"):
+        raise TransportError(f"QoS reliability {qos.reliability!r}: need 'reliable' or 'best_effort'")
+    if qos.durability not in ("volatile", "transient_local"):
+        raise TransportError(f"QoS durability {qos.durability!r}: need 'volatile' or 'transient_local'")
+    if isinstance(qos.depth, bool) or not isinstance(qos.depth, int) or qos.depth < 0:
+        raise TransportError(f"QoS depth {qos.depth!r}: need an integer >= 0")
+    rel = "" if qos.reliability == "reliable" else str(_RELIABILITY[qos.reliability])
+    dur = "" if qos.durability == "volatile" else str(_DURABILITY[qos.durability])
+    depth = "" if qos.depth in (0, _DEFAULT_DEPTH) else str(qos.depth)
+    return f"{rel}:{dur}:,{depth}{_QOS_TAIL}"
+
+
+def _code(text: str, table: dict[str, int], default: str, what: str) -> str:
+    if text == "":
+        return default
+    for name, number in table.items():
+        if text == str(number):
+            return name
+    raise TransportError(f"QoS {what} {text!r}: need one of {sorted(map(str, table.values()))} or empty")
+
+
+def _number(text: str, what: str) -> int | None:
+    if text == "":
+        return None
+    if not text.isascii() or not text.isdigit():
+        raise TransportError(f"QoS {what} {text!r}: need a non-negative integer or empty")
+    return int(text)
+
+
+def parse_qos(text: str) -> QosProfile:
+    """The :class:`QosProfile` of a token's QoS field (``keyexpr_to_qos``); TransportError if malformed.
+
+    Accepts what rmw_zenoh accepts: at least 6 ``:`` groups, the history, deadline and lifespan groups
+    with at least 2 ``,`` fields and liveliness with 3, enum numbers from its tables, empty = default.
+    Deadline, lifespan and liveliness are checked but not kept. A keep-all history reads as depth 0
+    (``QosProfile`` has no history field).
+    """
+    parts = str(text).split(":")
+    if len(parts) < 6:
+        raise TransportError(f"QoS {text!r}: need 6 ':' groups, '<rel>:<dur>:<hist>,<depth>:<s>,<ns>:…'")
+    hist, deadline, lifespan, live = (p.split(",") for p in parts[2:6])
+    if min(len(hist), len(deadline), len(lifespan)) < 2 or len(live) < 3:
+        raise TransportError(f"QoS {text!r}: history, deadline, lifespan need 2 ',' fields, liveliness 3")
+    reliability = _code(parts[0], _RELIABILITY, "reliable", "reliability")
+    durability = _code(parts[1], _DURABILITY, "volatile", "durability")
+    history = _code(hist[0], _HISTORY, "keep_last", "history")
+    depth = _number(hist[1], "depth")
+    for value in (*deadline[:2], *lifespan[:2], *live[1:3]):
+        _number(value, "duration (deadline, lifespan or lease)")
+    if live[0] not in _LIVELINESS_CODES | {""}:
+        raise TransportError(f"QoS liveliness {live[0]!r}: need one of {sorted(_LIVELINESS_CODES)} or empty")
+    depth = _DEFAULT_DEPTH if depth is None else depth
+    return QosProfile(reliability, durability, 0 if history == "keep_all" else depth)
+
+
+def liveliness_token(
+    kind: str,
+    *,
+    domain_id: int,
+    zid: str,
+    nid: int,
+    eid: int,
+    node: str,
+    namespace: str = "/",
+    enclave: str = "",
+    topic: str | None = None,
+    msgtype: str | None = None,
+    qos: QosProfile | None = None,
+) -> str:
+    """The liveliness key of one entity (layout in the module docstring; ``topic``, ``msgtype`` and
+    ``qos`` for every kind but ``NN``). ``enclave=""`` (unset) is written as ``%``."""
+    if kind not in ENTITY_KINDS:
+        raise TransportError(f"entity kind {kind!r}: need one of {list(ENTITY_KINDS)}")
+    check_node_name(node)
+    check_namespace(namespace)
+    if enclave != "":
+        check_namespace(enclave, "enclave")
+    head = f"{ADMIN_SPACE}/{domain_id}/{zid}/{nid}/{eid}/{kind}/{_mangle(enclave or '/')}"
+    key = f"{head}/{_mangle(namespace)}/{node}"
+    if kind == "NN":
+        if topic is not None or msgtype is not None or qos is not None:
+            raise TransportError("node token: takes no topic, message type or QoS")
+        return key
+    if topic is None or msgtype is None or qos is None:
+        raise TransportError(f"{kind} token: needs topic, message type and QoS")
+    check_topic(topic)
+    return f"{key}/{_mangle(topic)}/{dds_type_name(msgtype)}/{type_hash(msgtype)}/{qos_text(qos)}"
+
+
+@dataclass(frozen=True, slots=True)
+class GraphEntity:
+    """One ROS graph entity read from a liveliness token (``Entity::make(keyexpr)``).
+
+    ``kind`` one of :data:`ENTITY_KINDS`; ``zid``, ``nid``, ``eid`` as written; ``enclave``,
+    ``namespace``, ``topic`` demangled (``%`` → ``/``); endpoint fields are None for a node.
+    """
+
+    kind: str
+    domain_id: int
+    zid: str
+    nid: str
+    eid: str
+    enclave: str
+    namespace: str
+    node: str
+    topic: str | None = None
+    dds_type: str | None = None
+    type_hash: str | None = None
+    qos: QosProfile | None = None
+
+    @property
+    def node_fqn(self) -> str:
+        """Fully qualified node name, as ``ros2 node list`` prints it (``/node``, ``/ns/node``)."""
+        return f"{self.namespace.rstrip('/')}/{self.node}"
+
+    @property
+    def msgtype(self) -> str | None:
+        """``pkg/msg/Name`` of ``pkg::msg::dds_::Name_`` (as graph_cache.cpp reports it), else as written."""
+        if self.dds_type is None:
+            return None
+        m = re.fullmatch(r"([^:]+)::([^:]+)::dds_::(.+)_", self.dds_type)
+        return f"{m[1]}/{m[2]}/{m[3]}" if m else self.dds_type
+
+
+def parse_liveliness_token(key: str) -> GraphEntity:
+    """The :class:`GraphEntity` of liveliness key ``key``; TransportError naming the key if malformed.
+
+    Rejects what rmw_zenoh's parser rejects (``Entity::make(keyexpr)``: fewer than 9 fields, or 13 for
+    an endpoint, an empty field, another admin space or kind, a bad QoS), and also a domain that is not
+    an integer and a namespace or topic that is not absolute. Extra fields are ignored, as upstream.
+    """
+    parts = str(key).split("/")
+    try:
+        if parts[0] != ADMIN_SPACE:
+            raise TransportError(f"not under {ADMIN_SPACE!r}")
+        if len(parts) < 9 or "" in parts:
+            raise TransportError(f"need at least 9 non-empty '/' fields, got {len(parts)}")
+        kind = parts[5]
+        if kind not in ENTITY_KINDS:
+            raise TransportError(f"entity kind {kind!r}: need one of {list(ENTITY_KINDS)}")
+        if kind != "NN" and len(parts) < 13:
+            raise TransportError(f"a {kind} token needs 13 '/' fields, got {len(parts)}")
+        if not parts[1].isascii() or not parts[1].isdigit():
+            raise TransportError(f"domain {parts[1]!r}: need an integer")
+        enclave, namespace = _demangle(parts[6]), _demangle(parts[7])
+        if not namespace.startswith("/"):
+            raise TransportError(f"namespace {parts[7]!r}: need a mangled absolute name ('%', '%ns')")
+        head = (kind, int(parts[1]), parts[2], parts[3], parts[4], enclave, namespace, _demangle(parts[8]))
+        if kind == "NN":
+            return GraphEntity(*head)
+        topic = _demangle(parts[9])
+        if not topic.startswith("/"):
+            raise TransportError(f"topic {parts[9]!r}: need a mangled absolute name ('%scan')")
+        return GraphEntity(*head, topic, _demangle(parts[10]), _demangle(parts[11]), parse_qos(parts[12]))
+    except TransportError as exc:
+        raise TransportError(f"liveliness token {key!r}: {exc}") from None
+
+
+@dataclass(frozen=True, slots=True)
+class RosGraph:
+    """What a liveliness query saw: the entities (sorted, duplicates dropped) and the tokens rejected
+    as malformed, one message each (skipped, not fatal)."""
+
+    entities: tuple[GraphEntity, ...]
+    rejected: tuple[str, ...] = ()
+
+    def nodes(self, include_hidden: bool = False) -> list[str]:
+        """Sorted fully qualified node names (``ros2 node list``; names starting with ``_`` are hidden
+        unless ``include_hidden``, as ros2node's ``HIDDEN_NODE_PREFIX``)."""
+        return sorted(
+            {e.node_fqn for e in self.entities if e.kind == "NN" and (include_hidden or e.node[:1] != "_")}
+        )
+
+    def topics(self, include_hidden: bool = False) -> list[tuple[str, list[str]]]:
+        """Sorted ``(topic, [msgtype, ...])`` of every publisher and subscription (``ros2 topic list -t``;
+        a topic with a name part starting with ``_`` is hidden unless ``include_hidden``)."""
+        out: dict[str, set[str]] = {}
+        for e in self.entities:
+            hidden = e.topic is not None and any(p.startswith("_") for p in e.topic.split("/"))
+            if e.kind in ("MP", "MS") and e.topic is not None and (include_hidden or not hidden):
+                out.setdefault(e.topic, set()).add(e.msgtype or "?")
+        return [(t, sorted(types)) for t, types in sorted(out.items())]
+
+
 def _check_endpoints(kind: str, endpoints: Sequence[str], allow_remote: bool) -> list[str]:
     if isinstance(endpoints, str):
         raise TransportError(f"zenoh {kind}: give a sequence of endpoints, not the string {endpoints!r}")
@@ -126,18 +409,22 @@ def session_config(mode: str, connect: Sequence[str], listen: Sequence[str]) -> 
 
 
 class _ZenohSubscription:
-    def __init__(self, subscriber: Any) -> None:
+    def __init__(self, subscriber: Any, token: Any, on_close: Callable[[], None]) -> None:
         self._subscriber = subscriber
+        self._token = token
+        self._on_close = on_close
         self._open = True
 
     def close(self) -> None:
         if self._open:
             self._open = False
+            self._token.undeclare()
             self._subscriber.undeclare()
+            self._on_close()
 
 
 class ZenohTransport:
-    """Publish and subscribe over a zenoh session with rmw_zenoh's keys and attachments.
+    """Publish and subscribe over a zenoh session with rmw_zenoh's keys, attachments and graph tokens.
 
     ``mode`` is ``"peer"`` (rmw_zenoh's nodes), ``"router"`` (stands in for rmw_zenohd; give
     ``listen``) or ``"client"``. ``connect`` defaults to rmw_zenohd's ``tcp/127.0.0.1:7447`` in peer and
@@ -145,6 +432,12 @@ class ZenohTransport:
     Endpoints must be loopback unless ``allow_remote``. Each topic's publisher has its own sequence
     number (from 1) and a 16-byte GID (``gid_for``). Subscribers drop samples without a valid
     attachment (as rmw_zenoh does) and count them in ``dropped``. Callbacks run on zenoh's threads.
+
+    The transport is one ROS node, ``namespace``/``node_name`` (enclave ``enclave``, ``""`` = unset):
+    it declares the node's ``NN`` liveliness token on open, an ``MP`` token per publisher (on
+    :meth:`advertise` or the first :meth:`publish` of a topic and type) and an ``MS`` token per
+    :meth:`subscribe`, each with the topic's QoS from :func:`~omniant.nodes.transport.qos_for`, and
+    undeclares them when the subscription or the transport closes. ``tokens`` lists the live ones.
     """
 
     def __init__(
@@ -154,6 +447,10 @@ class ZenohTransport:
         listen: Sequence[str] | None = None,
         domain_id: int = 0,
         allow_remote: bool = False,
+        *,
+        node_name: str = "omniant",
+        namespace: str = "/",
+        enclave: str = "",
     ) -> None:
         if mode not in _MODES:
             raise TransportError(f"zenoh mode {mode!r}: need one of {list(_MODES)}")
@@ -161,6 +458,9 @@ class ZenohTransport:
             raise TransportError(
                 f"zenoh domain_id {domain_id!r}: need an integer in [0, 232] (ROS_DOMAIN_ID)"
             )
+        self.node_name = check_node_name(node_name)
+        self.namespace = check_namespace(namespace)
+        self.enclave = enclave if enclave == "" else check_namespace(enclave, "enclave")
         if connect is None:
             connect = () if mode == "router" else DEFAULT_CONNECT
         if listen is None:
@@ -175,11 +475,49 @@ class ZenohTransport:
             raise TransportError(
                 f"zenoh session ({mode}, connect {list(self.connect)}, listen {list(self.listen)}): {exc}"
             ) from None
+        self.zid = str(self._session.zid())
         self._lock = threading.Lock()
-        self._publishers: dict[str, tuple[Any, bytes, list[int]]] = {}
+        self._publishers: dict[str, tuple[Any, bytes, list[int], Any]] = {}
         self._subscriptions: list[_ZenohSubscription] = []
+        self._tokens: dict[int, str] = {}
+        self._ids = itertools.count(0)  # rmw_zenoh: one counter per session, the node first
+        self.node_id = next(self._ids)
         self.dropped = 0
         self._closed = False
+        try:
+            self._node_token = self._declare_token(self.node_id, self._token_key("NN", self.node_id))
+        except TransportError:
+            self._session.close()  # type: ignore[no-untyped-call]
+            raise
+
+    @property
+    def tokens(self) -> tuple[str, ...]:
+        """The liveliness keys this transport has declared and not yet undeclared, by entity id."""
+        with self._lock:
+            return tuple(self._tokens[i] for i in sorted(self._tokens))
+
+    def _token_key(self, kind: str, eid: int, topic: str | None = None, msgtype: str | None = None) -> str:
+        return liveliness_token(
+            kind,
+            domain_id=self.domain_id,
+            zid=self.zid,
+            nid=self.node_id,
+            eid=eid,
+            node=self.node_name,
+            namespace=self.namespace,
+            enclave=self.enclave,
+            topic=topic,
+            msgtype=msgtype,
+            qos=None if topic is None else qos_for(topic),
+        )
+
+    def _declare_token(self, eid: int, key: str) -> Any:
+        try:
+            token = self._session.liveliness().declare_token(key)
+        except zenoh.ZError as exc:
+            raise TransportError(f"liveliness token {key!r}: {exc}") from None
+        self._tokens[eid] = key
+        return token
 
     def gid_for(self, key: str) -> bytes:
         """16-byte source GID of this session's publisher on ``key``: BLAKE2b-128 of zid and key.
@@ -188,17 +526,31 @@ class ZenohTransport:
         """
         return hashlib.blake2b(f"{self._session.zid()}/{key}".encode(), digest_size=_GID_LEN).digest()
 
-    def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None:
+    def _publisher(self, topic: str, msgtype: str) -> tuple[Any, bytes, list[int], Any]:
         if self._closed:
             raise TransportError("zenoh transport: used after close()")
         key = key_expr(topic, msgtype, self.domain_id)
-        check_stamp(stamp_ns)
         with self._lock:
             entry = self._publishers.get(key)
             if entry is None:
-                entry = (self._session.declare_publisher(key), self.gid_for(key), [0])
+                eid = next(self._ids)
+                token_key = self._token_key("MP", eid, topic, msgtype)
+                publisher = self._session.declare_publisher(key)
+                entry = (publisher, self.gid_for(key), [0], self._declare_token(eid, token_key))
                 self._publishers[key] = entry
-            publisher, gid, counter = entry
+            return entry
+
+    def advertise(self, topic: str, msgtype: str) -> None:
+        """Declare the publisher of ``msgtype`` on ``topic`` and its ``MP`` token now, sending nothing
+        (idempotent; :meth:`publish` does it on first use)."""
+        self._publisher(topic, msgtype)
+
+    def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None:
+        if self._closed:
+            raise TransportError("zenoh transport: used after close()")
+        check_stamp(stamp_ns)
+        publisher, gid, counter, _ = self._publisher(topic, msgtype)
+        with self._lock:
             counter[0] += 1
             seq = counter[0]
         publisher.put(bytes(cdr_bytes), attachment=attachment(seq, stamp_ns, gid))
@@ -219,19 +571,33 @@ class ZenohTransport:
                 return
             callback(sample.payload.to_bytes(), stamp)
 
-        sub = _ZenohSubscription(self._session.declare_subscriber(key, on_sample))
+        with self._lock:
+            eid = next(self._ids)
+            token_key = self._token_key("MS", eid, topic, msgtype)
+            subscriber = self._session.declare_subscriber(key, on_sample)
+            token = self._declare_token(eid, token_key)
+
+        def forget() -> None:
+            with self._lock:
+                self._tokens.pop(eid, None)
+
+        sub = _ZenohSubscription(subscriber, token, forget)
         self._subscriptions.append(sub)
         return sub
 
     def close(self) -> None:
-        """Undeclare everything and close the session (an open callback subscriber can hang exit)."""
+        """Undeclare everything (the graph sees the node leave) and close the session (an open
+        callback subscriber can hang exit)."""
         if self._closed:
             return
         self._closed = True
         for sub in self._subscriptions:
             sub.close()
-        for publisher, _, _ in self._publishers.values():
+        for publisher, _, _, token in self._publishers.values():
+            token.undeclare()
             publisher.undeclare()
+        self._node_token.undeclare()
+        self._tokens.clear()
         self._session.close()  # type: ignore[no-untyped-call]
 
     def __enter__(self) -> ZenohTransport:
@@ -239,3 +605,71 @@ class ZenohTransport:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+def graph(
+    source: ZenohTransport | zenoh.Session, timeout_s: float = 1.0, domain_id: int | None = None
+) -> RosGraph:
+    """Query liveliness tokens (``@ros2_lv/<domain>/**``) and parse them into a :class:`RosGraph`.
+
+    ``source`` is a :class:`ZenohTransport` (default domain: its own; its own tokens are included) or a
+    zenoh Session (default: every domain). Waits at most ``timeout_s`` for replies. Malformed tokens
+    and error replies are counted in ``rejected``, never raised.
+    """
+    if isinstance(source, ZenohTransport):
+        session = source._session
+        domain_id = source.domain_id if domain_id is None else domain_id
+    else:
+        session = source
+    if (
+        isinstance(timeout_s, bool)
+        or not isinstance(timeout_s, int | float)
+        or not (math.isfinite(timeout_s) and timeout_s > 0)
+    ):
+        raise TransportError(f"graph timeout {timeout_s!r}: need a positive number of seconds")
+    selector = f"{ADMIN_SPACE}/**" if domain_id is None else f"{ADMIN_SPACE}/{domain_id}/**"
+    entities: dict[str, GraphEntity] = {}
+    rejected: list[str] = []
+    try:
+        replies = list(session.liveliness().get(selector, timeout=float(timeout_s)))
+    except zenoh.ZError as exc:
+        raise TransportError(f"liveliness query {selector!r}: {exc}") from None
+    for reply in replies:
+        sample = reply.ok
+        if sample is None:
+            rejected.append(f"error reply to {selector!r}: {reply.err}")
+            continue
+        key = str(sample.key_expr)
+        try:
+            entities[key] = parse_liveliness_token(key)
+        except TransportError as exc:
+            rejected.append(str(exc))
+    ordered = sorted(entities.values(), key=lambda e: (e.node_fqn, e.kind, e.topic or "", e.zid, e.eid))
+    return RosGraph(tuple(ordered), tuple(rejected))
+
+
+def format_graph(
+    entities: Iterable[GraphEntity] | RosGraph, what: str = "all", include_hidden: bool = False
+) -> str:
+    """Text of a graph: ``what="nodes"`` like ``ros2 node list``, ``"topics"`` like ``ros2 topic list -t``,
+    ``"all"`` each node with its publishers, subscriptions and their QoS (like ``ros2 node info``).
+    Hidden nodes and topics (a name part starting with ``_``) are left out unless ``include_hidden``."""
+    view = entities if isinstance(entities, RosGraph) else RosGraph(tuple(entities))
+    if what == "nodes":
+        return "\n".join(view.nodes(include_hidden))
+    if what == "topics":
+        return "\n".join(f"{t} [{', '.join(types)}]" for t, types in view.topics(include_hidden))
+    if what != "all":
+        raise TransportError(f"graph view {what!r}: need 'nodes', 'topics' or 'all'")
+    lines: list[str] = []
+    for fqn in sorted({e.node_fqn for e in view.entities if include_hidden or e.node[:1] != "_"}):
+        lines.append(fqn)
+        mine = [e for e in view.entities if e.node_fqn == fqn and e.kind != "NN"]
+        for kind, title in _SECTIONS:
+            rows = sorted(((e.topic or "", e.msgtype or "", e.qos) for e in mine if e.kind == kind), key=str)
+            if rows:
+                lines.append(f"  {title}:")
+            for topic, msgtype, qos in rows:
+                q = "" if qos is None else f" ({qos.reliability}, {qos.durability}, depth {qos.depth})"
+                lines.append(f"    {topic}: {msgtype}{q}")
+    return "\n".join(lines)
