@@ -68,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="also publish every cycle's messages live (see `omniant echo`)",
     )
-    from omniant.nodes.cli import add_launch_parser, add_node_parser, add_transport_args
+    from omniant.nodes.cli import add_graph_parser, add_launch_parser, add_node_parser, add_transport_args
 
     add_transport_args(run, with_transport=False)
     run.add_argument(
@@ -172,6 +172,7 @@ def _parser() -> argparse.ArgumentParser:
     add_robot_parser(sub)
     add_launch_parser(sub)
     add_node_parser(sub)
+    add_graph_parser(sub)
     from omniant.nodes.compare import add_compare_parser
 
     add_compare_parser(sub)
@@ -364,6 +365,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from omniant.nodes.cli import run_launch
 
             return run_launch(args)
+        if args.command == "graph":
+            from omniant.nodes.cli import run_graph
+
+            return run_graph(args)
         if args.command == "node":
             from omniant.nodes.launch import run_node
 

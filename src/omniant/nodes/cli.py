@@ -27,7 +27,15 @@ from typing import Any, Final
 from omniant.core.errors import ConfigError
 from omniant.nodes.transport import Transport, TransportError, open_transport
 
-__all__ = ["add_launch_parser", "add_node_parser", "add_transport_args", "open_cli_transport", "run_launch"]
+__all__ = [
+    "add_graph_parser",
+    "add_launch_parser",
+    "add_node_parser",
+    "add_transport_args",
+    "open_cli_transport",
+    "run_graph",
+    "run_launch",
+]
 
 HUB_ENDPOINT: Final = "tcp/127.0.0.1:7447"
 LAN_HUB_ENDPOINT: Final = "tcp/0.0.0.0:7447"
@@ -87,7 +95,9 @@ def transport_options(args: argparse.Namespace, role: str) -> tuple[str, dict[st
     )
 
 
-def open_cli_transport(args: argparse.Namespace, role: str) -> tuple[Transport, str, dict[str, Any]]:
+def open_cli_transport(
+    args: argparse.Namespace, role: str, node_name: str = "omniant"
+) -> tuple[Transport, str, dict[str, Any]]:
     """Open the session of a command in ``role`` ``"hub"`` or ``"peer"`` (module docstring).
 
     Returns the transport, a description, and the options a *node* process should use to join it
@@ -95,15 +105,16 @@ def open_cli_transport(args: argparse.Namespace, role: str) -> tuple[Transport, 
     name, options, where = transport_options(args, role)
     if name == "dds":
         return open_transport(name, **options), where, options
+    named = {"node_name": node_name}
     try:
-        transport = open_transport(name, **options)
+        transport = open_transport(name, **options, **named)
     except TransportError:
         if role != "hub" or args.listen or options["mode"] != "router":
             raise
         # the hub's endpoint is taken (another omniant hub or rmw_zenohd): join it as a peer
         options = {**options, "mode": "peer", "connect": [HUB_ENDPOINT], "listen": None}
         options.pop("listen")
-        transport = open_transport(name, **options)
+        transport = open_transport(name, **options, **named)
         where = f"zenoh peer connecting to {HUB_ENDPOINT} (a router was already there)"
     join = dict(options)
     if join.get("mode") == "router":
@@ -162,7 +173,7 @@ def run_launch(args: argparse.Namespace) -> int:
         waypoints = np.asarray(args.waypoints, dtype=np.float64)
         tolerance, start, course_name = args.goal_tolerance, np.zeros(3), None
     timeout = config.loop.timeout_s if args.timeout is None else args.timeout
-    transport, where, join = open_cli_transport(args, "hub")
+    transport, where, join = open_cli_transport(args, "hub", "omniant_launch")
     recorder = None
     try:
         name = getattr(args, "transport", "zenoh")
@@ -179,23 +190,22 @@ def run_launch(args: argparse.Namespace) -> int:
             seed=args.seed,
             devices=devices,
             goal_bound_m=args.goal_bound,
+            node_names_option=name == "zenoh",
         )
         if args.record:
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
 
             recorder = McapRecorder(args.record).open()
-            recorder.add_metadata(
-                RUN_METADATA,
-                run_metadata(
-                    course_name or "none",
-                    moving=args.moving,
-                    sensors=args.sensors,
-                    seed=args.seed,
-                    plant=args.plant if args.emulate else "robot",
-                    config=config,
-                    source="emulated" if args.emulate else "robot",
-                ),
+            meta = run_metadata(
+                course_name or "none",
+                moving=args.moving,
+                sensors=args.sensors,
+                seed=args.seed,
+                plant=args.plant if args.emulate else "robot",
+                config=config,
+                source="emulated" if args.emulate else "robot",
             )
+            recorder.add_metadata(RUN_METADATA, {**meta, **route_metadata(waypoints, start, tolerance)})
         print(f"launch: {where}", file=sys.stderr)
         result = launch(
             spec=spec,
@@ -242,6 +252,53 @@ def _summary(result: Any, args: argparse.Namespace) -> str:
     if result.message:
         parts.append(result.message)
     return "; ".join(parts)
+
+
+def route_metadata(waypoints: Any, start_pose: Any, goal_tolerance_m: float) -> dict[str, str]:
+    """The route of a robot or launch run as MCAP metadata strings (what a replay rebuilds)."""
+    import json
+
+    import numpy as np
+
+    return {
+        "waypoints": json.dumps(np.asarray(waypoints, dtype=np.float64).reshape(-1, 2).tolist()),
+        "start_pose": json.dumps([float(v) for v in np.asarray(start_pose, dtype=np.float64).reshape(3)]),
+        "goal_tolerance_m": repr(float(goal_tolerance_m)),
+    }
+
+
+def add_graph_parser(subparsers: Any) -> None:
+    """``omniant graph``: the ROS 2 graph on Zenoh (nodes, topics, types, QoS), from liveliness tokens."""
+    p = subparsers.add_parser(
+        "graph",
+        help="list the nodes and topics on zenoh (like `ros2 node list` / `ros2 topic list -t`)",
+        epilog="example (two shells):\n  omniant launch --emulate\n  omniant graph --what topics",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--what", choices=("nodes", "topics", "all"), default="all", help="default: all")
+    p.add_argument("--wait", type=float, default=1.0, metavar="S", help="collect tokens for S s (default 1)")
+    add_transport_args(p, with_transport=False)
+
+
+def run_graph(args: argparse.Namespace) -> int:
+    """Print the graph; exit 1 if nothing was seen."""
+    import time
+
+    from omniant.nodes.zenoh_transport import format_graph, graph
+
+    args.transport = "zenoh"
+    name, options, where = transport_options(args, "peer")
+    transport = open_transport(name, **options, node_name="_omniant_cli")
+    try:
+        time.sleep(min(args.wait, 0.5))  # let the session connect before asking
+        g = graph(transport, timeout_s=args.wait)  # type: ignore[arg-type]
+    finally:
+        transport.close()
+    text = format_graph(g, args.what)
+    print(text if text else f"nothing on {where}")
+    if g.rejected:
+        print(f"({len(g.rejected)} malformed tokens skipped)", file=sys.stderr)
+    return 0 if text else 1
 
 
 def add_node_parser(subparsers: Any) -> None:

@@ -152,8 +152,16 @@ def _controller(
     config = apply_overrides(TrialConfig(), recorded, f"{where}: recorded config:")
     if overrides:
         config = apply_overrides(config, overrides, "--set:")
-    course = load_course(run["course"])
     sensors = run["sensors"]
+    if "waypoints" in run:  # a robot or launch recording: its own waypoints and start pose
+        try:
+            wps = np.asarray(json.loads(run["waypoints"]), dtype=np.float64).reshape(-1, 2)
+            start = np.asarray(json.loads(run.get("start_pose", "[0, 0, 0]")), dtype=np.float64).reshape(3)
+            tolerance = float(run.get("goal_tolerance_m", "0.1"))
+        except (json.JSONDecodeError, ValueError) as exc:
+            raise ReplayError(f"{where}: the recorded waypoints are unreadable ({exc})") from None
+        return build_controller(config, sensors, wps, tolerance, start)
+    course = load_course(run["course"])
     return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, course.start_pose)
 
 
@@ -172,17 +180,19 @@ def replay(
     run, msgs = _read(p)
     controller = _controller(run, overrides, str(p))
     odom, cmd = msgs["/odom"], msgs["/cmd_vel"]
-    if not odom or len(odom) != len(cmd):
-        raise ReplayError(f"{p}: expected one /cmd_vel per /odom, got {len(cmd)} and {len(odom)}")
+    if not odom or not cmd:
+        raise ReplayError(f"{p}: nothing to replay: {len(odom)} /odom and {len(cmd)} /cmd_vel messages")
+    commanded = {t_ns: c for t_ns, c in cmd}
+    if len(commanded) != len(cmd) or not set(commanded) <= {t for t, _ in odom}:
+        raise ReplayError(f"{p}: every /cmd_vel must carry the stamp of one /odom (its cycle's)")
     scans, clouds = msgs["/scan"], msgs["/radar/points"]
     i_scan = i_cloud = 0
     scan: LaserScan | None = None
     cloud: RadarPointCloud | None = None
     diffs: list[CycleDiff] = []
     max_dv = max_dw = 0.0
-    for k, ((t_ns, o), (tc_ns, c)) in enumerate(zip(odom, cmd, strict=True)):
-        if tc_ns != t_ns:
-            raise ReplayError(f"{p}: /cmd_vel {k} at {tc_ns} ns does not match /odom at {t_ns} ns")
+    k = 0
+    for t_ns, o in odom:
         while i_scan < len(scans) and scans[i_scan][0] <= t_ns:
             scan = laser_scan_from_msg(scans[i_scan][1])  # type: ignore[arg-type]
             i_scan += 1
@@ -191,6 +201,10 @@ def replay(
             i_cloud += 1
         pose = o.pose.pose  # type: ignore[attr-defined]
         est = np.array([pose.position.x, pose.position.y, yaw_from_quaternion(pose.orientation)])
+        c = commanded.get(t_ns)
+        if c is None:  # a cycle that decided nothing (stale sensors): the perception only moved on
+            controller.observe(est, None, None)
+            continue
         out = controller.decide(est, scan, cloud)
         recorded = np.array([c.linear.x, c.linear.y, c.angular.z])  # type: ignore[attr-defined]
         dv = float(np.max(np.abs(out.twist[:2] - recorded[:2])))
@@ -198,4 +212,5 @@ def replay(
         max_dv, max_dw = max(max_dv, dv), max(max_dw, dw)
         if dv > DECISION_TOLERANCE or dw > DECISION_TOLERANCE or math.isnan(dv + dw):
             diffs.append(CycleDiff(k, t_ns * 1e-9, recorded, out.twist.copy()))
-    return ReplayReport(p, dict(run), len(odom), tuple(diffs), max_dv, max_dw)
+        k += 1
+    return ReplayReport(p, dict(run), len(cmd), tuple(diffs), max_dv, max_dw)

@@ -145,27 +145,31 @@ class _Hooks:
         self.recorder: Any = None
         self.path = args.record
         if args.record:
+            from omniant.nodes.cli import route_metadata
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
             from omniant.trials.config import TrialConfig, resolve_config
 
             config = TrialConfig()
+            wps, start, tolerance = _waypoints(args), np.zeros(3), args.goal_tolerance
             if args.emulate:
                 from omniant.sim.course import load_course
 
-                config = resolve_config(load_course(args.course), args.plant)
+                course = load_course(args.course)
+                config = resolve_config(course, args.plant)
+                wps = course.waypoints if wps is None else wps
+                start, tolerance = course.start_pose, course.goal_tolerance_m
             self.recorder = McapRecorder(args.record).open()
-            self.recorder.add_metadata(
-                RUN_METADATA,
-                run_metadata(
-                    args.course if args.emulate else "none",
-                    moving=args.moving,
-                    sensors=args.sensors,
-                    seed=args.seed,
-                    plant=args.plant if args.emulate else "robot",
-                    config=config,
-                    source=source,
-                ),
+            meta = run_metadata(
+                args.course if args.emulate else "none",
+                moving=args.moving,
+                sensors=args.sensors,
+                seed=args.seed,
+                plant=args.plant if args.emulate else "robot",
+                config=config,
+                source=source,
             )
+            route = {} if wps is None else route_metadata(wps, start, tolerance)
+            self.recorder.add_metadata(RUN_METADATA, {**meta, **route})
         hooks = []
         if self.live is not None:
             hooks.append(self.live.on_cycle)

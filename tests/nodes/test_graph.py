@@ -1,0 +1,252 @@
+"""The node graph: each node's contract, and the whole graph against the single controller."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import omniant.trials.runner as runner
+from omniant.core.errors import OmniantError
+from omniant.core.types import Clusters
+from omniant.nodes.graph import BaseNode, GraphController, Node, OdometryNode, PerceptionNode
+from omniant.nodes.messages import (
+    JOINT_STATE,
+    MARKER_ARRAY,
+    ODOMETRY,
+    TWIST,
+    MessageError,
+    cdr,
+    clusters_from_markers,
+    clusters_to_markers,
+    counts_from_joint_state,
+    from_cdr,
+    joint_state_from_counts,
+    laser_scan_from_msg,
+    laser_scan_to_msg,
+    odometry_to_msg,
+    point_cloud_from_msg,
+    point_cloud_to_msg,
+    twist_to_msg,
+)
+from omniant.nodes.transport import InProcessTransport
+from omniant.robot.params import RobotParams
+from omniant.sim.course import load_course
+from omniant.trials.config import resolve_config
+
+finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(finite, finite, st.floats(0.0, 2.0), finite, finite, st.booleans()), max_size=8))
+def test_clusters_survive_markers_exactly(rows: list[tuple[float, ...]]) -> None:
+    k = len(rows)
+    a = np.array(rows, dtype=np.float64).reshape(k, 6)
+    has = a[:, 5].astype(bool)
+    vel = np.where(has[:, None], a[:, 3:5], 0.0)
+    c = Clusters(centroid=a[:, :2], radius=a[:, 2], velocity=vel, has_velocity=has)
+    back = clusters_from_markers(from_cdr(cdr(clusters_to_markers(c, 1.5), MARKER_ARRAY), MARKER_ARRAY))
+    np.testing.assert_array_equal(back.centroid, c.centroid)
+    np.testing.assert_array_equal(back.radius, c.radius)
+    np.testing.assert_array_equal(back.velocity, c.velocity)
+    np.testing.assert_array_equal(back.has_velocity, c.has_velocity)
+
+
+def test_markers_with_an_orphan_arrow_are_refused() -> None:
+    c = Clusters(
+        centroid=np.array([[1.0, 0.0]]),
+        radius=np.array([0.1]),
+        velocity=np.array([[0.1, 0.0]]),
+        has_velocity=np.array([True]),
+    )
+    msg = clusters_to_markers(c, 0.0)
+    msg.markers = [m for m in msg.markers if m.ns != "clusters"]
+    with pytest.raises(MessageError, match="no cluster cylinder"):
+        clusters_from_markers(msg)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(-(2**31), 2**31 - 1), min_size=3, max_size=3))
+def test_joint_states_carry_encoder_counts_exactly(counts: list[int]) -> None:
+    msg = joint_state_from_counts(3.0, np.array(counts), 360)
+    back = counts_from_joint_state(from_cdr(cdr(msg, JOINT_STATE), JOINT_STATE), 360)
+    np.testing.assert_array_equal(back, counts)
+
+
+def test_joint_state_that_is_not_whole_counts_is_refused() -> None:
+    msg = joint_state_from_counts(0.0, np.array([1, 2, 3]), 360)
+    msg.position = msg.position + np.array([0.0, 0.001, 0.0])
+    with pytest.raises(MessageError, match="wheel_2_joint"):
+        counts_from_joint_state(msg, 360)
+    msg.name = ["wheel_1_joint", "other", "wheel_3_joint"]
+    with pytest.raises(MessageError, match="no joint 'wheel_2_joint'"):
+        counts_from_joint_state(msg, 360)
+
+
+class FakeMotors:
+    def __init__(self) -> None:
+        self.counts = np.zeros(3, dtype=np.int64)
+        self.speeds: list[np.ndarray] = []
+        self.stops = 0
+        self.fail_read = False
+
+    def read_counts(self) -> np.ndarray:
+        if self.fail_read:
+            raise OmniantError("md25: no reply")
+        return self.counts.copy()
+
+    def set_wheel_speeds(self, omega: Any) -> np.ndarray:
+        self.speeds.append(np.asarray(omega, dtype=np.float64))
+        return np.zeros(3, dtype=np.int64)
+
+    def stop(self) -> None:
+        self.stops += 1
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_base_applies_commands_at_once_and_stops_when_they_stop_coming() -> None:
+    bus, motors, clock = InProcessTransport(), FakeMotors(), Clock()
+    base = BaseNode(bus, motors, RobotParams(), cmd_timeout_s=0.2, clock=clock)
+    seen: list[tuple[bytes, int]] = []
+    bus.subscribe("/joint_states", JOINT_STATE, lambda d, s: seen.append((d, s)))
+    bus.publish("/cmd_vel", TWIST, cdr(twist_to_msg(np.array([0.2, 0.0, 0.0])), TWIST), 0)
+    assert len(motors.speeds) == 1 and base.moving
+    clock.t = 0.1
+    base.tick()
+    assert motors.stops == 0 and len(seen) == 1 and seen[0][1] == 100_000_000
+    clock.t = 0.35  # 0.35 s since the command: stop
+    base.tick()
+    assert motors.stops == 1 and base.timeout_stops == 1 and not base.moving
+    clock.t = 0.5
+    base.tick()  # already stopped: not counted again
+    assert base.timeout_stops == 1
+
+
+def test_base_rejects_bad_commands_and_stops_on_encoder_failure() -> None:
+    bus, motors, clock = InProcessTransport(), FakeMotors(), Clock()
+    base = BaseNode(bus, motors, RobotParams(), cmd_timeout_s=0.2, clock=clock)
+    bus.publish("/cmd_vel", TWIST, cdr(twist_to_msg(np.array([math.nan, 0.0, 0.0])), TWIST), 0)
+    bus.publish("/cmd_vel", TWIST, b"\x00\x01\x00\x00garbage", 0)
+    assert motors.speeds == [] and base.rejected["/cmd_vel"] == 2
+    motors.fail_read = True
+    published: list[int] = []
+    bus.subscribe("/joint_states", JOINT_STATE, lambda d, s: published.append(s))
+    assert base.tick() is None
+    assert motors.stops == 1 and base.encoder_errors == 1 and published == []
+
+
+def test_odometry_node_publishes_the_pose_with_the_encoder_stamp() -> None:
+    bus = InProcessTransport()
+    robot = RobotParams()
+    OdometryNode(bus, robot, np.zeros(3))
+    got: list[tuple[Any, int]] = []
+    bus.subscribe("/odom", ODOMETRY, lambda d, s: got.append((from_cdr(d, ODOMETRY), s)))
+    from omniant.robot.odometry import Odometry
+
+    ref = Odometry(robot, np.zeros(3))
+    for k, c in enumerate(([0, 0, 0], [10, -5, 3], [25, -12, 9])):
+        msg = joint_state_from_counts(0.1 * k, np.array(c), 360)
+        bus.publish("/joint_states", JOINT_STATE, cdr(msg, JOINT_STATE), k * 100_000_000)
+        want = ref.update(np.array(c))
+        pose = got[-1][0].pose.pose.position
+        assert (pose.x, pose.y) == (want[0], want[1])
+        assert got[-1][1] == k * 100_000_000
+
+
+def _perception(bus: InProcessTransport, sensors: str) -> PerceptionNode:
+    course = load_course("course1")
+    config = resolve_config(course, "ideal")
+    ctl = runner.build_controller(config, sensors, course.waypoints, 0.1, course.start_pose)
+    return PerceptionNode(bus, ctl, stale_after_s=0.3)
+
+
+def test_perception_publishes_nothing_on_stale_data() -> None:
+    bus = InProcessTransport()
+    node = _perception(bus, "lidar")
+    out: list[int] = []
+    bus.subscribe("/clusters", MARKER_ARRAY, lambda d, s: out.append(s))
+    from omniant.core.types import LaserScan
+
+    n = 682
+    scan = LaserScan(
+        stamp=0.0,
+        frame_id="laser",
+        angle_min=-2.09,
+        angle_max=2.09,
+        angle_increment=4.18 / (n - 1),
+        time_increment=0.0,
+        scan_time=0.1,
+        range_min=0.02,
+        range_max=5.6,
+        ranges=np.full(n, 0.5),
+        intensities=np.zeros(0),
+    )
+    bus.publish("/scan", "sensor_msgs/msg/LaserScan", cdr(laser_scan_to_msg(scan)), 0)
+
+    def odom(t: float) -> None:
+        msg = odometry_to_msg(t, np.zeros(3), np.zeros(3))
+        bus.publish("/odom", ODOMETRY, cdr(msg, ODOMETRY), round(t * 1e9))
+
+    odom(0.1)
+    assert out == [100_000_000]
+    odom(0.5)  # the scan is 0.5 s old
+    assert out == [100_000_000] and node.stale_cycles == 1
+
+
+def test_a_node_counts_undecodable_samples_and_survives() -> None:
+    bus = InProcessTransport()
+    node = Node("n", bus)
+    got: list[Any] = []
+    node.subscribe("/odom", ODOMETRY, lambda m, s: got.append(m))
+    bus.publish("/odom", ODOMETRY, b"\x00\x01\x00\x00\xff", 1)
+    bus.publish("/odom", ODOMETRY, cdr(odometry_to_msg(0.0, np.zeros(3), np.zeros(3)), ODOMETRY), 2)
+    assert node.rejected["/odom"] == 1 and node.received["/odom"] == 1 and len(got) == 1
+
+
+class Float32Controller:
+    """The direct controller, fed the sensor data as ROS messages carry them (float32)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def step(self, counts: Any, scan: Any = None, cloud: Any = None) -> Any:
+        scan = None if scan is None else laser_scan_from_msg(laser_scan_to_msg(scan))
+        cloud = None if cloud is None else point_cloud_from_msg(point_cloud_to_msg(cloud))
+        return self.inner.step(counts, scan, cloud)
+
+
+@pytest.mark.parametrize(("course_name", "sensors"), [("course1", "fusion"), ("course2", "lidar")])
+def test_the_graph_drives_a_trial_as_the_controller_does(
+    monkeypatch: pytest.MonkeyPatch, course_name: str, sensors: str
+) -> None:
+    course = load_course(course_name)
+    config = resolve_config(course, "prototype")
+    build = runner.build_controller
+    monkeypatch.setattr(runner, "build_controller", lambda *a, **k: Float32Controller(build(*a, **k)))
+    direct = runner.simulate(course, config, moving=True, seed=3, sensors=sensors)
+    period = runner.control_period(config, sensors)
+
+    def graph(*a: Any, **k: Any) -> GraphController:
+        return GraphController(lambda: build(*a, **k), InProcessTransport(), period)
+
+    monkeypatch.setattr(runner, "build_controller", graph)
+    via_graph = runner.simulate(course, config, moving=True, seed=3, sensors=sensors)
+    assert direct.end_reason == via_graph.end_reason == "goal"
+    np.testing.assert_array_equal(via_graph.pose_true, direct.pose_true)
+    # the graph's odometry pose passes through a quaternion: a few ulps in the commands, no more
+    np.testing.assert_allclose(via_graph.cmd_velocity, direct.cmd_velocity, rtol=0, atol=1e-12)
+    assert via_graph.mode == direct.mode

@@ -1,0 +1,107 @@
+"""``omniant launch``: the graph as separate processes on the emulated robot, end to end."""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from omniant.nodes.cli import add_transport_args, transport_options
+from omniant.nodes.launch import node_names
+
+pytest.importorskip("zenoh", reason="the launch test needs eclipse-zenoh (pip install 'omniant[zenoh]')")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _omniant(*argv: str) -> list[str]:
+    return [sys.executable, "-m", "omniant", *argv]
+
+
+def test_node_names_follow_the_sensor_set() -> None:
+    assert node_names("lidar", True) == ["emulator", "lidar", "base", "odometry", "perception", "planner"]
+    assert node_names("fusion", False) == ["lidar", "radar", "base", "odometry", "perception", "planner"]
+    assert "lidar" not in node_names("radar", False)
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    add_transport_args(p)
+    return p.parse_args(list(argv))
+
+
+def test_transport_options_loopback_unless_lan() -> None:
+    name, opts, _ = transport_options(_args(), "hub")
+    assert name == "zenoh" and opts["mode"] == "router" and opts["listen"] == ["tcp/127.0.0.1:7447"]
+    assert opts["allow_remote"] is False
+    _, opts, _ = transport_options(_args("--lan"), "hub")
+    assert opts["listen"] == ["tcp/0.0.0.0:7447"] and opts["allow_remote"] is True
+    _, opts, _ = transport_options(_args(), "peer")
+    assert opts["mode"] == "peer" and opts["connect"] == ["tcp/127.0.0.1:7447"]
+    name, opts, _ = transport_options(_args("--transport", "dds", "--domain", "7"), "hub")
+    assert name == "dds" and opts == {"domain_id": 7, "allow_remote": False}
+
+
+def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path) -> None:
+    """Six processes (emulator, lidar, base, odometry, perception, planner) reach a waypoint; a
+    seventh (`omniant echo`) sees live /scan messages; the recording replays with no difference."""
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    log = tmp_path / "launch.mcap"
+    launch = subprocess.Popen(
+        _omniant(
+            "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "0.0,0.6",
+            "--transport", "zenoh", "--listen", endpoint, "--record", str(log), "--timeout", "60",
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(1.0)
+    echo = subprocess.run(
+        _omniant("echo", "/scan", "--count", "2", "--connect", endpoint, "--timeout", "40"),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    out, err = launch.communicate(timeout=90)
+    assert launch.returncode == 0, out + err
+    assert "goal after" in out and "no collision" in out, out
+    assert "6 processes" in out
+    assert echo.returncode == 0, echo.stderr
+    lines = [line for line in echo.stdout.splitlines() if line.startswith("/scan")]
+    assert len(lines) == 2 and "LaserScan 682 beams" in lines[0]
+
+    from omniant.nodes.replay import replay
+
+    report = replay(log)
+    assert report.cycles > 10 and report.differing == 0
+
+    from mcap.reader import make_reader
+
+    with log.open("rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}  # type: ignore[union-attr]
+    assert {"/scan", "/joint_states", "/odom", "/clusters", "/cmd_vel", "/ground_truth"} <= topics
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--sensors", "lidar", "--lidar", "/dev/null"], "--waypoints"),
+        (["--sensors", "lidar", "--waypoints", "1,0"], "--md25"),
+        (["--sensors", "fusion", "--waypoints", "1,0", "--md25", "a,b", "--lidar", "x"], "--radar-cli"),
+        (["--emulate", "--transport", "dds", "--connect", "tcp/127.0.0.1:7447"], "--listen/--connect"),
+    ],
+)
+def test_launch_bad_arguments_exit_2_with_one_line(argv: list[str], named: str) -> None:
+    r = subprocess.run(_omniant("launch", *argv), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and named in r.stderr, r.stderr
