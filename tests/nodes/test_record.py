@@ -250,7 +250,8 @@ def test_run_record_writes_every_cycle_to_mcap(tmp_path: Path) -> None:
                 connections=[c for c in reader.connections if c.topic == "/scan"]
             )
         ]
-    assert counts == {t: cycles for t in ("/scan", "/radar/points", "/odom", "/cmd_vel", "/clusters")}
+    topics = ("/scan", "/radar/points", "/odom", "/cmd_vel", "/clusters", "/ground_truth")
+    assert counts == dict.fromkeys(topics, cycles)
     assert (
         types["/scan"] == "sensor_msgs/msg/LaserScan"
         and types["/radar/points"] == "sensor_msgs/msg/PointCloud2"

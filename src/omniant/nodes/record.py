@@ -18,11 +18,20 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from omniant.core.config import to_dict
 from omniant.core.errors import OmniantError
-from omniant.nodes.messages import TYPESTORE, cdr, cycle_messages
+from omniant.core.types import FloatArray, rotation, wrap_angle
+from omniant.nodes.messages import (
+    GROUND_TRUTH_TOPIC,
+    ODOMETRY,
+    TYPESTORE,
+    cdr,
+    cycle_messages,
+    odometry_to_msg,
+)
 from omniant.trials.runner import CycleRecord
 
 __all__ = ["RUN_METADATA", "McapRecorder", "RecordError", "run_metadata", "schema_text"]
@@ -151,26 +160,55 @@ class McapRecorder:
 def trial_observer(recorder: McapRecorder) -> Callable[[CycleRecord], None]:
     """An observer for ``omniant.trials.runner.simulate`` that records every control cycle:
     ``/scan`` (LaserScan), ``/radar/points`` (PointCloud2), ``/odom`` (Odometry: the robot's own
-    estimate), ``/cmd_vel`` (Twist: the commanded body twist) and ``/clusters`` (MarkerArray)."""
+    estimate), ``/cmd_vel`` (Twist: the commanded body twist) and ``/clusters`` (MarkerArray), and,
+    when the cycle carries the plant's true pose, ``/ground_truth`` (Odometry in frame ``world``).
+
+    The ground-truth twist is the mean true motion over the previous control period in the robot
+    frame at the mid-period heading: with ``dtheta = wrap(theta_k - theta_{k-1})``,
+    ``v = R(-(theta_{k-1} + dtheta / 2)) (p_k - p_{k-1}) / dt`` and ``omega = dtheta / dt`` (zero at
+    the first cycle, where the plant starts at rest). It is a backward difference of true poses, not
+    the instantaneous twist, which the cycle record does not carry."""
     last_cloud: list[object] = [None]
+    last_true: list[tuple[float, FloatArray] | None] = [None]
 
     def observe(rec: CycleRecord) -> None:
         cloud = rec.cloud if rec.cloud is not last_cloud[0] else None
         last_cloud[0] = rec.cloud if rec.cloud is not None else last_cloud[0]
         for topic, msgtype, msg in cycle_messages(rec.t, rec.scan, cloud, rec.output):
             recorder.write(topic, msgtype, msg, rec.t)
+        if rec.true_pose is not None:
+            pose = np.asarray(rec.true_pose, dtype=np.float64).reshape(3)
+            twist = np.zeros(3)
+            prev = last_true[0]
+            if prev is not None and rec.t > prev[0]:
+                dt = rec.t - prev[0]
+                d = pose - prev[1]
+                dtheta = float(wrap_angle(d[2]))
+                twist[:2] = rotation(-(float(prev[1][2]) + 0.5 * dtheta)) @ d[:2] / dt
+                twist[2] = dtheta / dt
+            last_true[0] = (rec.t, pose.copy())
+            msg = odometry_to_msg(rec.t, pose, twist, frame_id="world")
+            recorder.write(GROUND_TRUTH_TOPIC, ODOMETRY, msg, rec.t)
 
     return observe
 
 
 def run_metadata(
-    course: str, *, moving: bool, sensors: str, seed: int, plant: str, config: object
+    course: str,
+    *,
+    moving: bool,
+    sensors: str,
+    seed: int,
+    plant: str,
+    config: object,
+    source: str = "simulated",
 ) -> dict[str, str]:
-    """The identity of a simulated run as MCAP metadata (all strings), stored as ``RUN_METADATA``.
+    """The identity of a run as MCAP metadata (all strings), stored as ``RUN_METADATA``.
 
     ``course``: a shipped course's name or a course file's path; ``config``: the resolved
     ``TrialConfig``, stored as JSON (``omniant.core.config.to_dict``) so a replay can rebuild the
-    controller exactly as it ran."""
+    controller exactly as it ran; ``source``: where the data came from (``"simulated"``,
+    ``"emulated"``, ``"robot"``)."""
     return {
         "course": course,
         "moving": "true" if moving else "false",
@@ -178,4 +216,5 @@ def run_metadata(
         "seed": str(seed),
         "plant": plant,
         "config": json.dumps(to_dict(config), sort_keys=True),
+        "source": source,
     }

@@ -113,13 +113,16 @@ class CycleRecord:
     """What one control cycle saw and decided, for observers (recording, live views).
 
     ``scan`` / ``cloud``: the newest sensor data the controller used (None for an unused sensor);
-    ``output``: the controller's result (pose estimate, commanded twist, clusters, decision).
+    ``output``: the controller's result (pose estimate, commanded twist, clusters, decision);
+    ``true_pose``: the plant's true pose ``(3,)`` ``[x, y, theta]`` at ``t`` in the course frame
+    (ground truth, which a simulator knows and a real robot does not; None when unknown).
     """
 
     t: float
     scan: LaserScan | None
     cloud: RadarPointCloud | None
     output: ControlOutput
+    true_pose: FloatArray | None = None
 
 
 Observer = Callable[[CycleRecord], None]
@@ -234,7 +237,8 @@ def simulate(
         cycle.append(time.perf_counter() - c0)
         decision, est = out.decision, out.pose_estimate
         if observer is not None:
-            observer(CycleRecord(t, scan if use_lidar else None, cloud if use_radar else None, out))
+            seen = (scan if use_lidar else None, cloud if use_radar else None)
+            observer(CycleRecord(t, *seen, out, true_pose.copy()))
 
         ts.append(t)
         p_true.append(true_pose.copy())

@@ -1,0 +1,632 @@
+"""``omniant compare``: a logged run (simulated, emulated or the real robot) against its simulation.
+
+The thesis' real-versus-simulated figure. The log gives ``/odom`` (required: the robot's own pose
+estimate), ``/ground_truth`` (optional: the true pose, which simulated and emulated runs carry and the
+real robot does not) and ``/cmd_vel`` (optional). The run metadata ``omniant.run``, when present,
+names the course, sensor set, seed, plant and resolved configuration; otherwise (a rosbag of a ROS
+robot, say) the user names the course and the rest defaults. The same course is then simulated with
+that configuration (plus ``--config`` / ``--set`` overrides) and both are drawn and measured.
+
+Times: every logged stamp (``header.stamp``, or the MCAP log time when all header stamps are zero)
+is taken relative to the first ``/odom`` stamp, so a wall-clock log lines up with the simulation's
+``t = 0``. The *logged path* is the ground truth when the log has it, else the odometry; the
+*simulated path* is the simulated plant's true pose at the control cycles (and its final pose).
+Figures (metres; see :func:`nearest_distances`, :func:`time_aligned_distances`, :func:`compare`):
+
+- nearest gap: for each logged pose, the distance to the nearest point of the simulated polyline
+  (one-sided, Hausdorff-style); its max and mean; ``hausdorff_m`` is the larger of both one-sided
+  maxima (logged to simulated, simulated to logged);
+- time-aligned gap: ``|p_log(t_i) - p_sim(t_i)|`` at each logged stamp ``t_i``, the simulated path
+  linearly interpolated in time and held at its ends; its max and mean; ``final_distance_m`` between
+  the two paths' last points;
+- per path: final position, distance to the last waypoint, length, duration (last stamp);
+- odometry error: ``|odom(t_i) - truth(t_i)|`` (logged: truth interpolated at the odometry stamps it
+  spans; simulated: at the control cycles); final and max;
+- reached goal: the final position of the logged path (ground truth if present, else odometry) lies
+  within the course's ``goal_tolerance_m`` of its last waypoint; the same rule on the simulated path.
+
+This is the edge of the system (files, a figure); the distances are small pure functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omniant.core.errors import OmniantError
+from omniant.core.types import FloatArray, rotation
+from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, from_cdr, yaw_from_quaternion
+from omniant.nodes.record import RUN_METADATA
+from omniant.sim.course import Course
+from omniant.trials.config import TrialConfig
+from omniant.trials.runner import TrialTrace
+
+__all__ = [
+    "CompareError",
+    "Comparison",
+    "LoggedRun",
+    "add_compare_parser",
+    "compare",
+    "nearest_distances",
+    "plot_comparison",
+    "read_log",
+    "run_compare",
+    "summary",
+    "time_aligned_distances",
+]
+
+_TOPICS = {"/odom": ODOMETRY, GROUND_TRUTH_TOPIC: ODOMETRY, "/cmd_vel": TWIST}
+_CHUNK = 2048
+
+
+class CompareError(OmniantError):
+    """A log cannot be compared (not MCAP, no /odom, no course); the text names the file and why."""
+
+
+@dataclass(frozen=True, slots=True)
+class LoggedRun:
+    """A log's content: run metadata (None without it) and, relative to the first ``/odom`` stamp,
+    ``odom_t`` (N,) with ``odom`` (N, 3) poses, ``truth_t`` (G,) with ``truth`` (G, 3) (None without
+    ground truth), ``cmd_t`` (C,) with ``cmd`` (C, 3) robot-frame twists; ``t0_s`` the first stamp."""
+
+    path: Path
+    run: dict[str, str] | None
+    t0_s: float
+    odom_t: FloatArray
+    odom: FloatArray
+    truth_t: FloatArray | None
+    truth: FloatArray | None
+    cmd_t: FloatArray
+    cmd: FloatArray
+
+
+def _pose(msg: Any) -> tuple[float, float, float]:
+    p = msg.pose.pose
+    return float(p.position.x), float(p.position.y), yaw_from_quaternion(p.orientation)
+
+
+def read_log(path: str | Path) -> LoggedRun:
+    """Read ``/odom``, ``/ground_truth``, ``/cmd_vel`` and the run metadata of an MCAP log."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    p = Path(path)
+    meta: dict[str, str] | None = None
+    rows: dict[str, list[tuple[float, int, tuple[float, float, float]]]] = {t: [] for t in _TOPICS}
+    try:
+        with p.open("rb") as f:
+            reader = make_reader(f)
+            for m in reader.iter_metadata():
+                if m.name == RUN_METADATA:
+                    meta = dict(m.metadata)
+            for schema, channel, message in reader.iter_messages(topics=list(_TOPICS), log_time_order=True):
+                want = _TOPICS[channel.topic]
+                if schema is None or schema.name != want or channel.message_encoding != "cdr":
+                    got = schema.name if schema is not None else "no schema"
+                    raise CompareError(
+                        f"{p}: topic {channel.topic!r} carries {got!r} ({channel.message_encoding}), "
+                        f"not {want!r} (cdr)"
+                    )
+                msg: Any = from_cdr(message.data, want)
+                if want == TWIST:
+                    stamp, vals = 0.0, (float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
+                else:
+                    stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                    vals = _pose(msg)
+                rows[channel.topic].append((stamp, message.log_time, vals))
+    except OSError as exc:
+        raise CompareError(f"{p}: cannot read the log ({exc.strerror or exc})") from None
+    except CompareError:
+        raise
+    except (McapError, struct.error, ValueError, KeyError, EOFError, AttributeError) as exc:
+        raise CompareError(f"{p}: not a readable MCAP log ({exc})") from None
+    if not rows["/odom"]:
+        raise CompareError(f"{p}: no /odom messages (nav_msgs/msg/Odometry); nothing to compare")
+
+    def series(topic: str) -> tuple[FloatArray, FloatArray]:
+        r = rows[topic]
+        use_header = any(s != 0.0 for s, _, _ in r)
+        t = np.array([s if use_header else ns * 1e-9 for s, ns, _ in r], dtype=np.float64)
+        order = np.argsort(t, kind="stable")
+        return t[order], np.array([v for _, _, v in r], dtype=np.float64).reshape(-1, 3)[order]
+
+    odom_t, odom = series("/odom")
+    t0 = float(odom_t[0])
+    truth_t = truth = None
+    if rows[GROUND_TRUTH_TOPIC]:
+        truth_t, truth = series(GROUND_TRUTH_TOPIC)
+        truth_t = truth_t - t0
+    cmd_t = np.array([ns * 1e-9 for _, ns, _ in rows["/cmd_vel"]]) - (t0 if rows["/cmd_vel"] else 0.0)
+    cmd = np.array([v for _, _, v in rows["/cmd_vel"]], dtype=np.float64).reshape(-1, 3)
+    return LoggedRun(p, meta, t0, odom_t - t0, odom, truth_t, truth, cmd_t, cmd)
+
+
+# ------------------------------------------------------------------------------------- distances
+
+
+def nearest_distances(points: FloatArray, path: FloatArray) -> FloatArray:
+    """Distance from each point ``(N, 2)`` to the nearest point of the polyline ``path`` ``(M, 2)``.
+
+    Per segment ``a -> b``: ``u = clip(((p - a) . (b - a)) / |b - a|^2, 0, 1)``, distance
+    ``|p - a - u (b - a)|`` (``u = 0`` for a zero-length segment); the minimum over segments, ``(N,)``.
+    A one-point path is that point. Points are processed in chunks to bound the ``(n, M-1)`` arrays.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    pth = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if pth.shape[0] == 0:
+        raise ValueError("nearest_distances: empty path")
+    if pth.shape[0] == 1:
+        pth = np.vstack([pth, pth])
+    a, ab = pth[:-1], np.diff(pth, axis=0)
+    l2 = np.einsum("ij,ij->i", ab, ab)
+    safe = np.where(l2 > 0.0, l2, 1.0)
+    out = np.empty(pts.shape[0])
+    for s in range(0, pts.shape[0], _CHUNK):
+        p = pts[s : s + _CHUNK, None, :]  # (n, 1, 2)
+        ap = p - a[None]  # (n, M-1, 2)
+        u = np.where(l2 > 0.0, np.clip(np.einsum("nmk,mk->nm", ap, ab) / safe, 0.0, 1.0), 0.0)
+        d = ap - u[..., None] * ab[None]
+        out[s : s + _CHUNK] = np.sqrt(np.min(np.einsum("nmk,nmk->nm", d, d), axis=1))
+    return out
+
+
+def time_aligned_distances(
+    t: FloatArray, points: FloatArray, path_t: FloatArray, path: FloatArray
+) -> FloatArray:
+    """``|points_i - path(t_i)|`` ``(N,)``: ``path`` ``(M, 2)`` at increasing times ``path_t`` ``(M,)``,
+    linearly interpolated per coordinate and held at its first and last pose outside them."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    x = np.interp(t, path_t, path[:, 0])
+    y = np.interp(t, path_t, path[:, 1])
+    return np.asarray(np.hypot(pts[:, 0] - x, pts[:, 1] - y))
+
+
+def _length(xy: FloatArray) -> float:
+    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if xy.shape[0] > 1 else 0.0
+
+
+def _path_figures(t: FloatArray, xy: FloatArray, goal: FloatArray) -> dict[str, Any]:
+    final = xy[-1]
+    return {
+        "final_xy_m": [float(final[0]), float(final[1])],
+        "goal_distance_m": float(np.hypot(*(final - goal))),
+        "length_m": _length(xy),
+        "duration_s": float(t[-1]),
+        "samples": int(xy.shape[0]),
+    }
+
+
+def _align_to_start(odom: FloatArray, start: FloatArray) -> FloatArray:
+    """Move poses ``(N, 3)`` rigidly so the first one is ``start`` ``(3,)`` (a ROS odom frame)."""
+    dtheta = float(start[2] - odom[0, 2])
+    out = odom.copy()
+    out[:, :2] = (odom[:, :2] - odom[0, :2]) @ rotation(dtheta).T + start[:2]
+    out[:, 2] = odom[:, 2] + dtheta
+    return out
+
+
+# ------------------------------------------------------------------------------------- comparison
+
+
+@dataclass(frozen=True, slots=True)
+class Comparison:
+    """A log, the simulation it was compared with, per-sample series for the figure, and ``figures``
+    (the JSON document). Series: ``gap_nearest`` / ``gap_time`` (N,) at ``log_t`` (the logged path's
+    stamps); ``log_odom_error`` (at ``log_odom_error_t``, None without ground truth); ``sim_odom_error``
+    at ``sim.t``. ``sim_t`` (S,) / ``sim_xy`` (S, 2): the simulated true path the gaps are measured to."""
+
+    log: LoggedRun
+    course: Course
+    sensors: str
+    moving: bool
+    seed: int
+    plant: str
+    config: TrialConfig
+    sim: TrialTrace
+    odom: FloatArray
+    log_t: FloatArray
+    log_xy: FloatArray
+    sim_t: FloatArray
+    sim_xy: FloatArray
+    gap_nearest: FloatArray
+    gap_time: FloatArray
+    log_odom_error_t: FloatArray | None
+    log_odom_error: FloatArray | None
+    sim_odom_error: FloatArray
+    figures: dict[str, Any]
+    warnings: tuple[str, ...]
+
+
+def _same_course(recorded: str, chosen: Course) -> bool:
+    """Whether the recorded course id names the same course file as ``chosen``."""
+    from omniant.core.errors import ConfigError
+    from omniant.sim.course import load_course
+
+    try:
+        return Path(load_course(recorded).source).resolve() == Path(chosen.source).resolve()
+    except ConfigError:
+        return False
+
+
+def _setup(
+    log: LoggedRun,
+    course: str | None,
+    sensors: str | None,
+    moving: bool | None,
+    seed: int | None,
+    plant: str | None,
+    overrides: dict[str, dict[str, Any]] | None,
+) -> tuple[Course, str, bool, int, str, TrialConfig, list[str]]:
+    from omniant.core.config import apply_overrides
+    from omniant.sim.course import load_course
+    from omniant.sim.plant import PLANT_PRESETS, plant_params
+    from omniant.trials.config import resolve_config
+
+    run, where, warnings = log.run or {}, str(log.path), []
+    recorded_course = run.get("course") if run.get("course") not in (None, "", "none") else None
+    if course is None and recorded_course is None:
+        raise CompareError(
+            f"{where}: no {RUN_METADATA!r} metadata names the course; give --course (a shipped course or a"
+            " course file)"
+        )
+    chosen = course if course is not None else str(recorded_course)
+    crs = load_course(chosen)
+    if (
+        recorded_course is not None
+        and course not in (None, recorded_course)
+        and not _same_course(recorded_course, crs)
+    ):
+        warnings.append(f"warning: --course {course} differs from the recorded course {recorded_course}")
+    sensors = sensors if sensors is not None else run.get("sensors", "fusion")
+    moving = moving if moving is not None else run.get("moving", "false") == "true"
+    try:
+        seed = seed if seed is not None else int(run.get("seed", "0"))
+    except ValueError:
+        raise CompareError(f"{where}: the recorded seed {run['seed']!r} is not an integer") from None
+    recorded_plant = run.get("plant")  # "robot" for the real robot: simulate the ideal plant then
+    plant = plant if plant is not None else (recorded_plant if recorded_plant in PLANT_PRESETS else "ideal")
+    if "config" in run:
+        try:
+            recorded = json.loads(run["config"])
+        except json.JSONDecodeError as exc:
+            raise CompareError(f"{where}: the recorded configuration is not JSON ({exc})") from None
+        config = apply_overrides(TrialConfig(), recorded, f"{where}: recorded config:")
+        if plant != recorded_plant:
+            config = replace(config, plant=plant_params(plant, crs.plant_overrides, "--plant"))
+        if overrides:
+            config = apply_overrides(config, overrides, "--set:")
+    else:
+        config = resolve_config(crs, plant, overrides)
+    return crs, sensors, moving, seed, plant, config, warnings
+
+
+def compare(
+    path: str | Path,
+    *,
+    course: str | None = None,
+    sensors: str | None = None,
+    moving: bool | None = None,
+    seed: int | None = None,
+    plant: str | None = None,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    align_start: bool = False,
+) -> Comparison:
+    """Compare the log at ``path`` with the simulation of its course (see the module docstring).
+
+    ``None`` arguments default to the recorded run (``course`` is then required without metadata;
+    sensors ``fusion``, not moving, seed 0, plant ``ideal`` and the course's resolved configuration).
+    ``align_start`` moves the logged odometry rigidly so it starts at the course's start pose (for a
+    robot whose odom frame starts at its own origin)."""
+    from omniant.trials.runner import simulate
+
+    log = read_log(path)
+    crs, sensors, moving, seed, plant, config, warnings = _setup(
+        log, course, sensors, moving, seed, plant, overrides
+    )
+    sim = simulate(crs, config, moving=moving, seed=seed, sensors=sensors)
+    start = np.asarray(crs.start_pose, dtype=np.float64)
+    odom = _align_to_start(log.odom, start) if align_start else log.odom
+    goal = np.asarray(crs.waypoints, dtype=np.float64).reshape(-1, 2)[-1]
+    tol = float(crs.goal_tolerance_m)
+
+    sim_t, sim_xy = sim.t, sim.pose_true[:, :2]
+    if sim.end_time_s > sim_t[-1]:  # ended inside a period (collision, timeout): its final pose
+        sim_t, sim_xy = np.append(sim_t, sim.end_time_s), np.vstack([sim_xy, sim.phys_pose[-1, :2]])
+    truth_t, truth = log.truth_t, log.truth
+    has_truth = truth is not None and truth_t is not None
+    paths = {"logged_odometry": _path_figures(log.odom_t, odom[:, :2], goal)}
+    log_t, log_xy = log.odom_t, odom[:, :2]
+    err_t = err = None
+    if truth is not None and truth_t is not None:
+        log_t, log_xy = truth_t, truth[:, :2]
+        paths["logged_ground_truth"] = _path_figures(truth_t, log_xy, goal)
+        inside = (log.odom_t >= truth_t[0]) & (log.odom_t <= truth_t[-1])
+        if np.any(inside):
+            err_t = log.odom_t[inside]
+            err = time_aligned_distances(err_t, odom[inside, :2], truth_t, log_xy)
+    paths["simulated_true"] = {**_path_figures(sim_t, sim_xy, goal), "end_reason": sim.end_reason}
+    paths["simulated_odometry"] = _path_figures(sim.t, sim.pose_est[:, :2], goal)
+    gap_near = nearest_distances(log_xy, sim_xy)
+    gap_back = nearest_distances(sim_xy, log_xy)
+    gap_time = time_aligned_distances(log_t, log_xy, sim_t, sim_xy)
+    sim_err = np.hypot(*(sim.pose_est[:, :2] - sim.pose_true[:, :2]).T)
+    judged = "logged_ground_truth" if has_truth else "logged_odometry"
+    run = log.run or {}
+    figures: dict[str, Any] = {
+        "log": str(log.path),
+        "metadata": log.run is not None,
+        "source": run.get("source", "simulated") if log.run is not None else "unknown",
+        "course": crs.name,
+        "course_source": crs.source,
+        "sensors": sensors,
+        "moving": moving,
+        "seed": seed,
+        "plant": plant,
+        "recorded": {k: v for k, v in run.items() if k != "config"},
+        "overrides": overrides or {},
+        "align_start": align_start,
+        "goal_xy_m": [float(goal[0]), float(goal[1])],
+        "goal_tolerance_m": tol,
+        "logged_path": "ground_truth" if has_truth else "odometry",
+        "paths": paths,
+        "gap": {
+            "nearest_max_m": float(gap_near.max()),
+            "nearest_mean_m": float(gap_near.mean()),
+            "hausdorff_m": float(max(gap_near.max(), gap_back.max())),
+            "time_aligned_max_m": float(gap_time.max()),
+            "time_aligned_mean_m": float(gap_time.mean()),
+            "final_distance_m": float(np.hypot(*(log_xy[-1] - sim_xy[-1]))),
+        },
+        "odometry_error": {
+            "logged_final_m": float(err[-1]) if err is not None else None,
+            "logged_max_m": float(err.max()) if err is not None else None,
+            "simulated_final_m": float(sim_err[-1]),
+            "simulated_max_m": float(sim_err.max()),
+        },
+        "reached_goal": {
+            "log": paths[judged]["goal_distance_m"] <= tol,
+            "log_judged_on": judged,
+            "simulated": paths["simulated_true"]["goal_distance_m"] <= tol,
+            "simulated_end_reason": sim.end_reason,
+        },
+    }
+    return Comparison(
+        log, crs, sensors, moving, seed, plant, config, sim, odom, log_t, log_xy, sim_t, sim_xy,
+        gap_near, gap_time, err_t, err, sim_err, figures, tuple(warnings),
+    )  # fmt: skip
+
+
+def summary(c: Comparison) -> str:
+    """The lines ``omniant compare`` prints."""
+    f = c.figures
+    g, e, r = f["gap"], f["odometry_error"], f["reached_goal"]
+    lines = [
+        f"compared {f['log']} ({f['source']} run, {'with' if c.log.truth is not None else 'no'} ground truth)"
+        f" with a simulation of {f['course']}{' + moving' if c.moving else ''}: {c.sensors}, seed {c.seed},"
+        f" plant {c.plant}",
+        f"  {'path':20s} {'final (x, y) [m]':>18s} {'to goal [m]':>12s} {'length [m]':>11s}"
+        f" {'duration [s]':>13s}",
+    ]
+    now = {"sensors": c.sensors, "moving": str(c.moving).lower(), "seed": str(c.seed), "plant": c.plant}
+    changed = [f"{k} {f['recorded'][k]} -> {v}" for k, v in now.items() if f["recorded"].get(k, v) != v]
+    if changed or f["overrides"]:
+        sets = [f"{sec}.{k}={v}" for sec, fields in f["overrides"].items() for k, v in fields.items()]
+        lines.insert(1, f"  not as recorded: {', '.join(changed + sets)}")
+    for name, p in f["paths"].items():
+        x, y = p["final_xy_m"]
+        lines.append(
+            f"  {name.replace('_', ' '):20s} {f'({x:+.3f}, {y:+.3f})':>18s} {p['goal_distance_m']:12.3f}"
+            f" {p['length_m']:11.3f} {p['duration_s']:13.2f}"
+        )
+    lines.append(
+        f"gap, logged {f['logged_path'].replace('_', ' ')} to simulated true path: nearest max "
+        f"{g['nearest_max_m']:.4g} m, mean {g['nearest_mean_m']:.4g} m; Hausdorff {g['hausdorff_m']:.4g} m; "
+        f"time-aligned max {g['time_aligned_max_m']:.4g} m, mean {g['time_aligned_mean_m']:.4g} m"
+    )
+    logged = (
+        f"logged final {e['logged_final_m'] * 1e3:.1f} mm (max {e['logged_max_m'] * 1e3:.1f} mm)"
+        if e["logged_final_m"] is not None
+        else "logged unknown (no ground truth)"
+    )
+    lines.append(
+        f"odometry error: {logged}, simulated final {e['simulated_final_m'] * 1e3:.1f} mm "
+        f"(max {e['simulated_max_m'] * 1e3:.1f} mm)"
+    )
+    gx, gy = f["goal_xy_m"]
+    lines.append(
+        f"goal ({gx:.3f}, {gy:.3f}) m within {f['goal_tolerance_m']:g} m: the log "
+        f"{'reached' if r['log'] else 'did not reach'} it (judged on {r['log_judged_on'].replace('_', ' ')}),"
+        f" the simulation {'reached' if r['simulated'] else 'did not reach'} it"
+        f" (end: {r['simulated_end_reason']})"
+    )
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------- figure
+
+
+def plot_comparison(c: Comparison, path: Path) -> None:
+    """Draw ``c`` as a PNG at ``path``: the course with the four paths (left), the gap between the
+    logged and simulated paths over time (top right), odometry error over time (bottom right).
+
+    The simulated paths are drawn wide and pale under the logged ones, so where they coincide both
+    stay visible."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle as CirclePatch
+
+    from omniant.trials.plot import MOVING_COLOR, STATIC_COLOR, _draw_shape
+
+    f, log, sim = c.figures, c.log, c.sim
+    world = c.course.world(c.moving)
+    fig = plt.figure(figsize=(14, 6.6), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.55, 1.0])
+    ax, ax_g, ax_e = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
+
+    for x1, y1, x2, y2 in np.asarray(c.course.walls, dtype=np.float64).reshape(-1, 4):
+        ax.plot([x1, x2], [y1, y2], color=STATIC_COLOR, lw=2.0)
+    for shape in world.static_shapes:
+        _draw_shape(ax, shape, facecolor="0.25", edgecolor=STATIC_COLOR, alpha=0.9)
+    if world.moving:  # each mover's track over the run, its shape at t = 0 outlined, faded later
+        t_end = max(float(c.log_t[-1]), float(c.sim_t[-1]), 1e-3)
+        times = np.linspace(0.0, t_end, 200)
+        for k, m in enumerate(world.moving):
+            track = np.array([m.motion.position(float(t)) for t in times]).reshape(-1, 2)
+            label = "moving obstacle track" if k == 0 else None
+            ax.plot(track[:, 0], track[:, 1], color=MOVING_COLOR, lw=1.2, ls=":", label=label)
+        for t in np.linspace(0.0, t_end, 5)[1:]:
+            for shape in world.moving_shapes_at(float(t)):
+                _draw_shape(ax, shape, facecolor=MOVING_COLOR, edgecolor="none", alpha=0.15)
+        for shape in world.moving_shapes_at(0.0):
+            _draw_shape(ax, shape, facecolor=MOVING_COLOR, edgecolor="#a0307e", alpha=0.6)
+
+    ax.plot(sim.phys_pose[:, 0], sim.phys_pose[:, 1], color="tab:green", lw=4.0, alpha=0.45,
+            solid_capstyle="round", label="simulated: true path")  # fmt: skip
+    ax.plot(sim.pose_est[:, 0], sim.pose_est[:, 1], color="tab:olive", lw=1.2, ls=":",
+            label="simulated: odometry")  # fmt: skip
+    if log.truth is not None:
+        ax.plot(log.truth[:, 0], log.truth[:, 1], color="tab:blue", lw=1.5, label="logged: ground truth")
+    ax.plot(c.odom[:, 0], c.odom[:, 1], color="tab:red", lw=1.1, ls="--", label="logged: odometry")
+    wps = np.asarray(c.course.waypoints, dtype=np.float64).reshape(-1, 2)
+    ax.scatter(wps[:, 0], wps[:, 1], marker="*", s=180, color="gold", edgecolor="k", zorder=5,
+               label=f"waypoint (goal within {f['goal_tolerance_m']:g} m)")  # fmt: skip
+    ax.add_patch(CirclePatch(tuple(wps[-1]), f["goal_tolerance_m"], fill=False, ec="goldenrod", ls="--"))
+    start = np.asarray(c.course.start_pose, dtype=np.float64)
+    ax.scatter([start[0]], [start[1]], marker="o", s=50, color="k", zorder=5, label="start")
+    log_color = "tab:blue" if log.truth is not None else "tab:red"
+    for xy, color in ((c.sim_xy[-1], "tab:green"), (c.log_xy[-1], log_color)):
+        ax.scatter([xy[0]], [xy[1]], marker="x", s=60, color=color, zorder=6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    r = f["reached_goal"]
+    recorded = f["recorded"]
+    rec_plant = f", plant {recorded['plant']}" if recorded.get("plant", c.plant) != c.plant else ""
+    ax.set_title(
+        f"{c.course.name}{' + moving' if c.moving else ''} · {c.sensors} · seed {c.seed} · plant {c.plant}\n"
+        f"log ({f['source']}{rec_plant}): {'reached' if r['log'] else 'did not reach'} the goal · "
+        f"simulation: {'reached' if r['simulated'] else 'did not reach'} it ({r['simulated_end_reason']})"
+    )
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    ax.grid(alpha=0.3)
+
+    g = f["gap"]
+    big = max(g["nearest_max_m"], g["time_aligned_max_m"])
+    scale, unit = (1.0, "m") if big >= 0.05 else (1e3, "mm")
+    near = f"max {g['nearest_max_m'] * scale:.3g} {unit}, mean {g['nearest_mean_m'] * scale:.3g} {unit}"
+    aligned = f"max {g['time_aligned_max_m'] * scale:.3g} {unit}"
+    ax_g.plot(c.log_t, c.gap_nearest * scale, color="tab:purple", lw=1.4, label=f"to nearest point: {near}")
+    ax_g.plot(
+        c.log_t, c.gap_time * scale, color="tab:gray", lw=1.1, ls="--", label=f"at same time: {aligned}"
+    )
+    ax_g.set_ylim(bottom=0.0, top=max(1.0 if unit == "mm" else 0.05, 1.15 * big * scale))
+    ax_g.set_xlabel("time since the first /odom [s]")
+    ax_g.set_ylabel(f"distance [{unit}]")
+    ax_g.set_title(f"logged {f['logged_path'].replace('_', ' ')} vs simulated true path")
+    ax_g.legend(fontsize=8, loc="upper left")
+    ax_g.grid(alpha=0.3)
+
+    e = f["odometry_error"]
+    ax_e.plot(sim.t, c.sim_odom_error * 1e3, color="tab:olive", lw=3.0, alpha=0.5,
+              label=f"simulated: final {e['simulated_final_m'] * 1e3:.1f} mm")  # fmt: skip
+    if c.log_odom_error is not None and c.log_odom_error_t is not None:
+        ax_e.plot(c.log_odom_error_t, c.log_odom_error * 1e3, color="tab:red", lw=1.1,
+                  label=f"logged: final {e['logged_final_m'] * 1e3:.1f} mm")  # fmt: skip
+        ax_e.set_title("odometry error (odometry vs true pose)")
+    else:
+        ax_e.set_title("odometry error (the log has no ground truth: simulated only)")
+    ax_e.set_ylim(bottom=0.0)
+    ax_e.set_xlabel("time [s]")
+    ax_e.set_ylabel("position error [mm]")
+    ax_e.legend(fontsize=8, loc="upper left")
+    ax_e.grid(alpha=0.3)
+
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------- CLI
+
+
+def add_compare_parser(subparsers: Any) -> None:
+    """Add the ``compare`` subcommand to an ``argparse`` subparsers object."""
+    from omniant.trials.runner import SENSOR_SETS
+
+    p = subparsers.add_parser(
+        "compare",
+        help="draw a logged run (simulated, emulated or the real robot) against the simulation of its course",
+        description="Compare a logged run with the simulation of the same course: one figure (paths, gaps,"
+        " odometry error) and the figures as JSON.",
+        epilog="examples:\n  omniant run course1 --sensors lidar --record out/run.mcap\n"
+        "  omniant compare out/run.mcap                  # writes out/run.compare.png and .json\n"
+        "  omniant compare out/run.mcap --seed 1 --set avoidance.safety_margin_m=0.2\n"
+        "  omniant compare robot.mcap --course course1 --sensors lidar --align-start",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("log", type=Path, metavar="LOG.mcap", help="an MCAP log with /odom (and /ground_truth)")
+    p.add_argument("--course", default=None, help="course name or YAML file (default: the recorded one)")
+    p.add_argument("--sensors", choices=SENSOR_SETS, default=None, help="default: recorded, else fusion")
+    p.add_argument(
+        "--moving", action=argparse.BooleanOptionalAction, default=None, help="default: recorded, else off"
+    )
+    p.add_argument("--seed", type=int, default=None, help="simulation seed (default: recorded, else 0)")
+    p.add_argument(
+        "--plant", choices=("ideal", "prototype"), default=None, help="default: recorded, else ideal"
+    )
+    p.add_argument(
+        "--align-start",
+        action="store_true",
+        help="move the logged odometry rigidly to start at the course's start pose (ROS odom frame)",
+    )
+    p.add_argument("--out", type=Path, default=None, metavar="FIG.png", help="default: LOG.compare.png")
+    p.add_argument(
+        "--config", type=Path, default=None, metavar="FILE.yaml", help="parameter file; --set wins"
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="override a simulation parameter, e.g. avoidance.safety_margin_m=0.2 (repeatable)",
+    )
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """Run ``omniant compare``: print the figures, write the PNG and the JSON; 0 when done."""
+    from omniant.trials.config import load_config_file, merge_overrides, parse_set_options
+
+    from_file = load_config_file(args.config) if args.config is not None else {}
+    overrides = merge_overrides(from_file, parse_set_options(args.overrides))
+    c = compare(
+        args.log,
+        course=args.course,
+        sensors=args.sensors,
+        moving=args.moving,
+        seed=args.seed,
+        plant=args.plant,
+        overrides=overrides or None,
+        align_start=args.align_start,
+    )
+    log = Path(args.log)
+    out = Path(args.out) if args.out is not None else log.with_name(f"{log.stem}.compare.png")
+    json_path = out.with_suffix(".json")
+    for w in c.warnings:
+        print(w)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        plot_comparison(c, out)
+        json_path.write_text(json.dumps(c.figures, indent=2) + "\n")
+    except OSError as exc:
+        raise CompareError(f"{out}: cannot write the figure or its JSON ({exc.strerror or exc})") from None
+    print(summary(c))
+    print(f"wrote {out} and {json_path}")
+    return 0
