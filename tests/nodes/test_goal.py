@@ -164,7 +164,7 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
     cli = [sys.executable, "-m", "omniant.cli"]
     robot = subprocess.Popen(
         [*cli, "robot", "--emulate", "--course", "course1", "--sensors", "lidar",
-         "--publish", "zenoh", "--listen", endpoint, "--timeout", "25"],
+         "--publish", "zenoh", "--listen", endpoint, "--timeout", "25", "--record", str(tmp_path / "r.mcap")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
@@ -184,3 +184,16 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
     assert robot.returncode == 0, out + err
     assert "goals accepted 1, applied 1" in out and "rejected 0" in out, out
     assert "goal error" in out and float(out.split("goal error ")[1].split(" m")[0]) <= 0.1
+    # --record on the robot: every cycle's messages, readable by rosbags, with the run's identity
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "r.mcap"]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+    assert {"/scan", "/odom", "/cmd_vel", "/clusters"} <= set(topics) and topics["/odom"] > 20
+    with (tmp_path / "r.mcap").open("rb") as f:
+        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    run = meta["omniant.run"]
+    assert run["source"] == "emulated" and run["course"] == "course1" and run["sensors"] == "lidar"
+    assert run["waypoints"] == "[[4.0, 0.0]]"
+    assert f"recorded {tmp_path / 'r.mcap'}" in out
