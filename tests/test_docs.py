@@ -28,3 +28,8 @@ def test_trials_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
 
 def test_driver_examples_run_against_the_emulators(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     _run_examples("drivers.md", tmp_path, monkeypatch)
+
+
+def test_nodes_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _run_examples("nodes.md", tmp_path, monkeypatch)
+    assert (tmp_path / "run.mcap").is_file() and os.path.getsize(tmp_path / "seed1.png") > 0
