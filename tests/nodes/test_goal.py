@@ -190,7 +190,8 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
 
     with AnyReader([tmp_path / "r.mcap"]) as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
-    assert {"/scan", "/odom", "/cmd_vel", "/clusters"} <= set(topics) and topics["/odom"] > 20
+    assert {"/scan", "/odom", "/cmd_vel", "/clusters", "/ground_truth"} <= set(topics)
+    assert topics["/odom"] > 20
     with (tmp_path / "r.mcap").open("rb") as f:
         meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
     run = meta["omniant.run"]

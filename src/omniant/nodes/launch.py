@@ -110,7 +110,7 @@ def _controller(spec: Mapping[str, Any], config: Any) -> Any:
 
 
 def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) -> tuple[dict[str, Any], int]:
-    from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, odometry_to_msg
+    from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, ground_truth_to_msg
     from omniant.runtime.emulate import EmulatedRobot
     from omniant.sim.course import load_course
 
@@ -129,10 +129,8 @@ def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) ->
             nonlocal code
             with emu.lock:
                 pose, twist_w = emu.plant.pose.copy(), emu.plant.twist_world.copy()
-            c, s = np.cos(pose[2]), np.sin(pose[2])
-            twist = np.array([c * twist_w[0] + s * twist_w[1], -s * twist_w[0] + c * twist_w[1], twist_w[2]])
             now = time.time()
-            msg = odometry_to_msg(now, pose, twist, frame_id="world")
+            msg = ground_truth_to_msg(now, pose, twist_w)
             transport.publish(GROUND_TRUTH_TOPIC, ODOMETRY, cdr(msg, ODOMETRY), round(now * 1e9))
             if emu.error is not None or emu.collided:
                 code = EXIT_COLLISION if emu.collided else 1

@@ -80,6 +80,7 @@ __all__ = [
     "counts_from_joint_state",
     "cycle_messages",
     "from_cdr",
+    "ground_truth_to_msg",
     "header",
     "joint_state_from_counts",
     "laser_scan_from_msg",
@@ -320,6 +321,16 @@ def odometry_to_msg(
         ),
         twist=TwistWithCovariance(twist=twist_to_msg(twist), covariance=np.zeros(36, dtype=np.float64)),
     )
+
+
+def ground_truth_to_msg(stamp_s: float, pose: FloatArray, twist_world: FloatArray) -> Odometry:
+    """The ``/ground_truth`` message: true pose ``(3,)`` in ``world`` and the true world-frame twist
+    ``(3,)`` ``[vx, vy, omega]`` rotated into ``base_link`` (nav_msgs' convention for the twist)."""
+    p = np.asarray(pose, dtype=np.float64).reshape(3)
+    w = np.asarray(twist_world, dtype=np.float64).reshape(3)
+    c, s = math.cos(float(p[2])), math.sin(float(p[2]))
+    body = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]])
+    return odometry_to_msg(stamp_s, p, body, frame_id="world")
 
 
 # --- Clusters -------------------------------------------------------------------------------------

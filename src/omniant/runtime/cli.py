@@ -178,7 +178,16 @@ class _Hooks:
 
             hooks.append(runtime_recorder(self.recorder))
         self.on_cycle = None if not hooks else _chain(hooks)
+        self.on_truth = None if self.recorder is None else self._write_truth
         self.before_cycle = None if self.live is None else self.live.before_cycle
+
+    def _write_truth(self, pose: FloatArray, twist_world: FloatArray) -> None:
+        import time
+
+        from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, ground_truth_to_msg
+
+        t = time.time()
+        self.recorder.write(GROUND_TRUTH_TOPIC, ODOMETRY, ground_truth_to_msg(t, pose, twist_world), t)
 
     def summary(self) -> str:
         text = self.live.summary() if self.live is not None else ""
@@ -236,6 +245,7 @@ def _run_emulated(args: argparse.Namespace) -> int:
             radar_cfg=args.radar_cfg,
             on_cycle=live.on_cycle,
             before_cycle=live.before_cycle,
+            on_truth=live.on_truth,
         )
     finally:
         live.close()

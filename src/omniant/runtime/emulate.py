@@ -172,12 +172,15 @@ def run_emulated(
     radar_cfg: str | None = None,
     on_cycle: Callable[[Runtime, ControlOutput | None], None] | None = None,
     before_cycle: Callable[[Runtime], None] | None = None,
+    on_truth: Callable[[FloatArray, FloatArray], None] | None = None,
 ) -> EmulatedResult:
     """Run the runtime with its real drivers on an :class:`EmulatedRobot` of ``course``.
 
     The run also ends (reason ``error``) as soon as the ground truth sees a collision. ``on_cycle`` and
-    ``before_cycle`` are passed to :class:`Runtime`. ``goal_error_m`` is measured to the controller's
-    last waypoint at the end (a goal received on ``/goal_pose`` replaces the course's).
+    ``before_cycle`` are passed to :class:`Runtime`; ``on_truth(pose, twist_world)`` is called after
+    every cycle with the plant's true pose and world-frame twist (for a recording's
+    ``/ground_truth``). ``goal_error_m`` is measured to the controller's last waypoint at the end (a
+    goal received on ``/goal_pose`` replaces the course's).
     """
     wps = course.waypoints if waypoints is None else np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
     period = control_period(config, sensors)
@@ -193,6 +196,14 @@ def run_emulated(
             radar_cfg=read_cfg(radar_cfg if radar_cfg is not None else MINIMAL_CFG),
             cfg_name=radar_cfg or "minimal cfg",
         )
+        def after_cycle(rt: Runtime, out: ControlOutput | None) -> None:
+            if on_cycle is not None:
+                on_cycle(rt, out)
+            if on_truth is not None:
+                with emu.lock:
+                    pose, twist = emu.plant.pose.copy(), emu.plant.twist_world.copy()
+                on_truth(pose, twist)
+
         try:
             controller = build_controller(config, sensors, wps, course.goal_tolerance_m, course.start_pose)
             runtime = Runtime(
@@ -202,7 +213,7 @@ def run_emulated(
                 radar=dev.radar,
                 period_s=period,
                 timeout_s=timeout,
-                on_cycle=on_cycle,
+                on_cycle=after_cycle,
                 before_cycle=before_cycle,
             )
 
