@@ -54,6 +54,7 @@ is kept for late readers.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -118,8 +119,10 @@ def dds_type_name(msgtype: str) -> str:
     return f"{pkg}::{kind}::dds_::{name}_"
 
 
+@functools.lru_cache(maxsize=256)
 def type_hash(msgtype: str) -> str:
-    """REP 2016 type hash ``RIHS01_<64 hex>`` of ``msgtype`` (Jazzy definitions)."""
+    """REP 2016 type hash ``RIHS01_<64 hex>`` of ``msgtype`` (Jazzy definitions; cached: the type
+    store is a constant and hashing costs ~40 us, more than a sample's whole trip)."""
     try:
         return str(TYPESTORE.hash_rihs01(check_msgtype(msgtype)))
     except KeyError:
@@ -478,6 +481,7 @@ class ZenohTransport:
         self.zid = str(self._session.zid())
         self._lock = threading.Lock()
         self._publishers: dict[str, tuple[Any, bytes, list[int], Any]] = {}
+        self._by_name: dict[tuple[str, str], tuple[Any, bytes, list[int], Any]] = {}
         self._subscriptions: list[_ZenohSubscription] = []
         self._tokens: dict[int, str] = {}
         self._ids = itertools.count(0)  # rmw_zenoh: one counter per session, the node first
@@ -529,6 +533,9 @@ class ZenohTransport:
     def _publisher(self, topic: str, msgtype: str) -> tuple[Any, bytes, list[int], Any]:
         if self._closed:
             raise TransportError("zenoh transport: used after close()")
+        known = self._by_name.get((topic, msgtype))
+        if known is not None:
+            return known
         key = key_expr(topic, msgtype, self.domain_id)
         with self._lock:
             entry = self._publishers.get(key)
@@ -538,6 +545,7 @@ class ZenohTransport:
                 publisher = self._session.declare_publisher(key)
                 entry = (publisher, self.gid_for(key), [0], self._declare_token(eid, token_key))
                 self._publishers[key] = entry
+            self._by_name[(topic, msgtype)] = entry
             return entry
 
     def advertise(self, topic: str, msgtype: str) -> None:
