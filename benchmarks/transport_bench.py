@@ -14,13 +14,18 @@ Transports: ``inprocess`` (synchronous: the echo is delivered before ``publish``
 ``zenoh`` with both sessions in this process (a router on a free 127.0.0.1 port that echoes, and a
 peer that connects to it, as ``tests/nodes/test_transport.py`` does; both share one GIL, so it is
 not representative of two nodes); and ``zenoh`` with the echo router in a child process
-(``sys.executable``), the layout of two real nodes. Targets (printed, never asserted): median round
-trip <= 0.5 ms, >= 5,000 scans/s.
+(``sys.executable``), the layout of two real nodes; then ``dds`` (Cyclone DDS, loopback-only
+participants on a domain of this run) the same two ways: two participants in this process (the echo
+runs on its transport's reader thread), and the echo in a child process. DDS readers keep the last
+``depth`` samples of ROS' QoS (5 on ``/scan``, 10 on ``/scan_echo``), so a back-to-back burst loses what
+a busy reader thread has not taken yet; DDS also reports a windowed burst, at most ``DDS_WINDOW`` scans
+in flight. Targets (printed, never asserted): median round trip <= 0.5 ms, >= 5,000 scans/s.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import queue
 import socket
 import statistics
@@ -29,7 +34,8 @@ import sys
 import textwrap
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -48,6 +54,11 @@ SETUP_TIMEOUT_S = 10.0
 TARGET_RTT_MS = 0.5
 TARGET_RATE = 5000.0
 SCAN, ECHO = "/scan", "/scan_echo"
+DDS_DOMAIN = 150 + os.getpid() % 80
+"""A DDS domain of this run only (loopback discovery would otherwise mix concurrent runs)."""
+DDS_WINDOW = 4
+"""Scans in flight for DDS's windowed burst: below the keep-last depth of ``/scan`` (sensor QoS, 5), so no
+reader history overwrites a scan; the plain burst overflows it by design (ROS' sensor-data semantics)."""
 Row = tuple[str, float, str]
 
 _ECHO_CHILD = textwrap.dedent(
@@ -57,6 +68,21 @@ _ECHO_CHILD = textwrap.dedent(
     from omniant.nodes.zenoh_transport import ZenohTransport
 
     bus = ZenohTransport(mode="router", listen=[sys.argv[1]])
+    bus.subscribe("/scan", LASER_SCAN, lambda data, stamp: bus.publish("/scan_echo", LASER_SCAN, data, stamp))
+    print("ready", flush=True)
+    sys.stdin.readline()
+    bus.close()
+    """
+)
+
+
+_DDS_ECHO_CHILD = textwrap.dedent(
+    """
+    import sys
+    from omniant.nodes.messages import LASER_SCAN
+    from omniant.nodes.dds_transport import DdsTransport
+
+    bus = DdsTransport(domain_id=int(sys.argv[1]))
     bus.subscribe("/scan", LASER_SCAN, lambda data, stamp: bus.publish("/scan_echo", LASER_SCAN, data, stamp))
     print("ready", flush=True)
     sys.stdin.readline()
@@ -158,7 +184,32 @@ def measure(publish: Callable[[int], None], rx: _Receiver) -> tuple[float, int, 
     return median, lost, rate, got
 
 
-def _run(label: str, publisher: Transport, echo_side: Transport | None, data: bytes) -> list[Row]:
+def measure_windowed(publish: Callable[[int], None], rx: _Receiver, window: int) -> tuple[float, int, int]:
+    """(echoes per s, echoes received, echoes lost) of ``BURST`` scans with at most ``window`` in flight:
+    the next scan is published when an echo returns (or, for a lost one, after ``WAIT_S``)."""
+    time.sleep(0.05)
+    _drain(rx)
+    clock = time.perf_counter
+    sent = got = lost = 0
+    t0 = clock()
+    while sent < min(window, BURST):
+        publish(3_000_000 + sent)
+        sent += 1
+    while got + lost < BURST:
+        try:
+            rx.stamps.get(timeout=WAIT_S)
+            got += 1
+        except queue.Empty:
+            lost += 1
+        if sent < BURST:
+            publish(3_000_000 + sent)
+            sent += 1
+    return (got / (clock() - t0) if got else 0.0), got, lost
+
+
+def _run(
+    label: str, publisher: Transport, echo_side: Transport | None, data: bytes, window: int = 0
+) -> list[Row]:
     rx = _Receiver()
     if echo_side is not None:
         echo_side.subscribe(SCAN, LASER_SCAN, lambda d, s: echo_side.publish(ECHO, LASER_SCAN, d, s))
@@ -171,11 +222,20 @@ def _run(label: str, publisher: Transport, echo_side: Transport | None, data: by
         f"<= {TARGET_RTT_MS} ms); burst {got}/{BURST} echoed, {rate:,.0f} scans/s ({ok_rate} "
         f">= {TARGET_RATE:,.0f})"
     )
-    return [
+    rows = [
         (f"{label} round trip (median)", median * 1e3, "ms"),
         (f"{label} burst throughput", rate, "scans/s"),
         (f"{label} burst received", float(got), f"of {BURST}"),
     ]
+    if window:
+        rate, got, lost = measure_windowed(lambda s: publisher.publish(SCAN, LASER_SCAN, data, s), rx, window)
+        ok_rate = "meets" if rate >= TARGET_RATE else "misses"
+        print(
+            f"{label}: windowed burst ({window} in flight) {got}/{BURST} echoed ({lost} lost), "
+            f"{rate:,.0f} scans/s ({ok_rate} >= {TARGET_RATE:,.0f})"
+        )
+        rows.append((f"{label} windowed throughput ({window} in flight)", rate, "scans/s"))
+    return rows
 
 
 def bench_inprocess(data: bytes) -> list[Row]:
@@ -199,10 +259,11 @@ def bench_zenoh_same_process(data: bytes) -> list[Row]:
         router.close()
 
 
-def bench_zenoh_two_processes(data: bytes) -> list[Row]:
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+@contextmanager
+def _echo_child(script: str, arg: str) -> Iterator[None]:
+    """A child ``python -c script arg`` that prints ``ready``, echoes, and stops on a line on stdin."""
     proc: subprocess.Popen[str] = subprocess.Popen(
-        [sys.executable, "-c", _ECHO_CHILD, endpoint],
+        [sys.executable, "-c", script, arg],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -213,19 +274,46 @@ def bench_zenoh_two_processes(data: bytes) -> list[Row]:
         line = proc.stdout.readline()
         if line.strip() != "ready":
             raise RuntimeError(f"echo process did not start: {proc.stderr.read() if proc.stderr else line}")
-        peer = open_transport("zenoh", mode="peer", connect=[endpoint])
-        try:
-            rows = _run("zenoh child process (child router echoes, peer publishes)", peer, None, data)
-        finally:
-            peer.close()
+        yield
         proc.stdin.write("\n")
         proc.stdin.flush()
         proc.wait(timeout=5)
-        return rows
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=5)
+
+
+def bench_zenoh_two_processes(data: bytes) -> list[Row]:
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    with _echo_child(_ECHO_CHILD, endpoint):
+        peer = open_transport("zenoh", mode="peer", connect=[endpoint])
+        try:
+            return _run("zenoh child process (child router echoes, peer publishes)", peer, None, data)
+        finally:
+            peer.close()
+
+
+def bench_dds_same_process(data: bytes) -> list[Row]:
+    echo = open_transport("dds", domain_id=DDS_DOMAIN)
+    try:
+        publisher = open_transport("dds", domain_id=DDS_DOMAIN)
+        try:
+            label = "dds same process (two participants, one echoes)"
+            return _run(label, publisher, echo, data, window=DDS_WINDOW)
+        finally:
+            publisher.close()
+    finally:
+        echo.close()
+
+
+def bench_dds_two_processes(data: bytes) -> list[Row]:
+    with _echo_child(_DDS_ECHO_CHILD, str(DDS_DOMAIN)):
+        publisher = open_transport("dds", domain_id=DDS_DOMAIN)
+        try:
+            return _run("dds child process (child echoes)", publisher, None, data, window=DDS_WINDOW)
+        finally:
+            publisher.close()
 
 
 def main() -> list[Row]:
@@ -242,6 +330,13 @@ def main() -> list[Row]:
     else:
         rows += bench_zenoh_same_process(data)
         rows += bench_zenoh_two_processes(data)
+    try:
+        importlib.import_module("omniant.nodes.dds_transport")
+    except ImportError:
+        print("dds: cyclonedds not importable, skipped (pip install -e '.[dds]')")
+    else:
+        rows += bench_dds_same_process(data)
+        rows += bench_dds_two_processes(data)
     print(
         f"targets (printed, not asserted): median round trip <= {TARGET_RTT_MS} ms, "
         f">= {TARGET_RATE:,.0f} scans/s"
