@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 from pathlib import Path
@@ -12,12 +13,19 @@ import pytest
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
-def _run_examples(page: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def _run_examples(page: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> int:
+    """Run every example of ``page``; returns how many ran (an example of the optional Cyclone DDS
+    transport is left out where cyclonedds is not installed)."""
     blocks = re.findall(r"```python\n(.*?)```", (DOCS / page).read_text(), flags=re.S)
     assert blocks, f"{page} has no Python example"
     monkeypatch.chdir(tmp_path)
+    ran = 0
     for i, block in enumerate(blocks):
+        if "dds_transport" in block and importlib.util.find_spec("cyclonedds") is None:
+            continue
         exec(compile(block, f"{page} example {i + 1}", "exec"), {})
+        ran += 1
+    return ran
 
 
 def test_trials_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -31,5 +39,6 @@ def test_driver_examples_run_against_the_emulators(tmp_path: Path, monkeypatch: 
 
 
 def test_nodes_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    _run_examples("nodes.md", tmp_path, monkeypatch)
+    assert _run_examples("nodes.md", tmp_path, monkeypatch) >= 3
+    assert (tmp_path / "cmd.mcap").is_file()  # the recording example
     assert (tmp_path / "run.mcap").is_file() and os.path.getsize(tmp_path / "seed1.png") > 0

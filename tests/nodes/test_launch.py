@@ -51,15 +51,26 @@ def test_transport_options_loopback_unless_lan() -> None:
     assert name == "dds" and opts == {"domain_id": 7, "allow_remote": False}
 
 
-def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path) -> None:
+def _transport_argv(transport: str) -> tuple[list[str], list[str]]:
+    """The launch's and echo's transport options: zenoh on a private port, DDS on a private domain."""
+    if transport == "zenoh":
+        endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        return ["--transport", "zenoh", "--listen", endpoint], ["--connect", endpoint]
+    pytest.importorskip("cyclonedds", reason="the DDS launch needs cyclonedds (pip install 'omniant[dds]')")
+    domain = str(100 + _free_port() % 100)
+    return ["--transport", "dds", "--domain", domain], ["--transport", "dds", "--domain", domain]
+
+
+@pytest.mark.parametrize("transport", ["zenoh", "dds"])
+def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport: str) -> None:
     """Six processes (emulator, lidar, base, odometry, perception, planner) reach a waypoint; a
     seventh (`omniant echo`) sees live /scan messages; the recording replays with no difference."""
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    launch_opts, echo_opts = _transport_argv(transport)
     log = tmp_path / "launch.mcap"
     launch = subprocess.Popen(
         _omniant(
             "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "0.0,0.6",
-            "--transport", "zenoh", "--listen", endpoint, "--record", str(log), "--timeout", "60",
+            *launch_opts, "--record", str(log), "--timeout", "60",
         ),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -67,7 +78,7 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path) -> None:
     )
     time.sleep(1.0)
     echo = subprocess.run(
-        _omniant("echo", "/scan", "--count", "2", "--connect", endpoint, "--timeout", "40"),
+        _omniant("echo", "/scan", "--count", "2", *echo_opts, "--timeout", "40"),
         capture_output=True,
         text=True,
         timeout=60,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -207,16 +206,6 @@ def test_recorder_errors(tmp_path: Path) -> None:
     rec.close()  # twice is harmless
     with pytest.raises(RecordError, match="cannot create"):
         McapRecorder(tmp_path / "missing" / "b.mcap").open()
-
-
-def test_docs_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    page = Path(__file__).resolve().parents[2] / "docs" / "nodes.md"
-    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
-    assert len(blocks) == 2
-    monkeypatch.chdir(tmp_path)
-    for i, block in enumerate(blocks):
-        exec(compile(block, f"nodes.md example {i + 1}", "exec"), {})
-    assert (tmp_path / "cmd.mcap").is_file()
 
 
 def test_run_record_writes_every_cycle_to_mcap(tmp_path: Path) -> None:
