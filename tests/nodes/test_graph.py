@@ -136,9 +136,22 @@ def test_base_applies_commands_at_once_and_stops_when_they_stop_coming() -> None
 def test_base_rejects_bad_commands_and_stops_on_encoder_failure() -> None:
     bus, motors, clock = InProcessTransport(), FakeMotors(), Clock()
     base = BaseNode(bus, motors, RobotParams(), cmd_timeout_s=0.2, clock=clock)
-    bus.publish("/cmd_vel", TWIST, cdr(twist_to_msg(np.array([math.nan, 0.0, 0.0])), TWIST), 0)
+    def cmd(twist: list[float], stamp_ns: int = 0) -> None:
+        bus.publish("/cmd_vel", TWIST, cdr(twist_to_msg(np.array(twist)), TWIST), stamp_ns)
+
+    cmd([math.nan, 0.0, 0.0])
+    cmd([0.9, 0.5, 0.0])  # 1.03 m/s: beyond what the robot can do
+    cmd([0.0, 0.0, -7.0])
     bus.publish("/cmd_vel", TWIST, b"\x00\x01\x00\x00garbage", 0)
-    assert motors.speeds == [] and base.rejected["/cmd_vel"] == 2
+    assert motors.speeds == [] and base.rejected["/cmd_vel"] == 4
+    assert base.cmd_rejected == {"not_finite": 1, "out_of_bound": 2}
+    clock.t = 5.0
+    base.tick()  # encoders published at 5.0 s
+    cmd([0.2, 0.0, 0.0], stamp_ns=4_700_000_000)  # answers a reading 0.3 s old: stale
+    cmd([0.2, 0.0, 0.0], stamp_ns=7_000_000_000)  # 2 s in the future: stale
+    assert motors.speeds == [] and base.cmd_rejected["stale"] == 2
+    cmd([0.2, 0.0, 0.0], stamp_ns=4_900_000_000)  # 0.1 s: accepted
+    assert len(motors.speeds) == 1
     motors.fail_read = True
     published: list[int] = []
     bus.subscribe("/joint_states", JOINT_STATE, lambda d, s: published.append(s))

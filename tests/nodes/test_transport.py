@@ -18,15 +18,18 @@ import numpy as np
 import pytest
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
+from omniant.nodes.goal import goal_cdr
+from omniant.nodes.graph import GRAPH_TOPICS as TOPICS
 from omniant.nodes.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,
     POINT_CLOUD2,
-    TOPICS,
     TWIST,
     cdr,
     clusters_to_markers,
+    ground_truth_to_msg,
+    joint_state_from_counts,
     laser_scan_to_msg,
     odometry_to_msg,
     point_cloud_to_msg,
@@ -36,7 +39,7 @@ from omniant.nodes.transport import InProcessTransport, TransportError, open_tra
 
 
 def _sample_messages(seed: int) -> dict[str, bytes]:
-    """CDR bytes of one seeded random message per topic of ``TOPICS``."""
+    """CDR bytes of one seeded random message per topic of the node graph (``GRAPH_TOPICS``)."""
     rng = np.random.default_rng(seed)
     n = 17
     ranges = rng.uniform(0.02, 5.6, n)
@@ -73,6 +76,9 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/odom": cdr(odometry_to_msg(1.25, rng.normal(size=3), rng.normal(size=3)), ODOMETRY),
         "/cmd_vel": cdr(twist_to_msg(rng.normal(size=3)), TWIST),
         "/clusters": cdr(clusters_to_markers(clusters, 1.25), MARKER_ARRAY),
+        "/joint_states": cdr(joint_state_from_counts(1.25, rng.integers(-9999, 9999, 3), 360)),
+        "/goal_pose": goal_cdr(*rng.normal(size=2), 1.25),
+        "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
     }
     assert set(out) == set(TOPICS)
     return out
@@ -263,7 +269,8 @@ def test_samples_on_the_wire_carry_key_and_attachment() -> None:
 _ECHO = textwrap.dedent(
     """
     import json, sys
-    from omniant.nodes.messages import TOPICS, TWIST
+    from omniant.nodes.graph import GRAPH_TOPICS as TOPICS
+    from omniant.nodes.messages import TWIST
     from omniant.nodes.zenoh_transport import ZenohTransport
 
     counts = {}

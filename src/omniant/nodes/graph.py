@@ -233,9 +233,17 @@ class BaseNode(Node):
     """The motors and encoders: ``/cmd_vel`` in (applied at once), ``/joint_states`` out each tick.
 
     ``tick()`` (once per control period) reads the cumulative counts and publishes them, then
-    stops the motors if the newest command is older than ``cmd_timeout_s`` by the node's clock. A
-    command that is not finite is rejected (counted). The motors are only touched under the node's
-    lock (a serial port is not thread-safe).
+    stops the motors if the newest command is older than ``cmd_timeout_s`` by the node's clock. The
+    motors are only touched under the node's lock (a serial port is not thread-safe).
+
+    Every command is validated before it moves a wheel; a rejected one is counted in
+    ``cmd_rejected[reason]`` (and ``rejected["/cmd_vel"]``) and changes nothing:
+
+    - ``not_finite``: a component is NaN or infinite;
+    - ``out_of_bound``: ``|(vx, vy)| > max_speed_mps`` or ``|omega| > max_turn_rad_s``;
+    - ``stale``: its stamp is older than the newest published ``/joint_states`` by more than
+      ``cmd_timeout_s`` (the planner stamps a command with the encoder reading it answers, a teleop
+      node with its publish time), or more than 1 s in the future.
     """
 
     def __init__(
@@ -244,22 +252,42 @@ class BaseNode(Node):
         motors: Motors,
         robot: RobotParams,
         cmd_timeout_s: float,
+        *,
+        max_speed_mps: float = 1.0,
+        max_turn_rad_s: float = 6.0,
         **kw: Any,
     ) -> None:
         super().__init__("base", transport, **kw)
         self.motors, self.robot, self.cmd_timeout_s = motors, robot, cmd_timeout_s
+        self.max_speed_mps, self.max_turn_rad_s = max_speed_mps, max_turn_rad_s
         self._cmd_at = -math.inf
+        self._joints_ns: int | None = None
         self.moving = False
         self.encoder_errors = 0
         self.motor_errors = 0
         self.timeout_stops = 0
+        self.cmd_rejected: Counter[str] = Counter()
         self.subscribe("/cmd_vel", TWIST, self._on_cmd)
 
-    def _on_cmd(self, msg: Any, _stamp_ns: int) -> None:
-        twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
+    def _check(self, twist: FloatArray, stamp_ns: int) -> str | None:
         if not np.all(np.isfinite(twist)):
-            raise OmniantError(f"/cmd_vel: not finite: {twist}")
+            return "not_finite"
+        if math.hypot(twist[0], twist[1]) > self.max_speed_mps or abs(twist[2]) > self.max_turn_rad_s:
+            return "out_of_bound"
+        newest = self._joints_ns
+        if newest is not None and stamp_ns < newest - self.cmd_timeout_s * _NS:
+            return "stale"
+        if stamp_ns > self.clock() * _NS + _NS:
+            return "stale"
+        return None
+
+    def _on_cmd(self, msg: Any, stamp_ns: int) -> None:
+        twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
         with self.lock:
+            reason = self._check(twist, stamp_ns)
+            if reason is not None:
+                self.cmd_rejected[reason] += 1
+                raise OmniantError(f"/cmd_vel rejected ({reason}): {twist} stamped {stamp_ns} ns")
             self._cmd_at = self.clock()
             try:
                 if np.any(twist != 0.0):
@@ -290,6 +318,8 @@ class BaseNode(Node):
                 self._stop()
                 return None
         msg = joint_state_from_counts(now, counts, self.robot.encoder_counts_per_rev)
+        with self.lock:
+            self._joints_ns = _ns(now)
         self.publish(JOINT_STATES_TOPIC, JOINT_STATE, msg, _ns(now))
         with self.lock:
             if self.moving and self.clock() - self._cmd_at > self.cmd_timeout_s:
@@ -307,6 +337,7 @@ class BaseNode(Node):
             "encoder_errors": self.encoder_errors,
             "motor_errors": self.motor_errors,
             "timeout_stops": self.timeout_stops,
+            "cmd_rejected": dict(self.cmd_rejected),
         }
 
 
