@@ -165,6 +165,13 @@ def _parser() -> argparse.ArgumentParser:
     send.add_argument("x", type=float, help="goal x in metres (the robot's world frame)")
     send.add_argument("y", type=float, help="goal y in metres")
     add_transport_args(send)
+    send.add_argument(
+        "--then",
+        nargs="+",
+        default=None,
+        metavar="X,Y",
+        help="more waypoints after X Y: sent as one route (nav_msgs/msg/Path on /waypoints)",
+    )
     send.add_argument("--repeat", type=int, default=5, help="send the goal N times over ~1 s (default 5)")
 
     from omniant.runtime.cli import add_robot_parser
@@ -269,15 +276,29 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     import math
     import time
 
+    import numpy as np
+
     from omniant.nodes.cli import open_cli_transport
-    from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED, goal_cdr
+    from omniant.nodes.goal import GOAL_TOPIC, PATH, POSE_STAMPED, WAYPOINTS_TOPIC, goal_cdr, path_cdr
 
     if args.repeat < 1:
         raise OmniantError(f"--repeat: expected at least 1, got {args.repeat}")
     if not (math.isfinite(args.x) and math.isfinite(args.y)):
         raise OmniantError(f"send-waypoint: X and Y must be finite metres, got {args.x}, {args.y}")
     stamp_s = time.time()
-    data = goal_cdr(args.x, args.y, stamp_s)
+    points = [(args.x, args.y)]
+    for text in args.then or []:
+        try:
+            x, y = (float(v) for v in text.split(","))
+        except ValueError:
+            raise OmniantError(f"send-waypoint --then: expected X,Y in metres, got {text!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise OmniantError(f"send-waypoint --then: X and Y must be finite metres, got {text!r}")
+        points.append((x, y))
+    if len(points) > 1:
+        topic, msgtype, data = WAYPOINTS_TOPIC, PATH, path_cdr(np.array(points), stamp_s)
+    else:
+        topic, msgtype, data = GOAL_TOPIC, POSE_STAMPED, goal_cdr(args.x, args.y, stamp_s)
     with ExitStack() as stack:
         transport, _, _ = open_cli_transport(args, "peer")
         stack.callback(transport.close)
@@ -285,8 +306,9 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
         for i in range(args.repeat):
             # the same goal and stamp each time: the robot applies it once and counts the repeats
             time.sleep(0.2 if i == 0 else gap)  # the first lets the session connect
-            transport.publish(GOAL_TOPIC, POSE_STAMPED, data, round(stamp_s * 1e9))
-    print(f"sent goal ({args.x:.3f}, {args.y:.3f}) m on {GOAL_TOPIC} {args.repeat} times")
+            transport.publish(topic, msgtype, data, round(stamp_s * 1e9))
+    what = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in points)
+    print(f"sent {'route' if len(points) > 1 else 'goal'} {what} m on {topic} {args.repeat} times")
     return 0
 
 

@@ -198,3 +198,28 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
     assert run["source"] == "emulated" and run["course"] == "course1" and run["sensors"] == "lidar"
     assert run["waypoints"] == "[[4.0, 0.0]]"
     assert f"recorded {tmp_path / 'r.mcap'}" in out
+
+
+def test_a_route_on_waypoints_replaces_the_waypoints_in_order() -> None:
+    from omniant.nodes.goal import PATH, WAYPOINTS_TOPIC, path_cdr
+
+    bus = InProcessTransport()
+    inbox = GoalInbox().subscribe(bus)
+    route = np.array([[1.0, 0.5], [2.0, -0.5], [3.0, 0.0]])
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(route, 5.0), 0)
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(route, 5.0), 0)  # a repeat
+    np.testing.assert_array_equal(inbox.take(), route)
+    assert inbox.take() is None and inbox.accepted == 1 and inbox.duplicates == 1
+    # a single goal and a route share one stamp order
+    bus.publish(GOAL_TOPIC, POSE_STAMPED, goal_cdr(0.5, 0.5, 4.0), 0)
+    assert inbox.rejected["stale"] == 1
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(np.zeros((0, 2)), 6.0), 0)
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(np.array([[1.0, math.nan]]), 6.0), 0)
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(np.array([[1.0, 0.0], [500.0, 0.0]]), 6.0), 0)
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(np.zeros((101, 2)), 6.0), 0)
+    bus.publish(WAYPOINTS_TOPIC, PATH, b"\x00\x01\x00\x00\x01", 0)
+    assert inbox.rejected == {
+        "undecodable": 1, "empty": 1, "not_finite": 1, "out_of_bound": 2, "stale": 1,
+    }  # fmt: skip
+    assert inbox.take() is None
+    assert describe(PATH, path_cdr(route, 5.0)).startswith("Path 3 poses: (+1.00, +0.50)")

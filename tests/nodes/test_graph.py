@@ -263,3 +263,24 @@ def test_the_graph_drives_a_trial_as_the_controller_does(
     # the graph's odometry pose passes through a quaternion: a few ulps in the commands, no more
     np.testing.assert_allclose(via_graph.cmd_velocity, direct.cmd_velocity, rtol=0, atol=1e-12)
     assert via_graph.mode == direct.mode
+
+
+def test_the_planner_takes_a_route_sent_on_waypoints() -> None:
+    from omniant.core.types import Scene
+    from omniant.nodes.goal import PATH, WAYPOINTS_TOPIC, path_cdr
+    from omniant.sim.lidar import LidarModel
+
+    course = load_course("course1")
+    config = resolve_config(course, "ideal")
+    bus = InProcessTransport()
+    graph = GraphController(
+        lambda: runner.build_controller(config, "lidar", course.waypoints, 0.1, course.start_pose), bus, 0.1
+    )
+    scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
+    scan = LidarModel().scan(np.zeros(3), scene, 0.0, np.random.default_rng(0))
+    route = np.array([[0.5, 0.5], [1.0, -0.5]])
+    bus.publish(WAYPOINTS_TOPIC, PATH, path_cdr(route, 1.0), 0)
+    out = graph.step(np.zeros(3, dtype=np.int64), scan)
+    np.testing.assert_array_equal(graph.follower.waypoints, route)
+    assert graph.planner.inbox.applied == 1 and graph.planner.inbox.last_goal == (1.0, -0.5)
+    assert out.preferred[1] > 0.0  # heading for (0.5, 0.5): left

@@ -1,4 +1,5 @@
-"""Goals from another shell: ``/goal_pose`` (``geometry_msgs/msg/PoseStamped``) into a running controller.
+"""Goals from another shell: ``/goal_pose`` (``geometry_msgs/msg/PoseStamped``, one goal) and
+``/waypoints`` (``nav_msgs/msg/Path``, a route of several) into a running controller.
 
 ROS 2's convention for "go here" is a ``PoseStamped`` on ``/goal_pose`` (what RViz's *2D Goal Pose*
 tool publishes). :class:`GoalInbox` subscribes to it, validates each sample on the transport's thread
@@ -14,6 +15,11 @@ Validation rule (:class:`GoalLimits`), in this order; a sample that fails is cou
 - ``out_of_bound``: ``|x|`` or ``|y|`` exceeds ``bound_m`` (100 m by default; the robot's world is
   a room, not a map);
 - ``stale``: ``header.stamp`` is zero (unset), or older than the newest accepted goal's stamp.
+
+A ``Path`` on ``/waypoints`` is checked the same way: its ``header.stamp``, and every pose's ``x``
+and ``y`` (``empty``: a path without poses; at most ``max_waypoints``, 100, else ``out_of_bound``);
+accepted, its poses in order replace the waypoints. Goals and paths share one stamp order: the
+newest accepted of either wins.
 
 A sample whose stamp equals the newest accepted one is a repeat of that goal (``omniant
 send-waypoint`` sends each goal several times so a late subscriber gets it): counted in
@@ -44,17 +50,24 @@ if TYPE_CHECKING:
 
 __all__ = [
     "GOAL_TOPIC",
+    "PATH",
     "POSE_STAMPED",
     "REJECT_REASONS",
+    "WAYPOINTS_TOPIC",
     "GoalInbox",
     "GoalLimits",
     "goal_cdr",
     "goal_to_msg",
+    "path_cdr",
 ]
 
 POSE_STAMPED: Final = "geometry_msgs/msg/PoseStamped"
 GOAL_TOPIC: Final = "/goal_pose"
-REJECT_REASONS: Final = ("undecodable", "not_finite", "out_of_bound", "stale")
+REJECT_REASONS: Final = ("undecodable", "empty", "not_finite", "out_of_bound", "stale")
+PATH: Final = "nav_msgs/msg/Path"
+WAYPOINTS_TOPIC: Final = "/waypoints"
+MAX_WAYPOINTS: Final = 100
+Path = _store.nav_msgs__msg__Path
 PoseStamped = _store.geometry_msgs__msg__PoseStamped
 _NS_PER_S: Final = 1_000_000_000
 
@@ -88,6 +101,14 @@ def goal_cdr(x: float, y: float, stamp_s: float, frame_id: str = "odom") -> byte
     return cdr(goal_to_msg(x, y, stamp_s, frame_id), POSE_STAMPED)
 
 
+def path_cdr(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> bytes:
+    """CDR bytes of a ``nav_msgs/msg/Path`` through ``points`` ``(W, 2)`` (metres), each pose
+    stamped ``stamp_s`` with the identity orientation."""
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    poses = [goal_to_msg(x, y, stamp_s, frame_id) for x, y in xy]
+    return cdr(Path(header=header(stamp_s, frame_id), poses=poses), PATH)
+
+
 @dataclass
 class GoalInbox:
     """Validated goals waiting for the control loop (module docstring for the rule).
@@ -103,9 +124,10 @@ class GoalInbox:
     rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
     last_goal: tuple[float, float] | None = None
     _newest_ns: int = 0
-    _pending: tuple[float, float] | None = None
+    _pending: FloatArray | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _sub: Subscription | None = field(default=None, repr=False)
+    _path_sub: Subscription | None = field(default=None, repr=False)
 
     @property
     def total_rejected(self) -> int:
@@ -120,31 +142,48 @@ class GoalInbox:
         with self._lock:
             try:
                 msg: Any = from_cdr(data, POSE_STAMPED)
-                x, y = float(msg.pose.position.x), float(msg.pose.position.y)
+                points = [(float(msg.pose.position.x), float(msg.pose.position.y))]
                 stamp = int(msg.header.stamp.sec) * _NS_PER_S + int(msg.header.stamp.nanosec)
             except Exception:  # any malformed payload is a rejection, never a crash
                 return self._reject("undecodable")
-            if not (math.isfinite(x) and math.isfinite(y)):
-                return self._reject("not_finite")
-            if abs(x) > self.limits.bound_m or abs(y) > self.limits.bound_m:
+            return self._accept(points, stamp)
+
+    def offer_path(self, data: bytes, _stamp_ns: int = 0) -> str:
+        """Validate one ``nav_msgs/msg/Path`` sample (a route); same answers as :meth:`offer`."""
+        with self._lock:
+            try:
+                msg: Any = from_cdr(data, PATH)
+                points = [(float(p.pose.position.x), float(p.pose.position.y)) for p in msg.poses]
+                stamp = int(msg.header.stamp.sec) * _NS_PER_S + int(msg.header.stamp.nanosec)
+            except Exception:  # any malformed payload is a rejection, never a crash
+                return self._reject("undecodable")
+            if not points:
+                return self._reject("empty")
+            if len(points) > MAX_WAYPOINTS:
                 return self._reject("out_of_bound")
-            if stamp <= 0 or stamp < self._newest_ns:
-                return self._reject("stale")
-            if stamp == self._newest_ns:
-                self.duplicates += 1
-                return "duplicate"
-            self._newest_ns = stamp
-            self._pending = (x, y)
-            self.accepted += 1
-            return "accepted"
+            return self._accept(points, stamp)
+
+    def _accept(self, points: list[tuple[float, float]], stamp: int) -> str:
+        xy = np.array(points, dtype=np.float64).reshape(-1, 2)
+        if not np.all(np.isfinite(xy)):
+            return self._reject("not_finite")
+        if np.any(np.abs(xy) > self.limits.bound_m):
+            return self._reject("out_of_bound")
+        if stamp <= 0 or stamp < self._newest_ns:
+            return self._reject("stale")
+        if stamp == self._newest_ns:
+            self.duplicates += 1
+            return "duplicate"
+        self._newest_ns = stamp
+        self._pending = xy
+        self.accepted += 1
+        return "accepted"
 
     def take(self) -> FloatArray | None:
-        """The newest accepted goal not yet taken, as waypoints ``(1, 2)``, or None."""
+        """The newest accepted goal or route not yet taken, as waypoints ``(W, 2)``, or None."""
         with self._lock:
             goal, self._pending = self._pending, None
-        if goal is None:
-            return None
-        return np.array([goal], dtype=np.float64)
+        return goal
 
     def apply(self, runtime: Runtime) -> None:
         """``before_cycle`` hook of :class:`omniant.runtime.robot.Runtime`: set the pending goal."""
@@ -152,21 +191,27 @@ class GoalInbox:
         if wps is not None:
             runtime.controller.set_waypoints(wps)
             self.applied += 1
-            self.last_goal = (float(wps[0, 0]), float(wps[0, 1]))
+            self.last_goal = (float(wps[-1, 0]), float(wps[-1, 1]))
 
     def subscribe(self, transport: Transport) -> GoalInbox:
-        """Subscribe :meth:`offer` to ``/goal_pose`` on ``transport``; returns self."""
+        """Subscribe :meth:`offer` to ``/goal_pose`` and :meth:`offer_path` to ``/waypoints`` on
+        ``transport``; returns self."""
 
         def on_sample(data: bytes, stamp_ns: int) -> None:
             self.offer(data, stamp_ns)
 
+        def on_path(data: bytes, stamp_ns: int) -> None:
+            self.offer_path(data, stamp_ns)
+
         self._sub = transport.subscribe(GOAL_TOPIC, POSE_STAMPED, on_sample)
+        self._path_sub = transport.subscribe(WAYPOINTS_TOPIC, PATH, on_path)
         return self
 
     def close(self) -> None:
-        if self._sub is not None:
-            self._sub.close()
-            self._sub = None
+        for sub in (self._sub, self._path_sub):
+            if sub is not None:
+                sub.close()
+        self._sub = self._path_sub = None
 
     def summary(self) -> str:
         """``goals accepted A, applied P, duplicates D, rejected R (reason n, ...)``."""

@@ -10,7 +10,7 @@ node           subscribes                             publishes
 ``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
 ``odometry``   ``/joint_states``                      ``/odom`` Odometry
 ``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray
-``planner``    ``/odom``, ``/clusters``, ``/goal_pose`` ``/cmd_vel``
+``planner``    ``/odom``, ``/clusters``, goals   ``/cmd_vel``
 =============  =====================================  =========================================
 
 One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
@@ -55,7 +55,7 @@ import numpy as np
 from omniant.control.pipeline import Controller, ControlOutput
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud
-from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED, GoalInbox, GoalLimits
+from omniant.nodes.goal import GOAL_TOPIC, PATH, POSE_STAMPED, WAYPOINTS_TOPIC, GoalInbox, GoalLimits
 from omniant.nodes.messages import (
     GROUND_TRUTH_TOPIC,
     JOINT_STATE,
@@ -106,6 +106,7 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     "/clusters": MARKER_ARRAY,
     "/cmd_vel": TWIST,
     GOAL_TOPIC: POSE_STAMPED,
+    WAYPOINTS_TOPIC: PATH,
     GROUND_TRUTH_TOPIC: ODOMETRY,
 }
 """Every topic of the graph and its ROS 2 type (``/ground_truth`` only from a simulator/emulator)."""
@@ -427,8 +428,8 @@ class PerceptionNode(Node):
 class PlannerNode(Node):
     """``Controller.plan`` on each ``/clusters`` at the ``/odom`` pose of the same stamp; publishes
     ``/cmd_vel`` (zero once the last waypoint is reached: ``done`` is then set). Goals on
-    ``/goal_pose`` are validated by :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints
-    at the next plan."""
+    ``/goal_pose`` and routes on ``/waypoints`` are validated by
+    :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints at the next plan."""
 
     def __init__(
         self,
@@ -464,7 +465,7 @@ class PlannerNode(Node):
             if goal is not None:
                 self.controller.set_waypoints(goal)
                 self.inbox.applied += 1
-                self.inbox.last_goal = (float(goal[0, 0]), float(goal[0, 1]))
+                self.inbox.last_goal = (float(goal[-1, 0]), float(goal[-1, 1]))
             out = self.controller.plan(est, clusters)
             self.last_output = out
         self.publish("/cmd_vel", TWIST, twist_to_msg(out.twist), stamp_ns)

@@ -15,13 +15,13 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, TextIO
 
-from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED
+from omniant.nodes.goal import PATH, POSE_STAMPED
 from omniant.nodes.messages import (
+    JOINT_STATE,
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,
     POINT_CLOUD2,
-    TOPICS,
     TWIST,
     cycle_messages,
     from_cdr,
@@ -119,13 +119,22 @@ def describe(msgtype: str, data: bytes) -> str:
     if msgtype == POSE_STAMPED:
         p = msg.pose.position
         return f"PoseStamped x {p.x:+.3f} m, y {p.y:+.3f} m in {msg.header.frame_id!r}"
+    if msgtype == PATH:
+        pts = ", ".join(f"({q.pose.position.x:+.2f}, {q.pose.position.y:+.2f})" for q in msg.poses[:5])
+        more = f", ... {len(msg.poses)} in all" if len(msg.poses) > 5 else ""
+        return f"Path {len(msg.poses)} poses: {pts}{more}"
+    if msgtype == JOINT_STATE:
+        angles = ", ".join(f"{n} {v:+.3f}" for n, v in zip(msg.name, msg.position, strict=False))
+        return f"JointState {angles} rad"
     return f"{msgtype} {len(data)} bytes"
 
 
 def echo(transport: Transport, topic: str, *, count: int, timeout_s: float, out: TextIO) -> int:
     """Print up to ``count`` messages of ``topic`` (one line each) within ``timeout_s``; returns how
     many were printed. Messages that do not decode are reported on their line, never raised."""
-    known = {**TOPICS, GOAL_TOPIC: POSE_STAMPED}
+    from omniant.nodes.graph import GRAPH_TOPICS
+
+    known = GRAPH_TOPICS
     msgtype = known.get(topic)
     if msgtype is None:
         raise TransportError(f"echo {topic!r}: unknown topic; known: {', '.join(sorted(known))}")
