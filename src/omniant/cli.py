@@ -63,6 +63,11 @@ def _parser() -> argparse.ArgumentParser:
         help="record /scan, /radar/points, /odom, /cmd_vel, /clusters to an MCAP file (ROS 2, CDR)",
     )
     run.add_argument(
+        "--graph",
+        action="store_true",
+        help="run the controller as the node graph over the in-process transport (ROS 2 messages)",
+    )
+    run.add_argument(
         "--publish",
         choices=("zenoh", "dds"),
         default=None,
@@ -226,6 +231,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             plant_preset=args.plant,
             overrides=overrides,
             observer=observe if observers else None,
+            graph=args.graph,
         )
         if recorder is not None:
             from omniant.nodes.record import RUN_METADATA, run_metadata

@@ -284,3 +284,18 @@ def test_the_planner_takes_a_route_sent_on_waypoints() -> None:
     np.testing.assert_array_equal(graph.follower.waypoints, route)
     assert graph.planner.inbox.applied == 1 and graph.planner.inbox.last_goal == (1.0, -0.5)
     assert out.preferred[1] > 0.0  # heading for (0.5, 0.5): left
+
+
+def test_run_graph_goes_through_the_nodes(monkeypatch: pytest.MonkeyPatch, tmp_path: Any) -> None:
+    from omniant.cli import main
+
+    steps: list[int] = []
+    step = GraphController.step
+
+    def counting(self: GraphController, *a: Any, **k: Any) -> Any:
+        steps.append(1)
+        return step(self, *a, **k)
+
+    monkeypatch.setattr(GraphController, "step", counting)
+    assert main(["run", "course1", "--graph", "--out", str(tmp_path)]) == 0
+    assert len(steps) > 100  # every control cycle of the plant's run went through the graph

@@ -21,7 +21,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -183,11 +183,14 @@ def simulate(
     seed: int,
     sensors: str = "lidar",
     observer: Observer | None = None,
+    graph: bool = False,
 ) -> TrialTrace:
     """Run one trial and return its trace. Deterministic for a given seed (timings aside).
 
     ``observer``, if given, is called once per control cycle with a ``CycleRecord`` (after the
-    decision, outside the timed part of the cycle)."""
+    decision, outside the timed part of the cycle). ``graph``: drive the plant through the node
+    graph over the in-process transport (``omniant.nodes.graph.GraphController``: every message
+    serialised, the sensor data reaching the perception as float32) instead of the controller."""
     if sensors not in SENSOR_SETS:
         raise ConfigError("--sensors", f"unknown sensor set {sensors!r}; known: {', '.join(SENSOR_SETS)}")
     plant_rng, lidar_rng, radar_rng = _seed_streams(seed)
@@ -201,7 +204,22 @@ def simulate(
     robot = config.robot
     start = np.asarray(course.start_pose, dtype=np.float64)
     plant = Plant(robot, config.plant, config.motor, start, plant_rng, loop.physics_dt_s)
-    controller = build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
+    direct = build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
+    controller: Any = direct
+    if graph:
+        from omniant.nodes.graph import GraphController
+        from omniant.nodes.transport import InProcessTransport
+
+        first: Controller | None = direct
+
+        def factory() -> Controller:
+            nonlocal first
+            if first is not None:
+                made, first = first, None
+                return made
+            return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
+
+        controller = GraphController(factory, InProcessTransport(), period)
 
     ts: list[float] = []
     p_true: list[FloatArray] = []

@@ -75,12 +75,16 @@ def run_trial(
     plant_preset: str = "ideal",
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     observer: Observer | None = None,
+    graph: bool = False,
 ) -> TrialResult:
     """Simulate ``course`` with the given plant and, beside it, the nominal model.
 
-    ``observer`` sees every control cycle of the plant's run (not the nominal one)."""
+    ``observer`` sees every control cycle of the plant's run (not the nominal one); ``graph`` runs
+    the plant's controller as the node graph over the in-process transport (``simulate``)."""
     config = resolve_config(course, plant_preset, overrides)
-    trace = simulate(course, config, moving=moving, seed=seed, sensors=sensors, observer=observer)
+    trace = simulate(
+        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, graph=graph
+    )
     nominal_config = replace(config, plant=PlantParams())
     nominal = simulate(course, nominal_config, moving=moving, seed=seed, sensors=sensors)
     goal = np.asarray(course.waypoints, dtype=np.float64)[-1]
