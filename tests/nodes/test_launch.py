@@ -116,3 +116,30 @@ def test_launch_bad_arguments_exit_2_with_one_line(argv: list[str], named: str) 
     r = subprocess.run(_omniant("launch", *argv), capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and named in r.stderr, r.stderr
+
+
+def test_launch_on_real_device_ports(tmp_path: Path) -> None:
+    """The real-robot path of `omniant launch` (no --emulate): the device nodes open the ports they
+    are given, here the ptys of an emulated robot run by the test itself."""
+    import numpy as np
+
+    from omniant.runtime.emulate import EmulatedRobot
+    from omniant.sim.course import load_course
+    from omniant.trials.config import resolve_config
+
+    course = load_course("course1")
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    with EmulatedRobot(course, resolve_config(course, "ideal"), seed=1) as emu:
+        r = subprocess.run(
+            _omniant(
+                "launch", "--sensors", "lidar", "--lidar", emu.urg.port_name,
+                "--md25", f"{emu.base.board_a.port},{emu.base.board_b.port}", "--waypoints", "0.0,0.5",
+                "--transport", "zenoh", "--listen", endpoint, "--timeout", "60",
+            ),
+            capture_output=True, text=True, timeout=90,
+        )  # fmt: skip
+        with emu.lock:
+            pose = emu.plant.pose.copy()
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "5 processes" in r.stdout and "goal after" in r.stdout
+    assert float(np.hypot(pose[0], pose[1] - 0.5)) < 0.15  # the emulated robot really went there
