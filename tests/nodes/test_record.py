@@ -246,3 +246,21 @@ def test_run_record_writes_every_cycle_to_mcap(tmp_path: Path) -> None:
         and types["/radar/points"] == "sensor_msgs/msg/PointCloud2"
     )
     assert len(scans[0].ranges) == 682 and scans[0].header.frame_id == "laser"
+
+
+def test_channels_carry_offered_qos_profiles_that_rosbags_reads(tmp_path: Path) -> None:
+    """The MCAP ros2 profile requires offered_qos_profiles; ros2 bag play uses it to publish."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosReliability
+
+    from omniant.nodes.messages import JOINT_STATE, joint_state_from_counts
+
+    path = tmp_path / "q.mcap"
+    with McapRecorder(path) as rec:
+        rec.write("/cmd_vel", TWIST, twist_to_msg(np.zeros(3)), 1.0)
+        rec.write("/joint_states", JOINT_STATE, joint_state_from_counts(1.0, np.zeros(3), 360), 1.0)
+    with AnyReader([path]) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}  # type: ignore[union-attr]
+    assert qos["/joint_states"].reliability == QosReliability.BEST_EFFORT
+    assert qos["/joint_states"].depth == 5
+    assert qos["/cmd_vel"].reliability == QosReliability.RELIABLE and qos["/cmd_vel"].depth == 10

@@ -19,6 +19,7 @@ from types import TracebackType
 from typing import IO
 
 import numpy as np
+import yaml
 from mcap.writer import CompressionType, Writer
 
 from omniant.core.config import to_dict
@@ -32,6 +33,7 @@ from omniant.nodes.messages import (
     cycle_messages,
     odometry_to_msg,
 )
+from omniant.nodes.transport import qos_for
 from omniant.trials.runner import CycleRecord
 
 __all__ = ["RUN_METADATA", "McapRecorder", "RecordError", "run_metadata", "schema_text"]
@@ -44,6 +46,30 @@ RUN_METADATA = "omniant.run"
 
 class RecordError(OmniantError):
     """A recording cannot be written as asked (type clash on a topic, bad stamp, closed file)."""
+
+
+def offered_qos_text(topic: str) -> str:
+    """The ``offered_qos_profiles`` channel metadata rosbag2 writes (and the MCAP ros2 profile
+    requires): omniant's publisher QoS on ``topic`` (``qos_for``) as rosbag2's YAML, dumped by
+    rosbags' own ``dump_qos_v9``. Deadline, lifespan and lease are rmw's "unspecified" ``{0, 0}``
+    and liveliness system default, as rclcpp's default and sensor-data profiles have them."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.rosbag2.metadata import dump_qos_v9
+
+    profile = qos_for(topic)
+    zero = QosTime(0, 0)
+    qos = Qos(
+        QosHistory.KEEP_LAST,
+        profile.depth,
+        QosReliability.BEST_EFFORT if profile.reliability == "best_effort" else QosReliability.RELIABLE,
+        QosDurability.TRANSIENT_LOCAL if profile.durability == "transient_local" else QosDurability.VOLATILE,
+        zero,
+        zero,
+        QosLiveliness.SYSTEM_DEFAULT,
+        zero,
+        False,
+    )
+    return yaml.safe_dump(dump_qos_v9([qos]), default_flow_style=False).strip()
 
 
 def schema_text(msgtype: str) -> str:
@@ -134,7 +160,9 @@ class McapRecorder:
         if schema_id is None:
             schema_id = writer.register_schema(msgtype, "ros2msg", schema_text(msgtype).encode())
             self._schemas[msgtype] = schema_id
-        channel_id: int = writer.register_channel(topic, "cdr", schema_id)
+        channel_id: int = writer.register_channel(
+            topic, "cdr", schema_id, metadata={"offered_qos_profiles": offered_qos_text(topic)}
+        )
         self._channels[topic] = (channel_id, msgtype)
         self._sequence[topic] = 0
         return channel_id
