@@ -124,3 +124,16 @@ def test_data_stream_end_to_end(emu: MmwaveEmulator) -> None:
         np.testing.assert_allclose(c.points, want.points.astype(np.float32), rtol=0, atol=0)
         np.testing.assert_allclose(c.doppler, want.doppler.astype(np.float32), rtol=0, atol=0)
         np.testing.assert_allclose(c.snr, want.snr, atol=0.05 + 1e-9)
+
+
+def test_a_data_port_that_goes_away_is_an_mmwave_error() -> None:
+    import serial
+
+    from omniant.drivers.awr1642 import MmwaveIoError
+
+    class GonePort:
+        def read(self, n: int) -> bytes:
+            raise serial.SerialException("device reports readiness to read but returned no data")
+
+    with pytest.raises(MmwaveIoError, match="data port: read failed"):
+        Awr1642Data(GonePort()).poll()  # type: ignore[arg-type]

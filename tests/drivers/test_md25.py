@@ -404,3 +404,26 @@ def test_sync_round_trips_every_board() -> None:
     base.boards = boards  # type: ignore[assignment]
     base.sync()
     assert [b.calls for b in boards] == [1, 1]
+
+
+def test_a_port_that_fails_under_the_driver_is_an_md25_error() -> None:
+    """pyserial's POSIX back end raises termios.error from reset_input_buffer when the device is
+    gone, which is not an OSError: the driver must still report it as its own error."""
+    termios = pytest.importorskip("termios")
+    from omniant.drivers.md25 import Md25IoError, SerialTransport
+
+    class GonePort:
+        def reset_input_buffer(self) -> None:
+            raise termios.error(5, "Input/output error")
+
+        def write(self, data: bytes) -> int:
+            raise OSError(5, "Input/output error")
+
+        def read(self, n: int) -> bytes:
+            return b""
+
+    link = SerialTransport(GonePort())  # type: ignore[arg-type]
+    with pytest.raises(Md25IoError, match="flush failed"):
+        link.query(Command.GET_VERSION)
+    with pytest.raises(Md25IoError, match="write failed"):
+        link.send(Command.RESET_ENCODERS)

@@ -46,6 +46,10 @@ class MmwaveCliError(MmwaveError):
         super().__init__(f"{prefix}AWR1642 CLI rejected {command!r}: {reply.strip()!r}")
 
 
+class MmwaveIoError(MmwaveError):
+    """The data or CLI port failed (unplugged, closed under us)."""
+
+
 class MmwaveTimeoutError(MmwaveError):
     """No prompt (or no data) arrived within the timeout."""
 
@@ -151,8 +155,15 @@ class Awr1642Data:
         self.chunk = chunk
 
     def poll(self) -> list[Frame]:
-        """One ``read`` of the port fed to the parser: the frames it completed (possibly none)."""
-        return self.parser.feed(self.port.read(self.chunk))
+        """One ``read`` of the port fed to the parser: the frames it completed (possibly none).
+
+        A failing port (``OSError``, which ``serial.SerialException`` is: the USB device went away)
+        raises :class:`MmwaveIoError`, so a loop counts it like any other device error."""
+        try:
+            data = self.port.read(self.chunk)
+        except OSError as e:
+            raise MmwaveIoError(f"AWR1642 data port: read failed: {e}") from e
+        return self.parser.feed(data)
 
     def clouds(
         self,

@@ -51,6 +51,16 @@ SYNC = 0x00
 DEFAULT_I2C_ADDRESS = 0x58  # 0xB0 in Devantech's 8-bit notation (PROTOCOLS.md §3.3)
 
 
+try:
+    import termios
+
+    PORT_ERRORS: tuple[type[BaseException], ...] = (OSError, termios.error)
+    """What a failing serial port raises: ``OSError`` (``serial.SerialException`` is one) and, from
+    pyserial's POSIX back end (``tcflush`` in ``reset_input_buffer``), ``termios.error``."""
+except ImportError:  # pragma: no cover - Windows
+    PORT_ERRORS = (OSError,)
+
+
 class Md25Error(OmniantError):
     """Base of the MD25 driver's errors."""
 
@@ -248,14 +258,17 @@ class SerialTransport:
     def send(self, cmd: Command, *data: int) -> None:
         try:
             self.port.write(build_command(cmd, *data))
-        except OSError as e:
+        except PORT_ERRORS as e:
             raise Md25IoError(f"MD25 {_name(cmd)}: serial write failed: {e}") from e
 
     def query(self, cmd: Command) -> bytes:
         """Send GET ``cmd`` and read exactly its reply; a short read is ``Md25TimeoutError``."""
         flush = getattr(self.port, "reset_input_buffer", None)
         if callable(flush):
-            flush()  # drop stale bytes: a lost byte desynchronises the link (PROTOCOLS.md §3.2)
+            try:
+                flush()  # drop stale bytes: a lost byte desynchronises the link (PROTOCOLS.md §3.2)
+            except PORT_ERRORS as e:
+                raise Md25IoError(f"MD25 {_name(cmd)}: serial flush failed: {e}") from e
         self.send(cmd)
         need = REPLY_LENGTH[cmd]
         got = b""
@@ -265,7 +278,7 @@ class SerialTransport:
                 if not chunk:
                     break
                 got += chunk
-        except OSError as e:
+        except PORT_ERRORS as e:
             raise Md25IoError(f"MD25 {_name(cmd)}: serial read failed: {e}") from e
         if len(got) < need:
             raise Md25TimeoutError(

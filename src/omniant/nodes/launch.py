@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+import traceback
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,15 +87,28 @@ def _on_signal(_signum: int, _frame: object) -> None:
     _STOP.set()
 
 
-def _serve(period_s: float, tick: Any) -> None:
+def _serve(period_s: float, tick: Any) -> int:
+    """Call ``tick()`` every ``period_s`` until SIGTERM/SIGINT; returns how many ticks raised.
+
+    A tick that raises is reported on stderr (the first with its traceback) and counted; the node
+    keeps serving: a robot's node never dies of one bad cycle."""
     next_t = time.monotonic()
+    failures = 0
     while not _STOP.is_set():
-        tick()
+        try:
+            tick()
+        except Exception as exc:
+            failures += 1
+            if failures == 1:
+                traceback.print_exc()
+            else:
+                print(f"tick failed ({failures}): {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         next_t += period_s
         now = time.monotonic()
         if now > next_t:
             next_t = now
         _STOP.wait(max(0.0, next_t - now))
+    return failures
 
 
 def _controller(spec: Mapping[str, Any], config: Any) -> Any:
@@ -208,8 +222,9 @@ def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
         else:
             node, tick, closers = _build(name, spec, config, transport)
             try:
+                failures = 0
                 if tick is not None:
-                    _serve(tick[0], tick[1])
+                    failures = _serve(tick[0], tick[1])
                 elif name == "planner":
                     while not _STOP.is_set() and not node.done.wait(0.05):
                         pass
@@ -217,7 +232,7 @@ def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
                         time.sleep(0.3)  # let the final zero /cmd_vel reach the base
                 else:
                     _STOP.wait()
-                summary = node.summary()
+                summary = {**node.summary(), "tick_failures": failures}
             finally:
                 node.close()
                 for close in reversed(closers):
@@ -377,11 +392,17 @@ def launch(
             _stop_all(procs)
             if recorder is not None:
                 recorder.close()
+        silent = []
         for p in procs:
             summary = p.summary()
             if summary is not None:
                 result.summaries[p.name] = summary
+            else:
+                silent.append(f"{p.name} (exit {p.popen.returncode}: {p.last_error() or 'no output'})")
             result.exit_codes[p.name] = p.popen.returncode
+        if silent:
+            parts = [m for m in (result.message,) if m] + ["no counters from " + ", ".join(silent)]
+            result.message = "; ".join(parts)
     if recorder is not None:
         result.summaries["recorder"] = recorder.summary()
     return result
