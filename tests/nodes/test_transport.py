@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
-from omniant.nodes.goal import goal_cdr
+from omniant.nodes.goal import goal_cdr, path_cdr
 from omniant.nodes.graph import GRAPH_TOPICS as TOPICS
 from omniant.nodes.messages import (
     LASER_SCAN,
@@ -78,6 +78,7 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/clusters": cdr(clusters_to_markers(clusters, 1.25), MARKER_ARRAY),
         "/joint_states": cdr(joint_state_from_counts(1.25, rng.integers(-9999, 9999, 3), 360)),
         "/goal_pose": goal_cdr(*rng.normal(size=2), 1.25),
+        "/waypoints": path_cdr(rng.normal(size=(3, 2)), 1.25),
         "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
     }
     assert set(out) == set(TOPICS)

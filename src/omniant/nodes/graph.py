@@ -171,63 +171,71 @@ def _ns(t: float) -> int:
     return round(t * 1e9)
 
 
-class LidarNode(Node):
-    """Publishes each new scan of ``source`` on ``/scan``, stamped with the node's clock (ROS
-    convention: host time at reception; the URG's own clock is not synchronised)."""
+class _SensorNode(Node):
+    """A driver's newest data on one topic: :meth:`spin_once` polls ``source`` and publishes what
+    is new, stamped with the node's clock (ROS convention: host time at reception; the devices'
+    own clocks are not synchronised). Driver errors are counted in ``read_errors``."""
+
+    topic: str
+    msgtype: str
+
+    def __init__(self, name: str, transport: Transport, source: Any, **kw: Any) -> None:
+        super().__init__(name, transport, **kw)
+        self.source = source
+        self.read_errors = 0
+
+    def _message(self, item: Any, stamp_s: float) -> object:
+        raise NotImplementedError
+
+    def publish_item(self, item: Any, stamp_s: float) -> None:
+        self.publish(self.topic, self.msgtype, self._message(item, stamp_s), _ns(stamp_s))
+
+    def spin_once(self) -> bool:
+        """Poll the source once; True if something was published."""
+        if self.source is None:
+            return False
+        try:
+            item = self.source.poll()
+        except OmniantError:
+            self.read_errors += 1
+            return False
+        if item is None:
+            return False
+        self.publish_item(item, self.clock())
+        return True
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "read_errors": self.read_errors}
+
+
+class LidarNode(_SensorNode):
+    """The URG-04LX: each new scan of ``source`` (a :class:`ScanSource`) on ``/scan``."""
+
+    topic, msgtype = "/scan", LASER_SCAN
 
     def __init__(self, transport: Transport, source: ScanSource | None = None, **kw: Any) -> None:
-        super().__init__("lidar", transport, **kw)
-        self.source = source
-        self.read_errors = 0
+        super().__init__("lidar", transport, source, **kw)
+
+    def _message(self, item: Any, stamp_s: float) -> object:
+        return laser_scan_to_msg(replace(item, stamp=stamp_s))
 
     def publish_scan(self, scan: LaserScan, stamp_s: float) -> None:
-        self.publish("/scan", LASER_SCAN, laser_scan_to_msg(replace(scan, stamp=stamp_s)), _ns(stamp_s))
-
-    def spin_once(self) -> bool:
-        """Poll the source once; True if a scan was published. Driver errors are counted."""
-        if self.source is None:
-            return False
-        try:
-            scan = self.source.poll()
-        except OmniantError:
-            self.read_errors += 1
-            return False
-        if scan is None:
-            return False
-        self.publish_scan(scan, self.clock())
-        return True
-
-    def summary(self) -> dict[str, Any]:
-        return {**super().summary(), "read_errors": self.read_errors}
+        self.publish_item(scan, stamp_s)
 
 
-class RadarNode(Node):
-    """Publishes each new RADAR frame of ``source`` on ``/radar/points``, stamped with the clock."""
+class RadarNode(_SensorNode):
+    """The AWR1642: each new frame of ``source`` (a :class:`CloudSource`) on ``/radar/points``."""
+
+    topic, msgtype = "/radar/points", POINT_CLOUD2
 
     def __init__(self, transport: Transport, source: CloudSource | None = None, **kw: Any) -> None:
-        super().__init__("radar", transport, **kw)
-        self.source = source
-        self.read_errors = 0
+        super().__init__("radar", transport, source, **kw)
+
+    def _message(self, item: Any, stamp_s: float) -> object:
+        return point_cloud_to_msg(replace(item, stamp=stamp_s))
 
     def publish_cloud(self, cloud: RadarPointCloud, stamp_s: float) -> None:
-        msg = point_cloud_to_msg(replace(cloud, stamp=stamp_s))
-        self.publish("/radar/points", POINT_CLOUD2, msg, _ns(stamp_s))
-
-    def spin_once(self) -> bool:
-        if self.source is None:
-            return False
-        try:
-            cloud = self.source.poll()
-        except OmniantError:
-            self.read_errors += 1
-            return False
-        if cloud is None:
-            return False
-        self.publish_cloud(cloud, self.clock())
-        return True
-
-    def summary(self) -> dict[str, Any]:
-        return {**super().summary(), "read_errors": self.read_errors}
+        self.publish_item(cloud, stamp_s)
 
 
 class BaseNode(Node):

@@ -54,17 +54,19 @@ def publishing_observer(transport: Transport) -> Callable[[CycleRecord], None]:
     return observe
 
 
-def runtime_publisher(
-    transport: Transport, clock: Callable[[], float] = time.time
-) -> Callable[[Runtime, ControlOutput | None], None]:
-    """An ``on_cycle`` hook for :class:`omniant.runtime.robot.Runtime` publishing each cycle.
+Sink = Callable[[str, str, object, float], None]
+"""Where a runtime hook puts each message: ``sink(topic, msgtype, msg, stamp_s)``."""
 
-    Publishes the newest ``/scan`` and ``/radar/points`` the runtime read (each one once, when it is
-    new), and, after a cycle that stepped the controller, ``/odom`` (its pose estimate and twist),
-    ``/cmd_vel`` and ``/clusters``; every message is stamped ``clock()`` (host time, seconds), the
-    ROS convention. Assumption: the scan/cloud published is the newest read, which the controller
-    used unless it was stale (the runtime stops the motors then).
-    """
+
+def runtime_hook(
+    sink: Sink, clock: Callable[[], float] = time.time
+) -> Callable[[Runtime, ControlOutput | None], None]:
+    """An ``on_cycle`` hook for :class:`omniant.runtime.robot.Runtime` giving each cycle's messages
+    to ``sink``: the newest ``/scan`` and ``/radar/points`` the runtime read (each one once, when it
+    is new), and, after a cycle that stepped the controller, ``/odom`` (its pose estimate and twist),
+    ``/cmd_vel`` and ``/clusters``; every message stamped ``clock()`` (host time, seconds), the ROS
+    convention. Assumption: the scan/cloud given is the newest read, which the controller used
+    unless it was stale (the runtime stops the motors then)."""
     last: dict[str, object] = {"scan": None, "cloud": None}
 
     def on_cycle(runtime: Runtime, out: ControlOutput | None) -> None:
@@ -73,30 +75,29 @@ def runtime_publisher(
         cloud = runtime.cloud if runtime.cloud is not last["cloud"] else None
         last["scan"] = runtime.scan if runtime.scan is not None else last["scan"]
         last["cloud"] = runtime.cloud if runtime.cloud is not None else last["cloud"]
-        ns = _ns(t)
         for topic, msgtype, msg in cycle_messages(t, scan, cloud, out):
-            transport.publish(topic, msgtype, to_cdr(msg), ns)
+            sink(topic, msgtype, msg, t)
 
     return on_cycle
+
+
+def runtime_publisher(
+    transport: Transport, clock: Callable[[], float] = time.time
+) -> Callable[[Runtime, ControlOutput | None], None]:
+    """:func:`runtime_hook` publishing on ``transport`` (CDR bytes, stamped in nanoseconds)."""
+
+    def publish(topic: str, msgtype: str, msg: object, t: float) -> None:
+        transport.publish(topic, msgtype, to_cdr(msg), _ns(t))
+
+    return runtime_hook(publish, clock)
 
 
 def runtime_recorder(
     recorder: Any, clock: Callable[[], float] = time.time
 ) -> Callable[[Runtime, ControlOutput | None], None]:
-    """An ``on_cycle`` hook recording what :func:`runtime_publisher` publishes, to ``recorder`` (an
-    open :class:`omniant.nodes.record.McapRecorder`), stamped ``clock()`` (host time, seconds)."""
-    last: dict[str, object] = {"scan": None, "cloud": None}
-
-    def on_cycle(runtime: Runtime, out: ControlOutput | None) -> None:
-        t = clock()
-        scan = runtime.scan if runtime.scan is not last["scan"] else None
-        cloud = runtime.cloud if runtime.cloud is not last["cloud"] else None
-        last["scan"] = runtime.scan if runtime.scan is not None else last["scan"]
-        last["cloud"] = runtime.cloud if runtime.cloud is not None else last["cloud"]
-        for topic, msgtype, msg in cycle_messages(t, scan, cloud, out):
-            recorder.write(topic, msgtype, msg, t)
-
-    return on_cycle
+    """:func:`runtime_hook` writing to ``recorder`` (an open
+    :class:`omniant.nodes.record.McapRecorder`)."""
+    return runtime_hook(recorder.write, clock)
 
 
 def describe(msgtype: str, data: bytes) -> str:
