@@ -241,6 +241,8 @@ class Comparison:
     sim_odom_error: FloatArray
     figures: dict[str, Any]
     warnings: tuple[str, ...]
+    alternates: tuple[tuple[int, FloatArray], ...] = ()
+    """With ``seeds > 1``: ``(seed, simulated true path (S, 2))`` of every other seed simulated."""
 
 
 def _same_course(recorded: str, chosen: Course) -> bool:
@@ -316,22 +318,40 @@ def compare(
     plant: str | None = None,
     overrides: dict[str, dict[str, Any]] | None = None,
     align_start: bool = False,
+    seeds: int = 1,
 ) -> Comparison:
     """Compare the log at ``path`` with the simulation of its course (see the module docstring).
 
     ``None`` arguments default to the recorded run (``course`` is then required without metadata;
     sensors ``fusion``, not moving, seed 0, plant ``ideal`` and the course's resolved configuration).
     ``align_start`` moves the logged odometry rigidly so it starts at the course's start pose (for a
-    robot whose odom frame starts at its own origin)."""
+    robot whose odom frame starts at its own origin).
+
+    ``seeds`` > 1 simulates seeds ``seed .. seed + seeds - 1`` and compares with the one closest to
+    the log (smallest Hausdorff distance between true paths): an emulated or real run is one draw of
+    the noise, not the simulation's draw, and where a course lets the robot pass an obstacle on either
+    side a single seed may simply have chosen the other side. ``figures["seeds"]`` lists every seed's
+    distance, the median and how many reached the goal."""
     from omniant.trials.runner import simulate
 
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise CompareError(f"--seeds: expected a positive number of seeds, got {seeds!r}")
     log = read_log(path)
     crs, sensors, moving, seed, plant, config, warnings = _setup(
         log, course, sensors, moving, seed, plant, overrides
     )
-    sim = simulate(crs, config, moving=moving, seed=seed, sensors=sensors)
     start = np.asarray(crs.start_pose, dtype=np.float64)
     odom = _align_to_start(log.odom, start) if align_start else log.odom
+    logged_xy = log.truth[:, :2] if log.truth is not None else odom[:, :2]
+    trials = []
+    for k in range(seeds):
+        trace = simulate(crs, config, moving=moving, seed=seed + k, sensors=sensors)
+        xy = trace.pose_true[:, :2]
+        distance = float(max(nearest_distances(logged_xy, xy).max(), nearest_distances(xy, logged_xy).max()))
+        trials.append((distance, seed + k, trace))
+    best = min(trials, key=lambda item: item[0])
+    sim, seed = best[2], best[1]
+    alternates = tuple((s_, tr.pose_true[:, :2]) for _, s_, tr in trials if s_ != seed)
     goal = np.asarray(crs.waypoints, dtype=np.float64).reshape(-1, 2)[-1]
     tol = float(crs.goal_tolerance_m)
 
@@ -396,9 +416,17 @@ def compare(
             "simulated_end_reason": sim.end_reason,
         },
     }
+    if seeds > 1:
+        figures["seeds"] = {
+            "tried": [s_ for _, s_, _ in trials],
+            "hausdorff_m": [d for d, _, _ in trials],
+            "closest_seed": seed,
+            "median_hausdorff_m": float(np.median([d for d, _, _ in trials])),
+            "reached_goal": sum(tr.end_reason == "goal" for _, _, tr in trials),
+        }
     return Comparison(
         log, crs, sensors, moving, seed, plant, config, sim, odom, log_t, log_xy, sim_t, sim_xy,
-        gap_near, gap_time, err_t, err, sim_err, figures, tuple(warnings),
+        gap_near, gap_time, err_t, err, sim_err, figures, tuple(warnings), alternates,
     )  # fmt: skip
 
 
@@ -438,6 +466,13 @@ def summary(c: Comparison) -> str:
         f"odometry error: {logged}, simulated final {e['simulated_final_m'] * 1e3:.1f} mm "
         f"(max {e['simulated_max_m'] * 1e3:.1f} mm)"
     )
+    if "seeds" in f:
+        k = f["seeds"]
+        lines.append(
+            f"seeds {k['tried'][0]}..{k['tried'][-1]} simulated: closest seed {k['closest_seed']} "
+            f"(Hausdorff {min(k['hausdorff_m']):.4g} m), median {k['median_hausdorff_m']:.4g} m, "
+            f"max {max(k['hausdorff_m']):.4g} m; {k['reached_goal']} of {len(k['tried'])} reached the goal"
+        )
     gx, gy = f["goal_xy_m"]
     lines.append(
         f"goal ({gx:.3f}, {gy:.3f}) m within {f['goal_tolerance_m']:g} m: the log "
@@ -470,7 +505,8 @@ def add_compare_parser(subparsers: Any) -> None:
         epilog="examples:\n  omniant run course1 --sensors lidar --record out/run.mcap\n"
         "  omniant compare out/run.mcap                  # writes out/run.compare.png and .json\n"
         "  omniant compare out/run.mcap --seed 1 --set avoidance.safety_margin_m=0.2\n"
-        "  omniant compare robot.mcap --course course1 --sensors lidar --align-start",
+        "  omniant compare robot.mcap --course course1 --sensors lidar --align-start\n"
+        "  omniant compare launch.mcap --seeds 10   # the closest of 10 simulated seeds",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("log", type=Path, metavar="LOG.mcap", help="an MCAP log with /odom (and /ground_truth)")
@@ -480,6 +516,13 @@ def add_compare_parser(subparsers: Any) -> None:
         "--moving", action=argparse.BooleanOptionalAction, default=None, help="default: recorded, else off"
     )
     p.add_argument("--seed", type=int, default=None, help="simulation seed (default: recorded, else 0)")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        metavar="K",
+        help="simulate seeds SEED..SEED+K-1 and compare with the closest (default 1: the seed alone)",
+    )
     p.add_argument(
         "--plant", choices=("ideal", "prototype"), default=None, help="default: recorded, else ideal"
     )
@@ -517,6 +560,7 @@ def run_compare(args: argparse.Namespace) -> int:
         plant=args.plant,
         overrides=overrides or None,
         align_start=args.align_start,
+        seeds=args.seeds,
     )
     log = Path(args.log)
     out = Path(args.out) if args.out is not None else log.with_name(f"{log.stem}.compare.png")

@@ -133,6 +133,10 @@ class Node:
         self.rejected: Counter[str] = Counter()
         self._subs: list[Any] = []
 
+    def advertise(self, topic: str, msgtype: str) -> None:
+        """Declare a topic this node publishes (at start-up: discovery before the first sample)."""
+        self.transport.advertise(topic, msgtype)
+
     def publish(self, topic: str, msgtype: str, msg: object, stamp_ns: int) -> None:
         self.transport.publish(topic, msgtype, cdr(msg, msgtype), stamp_ns)
         self.published[topic] += 1
@@ -183,6 +187,7 @@ class _SensorNode(Node):
         super().__init__(name, transport, **kw)
         self.source = source
         self.read_errors = 0
+        self.advertise(self.topic, self.msgtype)
 
     def _message(self, item: Any, stamp_s: float) -> object:
         raise NotImplementedError
@@ -276,6 +281,7 @@ class BaseNode(Node):
         self.motor_errors = 0
         self.timeout_stops = 0
         self.cmd_rejected: Counter[str] = Counter()
+        self.advertise(JOINT_STATES_TOPIC, JOINT_STATE)
         self.subscribe("/cmd_vel", TWIST, self._on_cmd)
 
     def _check(self, twist: FloatArray, stamp_ns: int) -> str | None:
@@ -361,6 +367,7 @@ class OdometryNode(Node):
         self.robot = robot
         self.odometry = Odometry(robot, np.asarray(start_pose, dtype=np.float64))
         self._prev: tuple[int, FloatArray] | None = None
+        self.advertise("/odom", ODOMETRY)
         self.subscribe(JOINT_STATES_TOPIC, JOINT_STATE, self._on_joints)
 
     def _on_joints(self, msg: Any, stamp_ns: int) -> None:
@@ -394,6 +401,7 @@ class PerceptionNode(Node):
         self.cloud: tuple[int, RadarPointCloud] | None = None
         self.stale_cycles = 0
         self._frames = 0
+        self.advertise("/clusters", MARKER_ARRAY)
         if controller.use_lidar:
             self.subscribe("/scan", LASER_SCAN, self._on_scan)
         if controller.use_radar:
@@ -453,6 +461,7 @@ class PlannerNode(Node):
         self.unmatched = 0
         self.last_output: ControlOutput | None = None
         self.done = threading.Event()
+        self.advertise("/cmd_vel", TWIST)
         self.subscribe("/odom", ODOMETRY, self._on_odom)
         self.subscribe("/clusters", MARKER_ARRAY, self._on_clusters)
 

@@ -137,6 +137,7 @@ def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) ->
             "radar_data": emu.radar.data_path,
             "md25": [emu.base.board_a.port, emu.base.board_b.port],
         }
+        transport.advertise(GROUND_TRUTH_TOPIC, ODOMETRY)
         print(PORTS_PREFIX + json.dumps(ports), flush=True)
 
         def tick() -> None:

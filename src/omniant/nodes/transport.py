@@ -104,6 +104,11 @@ class Transport(Protocol):
         """Call ``callback(cdr_bytes, stamp_ns)`` for every sample of ``msgtype`` on ``topic``."""
         ...
 
+    def advertise(self, topic: str, msgtype: str) -> None:
+        """Declare now that this transport will publish ``msgtype`` on ``topic`` (idempotent): the
+        ROS graph lists the publisher, and a DDS writer is matched before its first sample."""
+        ...
+
     def close(self) -> None:
         """Release the transport and its subscriptions (idempotent)."""
         ...
@@ -188,6 +193,9 @@ class InProcessTransport:
         finally:
             self._delivering = False
             self._queue.clear()
+
+    def advertise(self, topic: str, msgtype: str) -> None:
+        self._check(topic, msgtype)
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback) -> Subscription:
         self._check(topic, msgtype)
