@@ -21,6 +21,7 @@ from omniant.nodes.compare import (
     nearest_distances,
     read_log,
     run_compare,
+    summary,
     time_aligned_distances,
 )
 from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, odometry_to_msg, twist_to_msg
@@ -169,6 +170,20 @@ def test_a_different_seed_gives_a_gap(recording: Path) -> None:
     assert c.seed == 1 and c.figures["recorded"]["seed"] == "0"
     assert c.figures["gap"]["nearest_max_m"] > 1e-3
     assert c.figures["gap"]["time_aligned_max_m"] >= c.figures["gap"]["nearest_max_m"] - 1e-12
+
+
+def test_seeds_finds_the_recorded_seed_among_others(tmp_path: Path) -> None:
+    path = tmp_path / "s2.mcap"
+    _record(path, seed=2)
+    c = compare(path, seed=0, seeds=4)  # seeds 0..3: the log is seed 2's run
+    k = c.figures["seeds"]
+    assert k["tried"] == [0, 1, 2, 3] and k["closest_seed"] == 2 == c.seed
+    assert k["hausdorff_m"][2] < 1e-9 and min(k["hausdorff_m"][:2] + k["hausdorff_m"][3:]) > 1e-3
+    assert c.figures["gap"]["hausdorff_m"] < 1e-9
+    assert sorted(s for s, _ in c.alternates) == [0, 1, 3]
+    assert "closest seed 2" in summary(c)
+    with pytest.raises(CompareError, match="--seeds"):
+        compare(path, seeds=0)
 
 
 def test_an_override_gives_a_gap_and_is_reported(
