@@ -63,8 +63,10 @@ def _transport_argv(transport: str) -> tuple[list[str], list[str]]:
 
 @pytest.mark.parametrize("transport", ["zenoh", "dds"])
 def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport: str) -> None:
-    """Six processes (emulator, lidar, base, odometry, perception, planner) reach a waypoint; a
-    seventh (`omniant echo`) sees live /scan messages; the recording replays with no difference."""
+    """Six processes (emulator, lidar, base, odometry, perception, planner) head for a waypoint; a
+    seventh (`omniant echo`) sees live /scan messages; an eighth (`omniant send-waypoint`) redirects
+    the robot, which reaches the new goal; the recording replays, goal change included, with no
+    difference."""
     launch_opts, echo_opts = _transport_argv(transport)
     log = tmp_path / "launch.mcap"
     launch = subprocess.Popen(
@@ -83,10 +85,14 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
         text=True,
         timeout=60,
     )
+    sent = subprocess.run(
+        _omniant("send-waypoint", "0.0", "-0.5", *echo_opts), capture_output=True, text=True, timeout=60
+    )
+    assert sent.returncode == 0, sent.stderr
     out, err = launch.communicate(timeout=90)
     assert launch.returncode == 0, out + err
     assert "goal after" in out and "no collision" in out, out
-    assert "6 processes" in out
+    assert "6 processes" in out and "goals accepted 1, applied 1" in out, out
     assert echo.returncode == 0, echo.stderr
     lines = [line for line in echo.stdout.splitlines() if line.startswith("/scan")]
     assert len(lines) == 2 and "LaserScan 682 beams" in lines[0]
@@ -100,7 +106,17 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
 
     with log.open("rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}  # type: ignore[union-attr]
-    assert {"/scan", "/joint_states", "/odom", "/clusters", "/cmd_vel", "/ground_truth"} <= topics
+    assert {"/scan", "/joint_states", "/odom", "/clusters", "/cmd_vel", "/ground_truth", "/plan"} <= topics
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([log]) as reader:
+        truth = [m for m in reader.connections if m.topic == "/ground_truth"]
+        last = None
+        for conn, _, raw in reader.messages(connections=truth):
+            last = reader.deserialize(raw, conn.msgtype)
+    assert last is not None
+    p = last.pose.pose.position
+    assert abs(p.x) < 0.15 and abs(p.y + 0.5) < 0.15, (p.x, p.y)  # at the goal sent from the other shell
 
 
 @pytest.mark.parametrize(

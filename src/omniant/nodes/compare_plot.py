@@ -58,9 +58,9 @@ def draw_comparison(c: Comparison, path: Path) -> None:
     for k, (other_seed, xy) in enumerate(c.alternates):  # the other simulated seeds, faint
         label = f"simulated: other seeds ({len(c.alternates)})" if k == 0 else None
         ax.plot(xy[:, 0], xy[:, 1], color="0.55", lw=0.8, alpha=0.6, label=label, gid=f"seed{other_seed}")
+    closest = f" (closest, seed {c.seed})" if c.alternates else ""
     ax.plot(sim.phys_pose[:, 0], sim.phys_pose[:, 1], color="tab:green", lw=4.0, alpha=0.45,
-            solid_capstyle="round",
-            label="simulated: true path" + (f" (closest, seed {c.seed})" if c.alternates else ""))  # fmt: skip
+            solid_capstyle="round", label="simulated: true path" + closest)  # fmt: skip
     ax.plot(sim.pose_est[:, 0], sim.pose_est[:, 1], color="tab:olive", lw=1.2, ls=":",
             label="simulated: odometry")  # fmt: skip
     if log.truth is not None:

@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 __all__ = [
     "GOAL_TOPIC",
     "PATH",
+    "PLAN_TOPIC",
     "POSE_STAMPED",
     "REJECT_REASONS",
     "WAYPOINTS_TOPIC",
@@ -66,6 +67,8 @@ GOAL_TOPIC: Final = "/goal_pose"
 REJECT_REASONS: Final = ("undecodable", "empty", "not_finite", "out_of_bound", "stale")
 PATH: Final = "nav_msgs/msg/Path"
 WAYPOINTS_TOPIC: Final = "/waypoints"
+PLAN_TOPIC: Final = "/plan"
+"""Where the planner publishes the route it follows (``nav_msgs/msg/Path``, as nav2 does)."""
 MAX_WAYPOINTS: Final = 100
 Path = _store.nav_msgs__msg__Path
 PoseStamped = _store.geometry_msgs__msg__PoseStamped

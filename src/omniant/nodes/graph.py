@@ -55,7 +55,16 @@ import numpy as np
 from omniant.control.pipeline import Controller, ControlOutput
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud
-from omniant.nodes.goal import GOAL_TOPIC, PATH, POSE_STAMPED, WAYPOINTS_TOPIC, GoalInbox, GoalLimits
+from omniant.nodes.goal import (
+    GOAL_TOPIC,
+    PATH,
+    PLAN_TOPIC,
+    POSE_STAMPED,
+    WAYPOINTS_TOPIC,
+    GoalInbox,
+    GoalLimits,
+    path_cdr,
+)
 from omniant.nodes.messages import (
     GROUND_TRUTH_TOPIC,
     JOINT_STATE,
@@ -107,6 +116,7 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     "/cmd_vel": TWIST,
     GOAL_TOPIC: POSE_STAMPED,
     WAYPOINTS_TOPIC: PATH,
+    PLAN_TOPIC: PATH,
     GROUND_TRUTH_TOPIC: ODOMETRY,
 }
 """Every topic of the graph and its ROS 2 type (``/ground_truth`` only from a simulator/emulator)."""
@@ -445,7 +455,9 @@ class PlannerNode(Node):
     """``Controller.plan`` on each ``/clusters`` at the ``/odom`` pose of the same stamp; publishes
     ``/cmd_vel`` (zero once the last waypoint is reached: ``done`` is then set). Goals on
     ``/goal_pose`` and routes on ``/waypoints`` are validated by
-    :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints at the next plan."""
+    :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints at the next plan. The route
+    followed is published on ``/plan`` (``nav_msgs/msg/Path``) at the first plan and whenever a goal
+    replaced it, stamped with that cycle, so a recording's replay can apply it at the same cycle."""
 
     def __init__(
         self,
@@ -461,7 +473,9 @@ class PlannerNode(Node):
         self.unmatched = 0
         self.last_output: ControlOutput | None = None
         self.done = threading.Event()
+        self._planned = False
         self.advertise("/cmd_vel", TWIST)
+        self.advertise(PLAN_TOPIC, PATH)
         self.subscribe("/odom", ODOMETRY, self._on_odom)
         self.subscribe("/clusters", MARKER_ARRAY, self._on_clusters)
 
@@ -483,8 +497,14 @@ class PlannerNode(Node):
                 self.controller.set_waypoints(goal)
                 self.inbox.applied += 1
                 self.inbox.last_goal = (float(goal[-1, 0]), float(goal[-1, 1]))
+            new_plan = goal is not None or not self._planned
+            self._planned = True
+            wps = np.asarray(self.controller.follower.waypoints, dtype=np.float64)
             out = self.controller.plan(est, clusters)
             self.last_output = out
+        if new_plan:  # the route this cycle follows, stamped with the cycle (a replay applies it here)
+            self.transport.publish(PLAN_TOPIC, PATH, path_cdr(wps, stamp_ns / _NS), stamp_ns)
+            self.published[PLAN_TOPIC] += 1
         self.publish("/cmd_vel", TWIST, twist_to_msg(out.twist), stamp_ns)
         if out.done:
             self.done.set()

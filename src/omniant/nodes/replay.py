@@ -48,7 +48,13 @@ __all__ = ["DECISION_TOLERANCE", "CycleDiff", "ReplayError", "ReplayReport", "re
 DECISION_TOLERANCE = 1e-9
 """A cycle's decision differs when ``|dv| > 1e-9`` m/s (either component) or ``|domega| > 1e-9`` rad/s."""
 
-_TOPICS = {"/scan": LASER_SCAN, "/radar/points": POINT_CLOUD2, "/odom": ODOMETRY, "/cmd_vel": TWIST}
+_TOPICS = {
+    "/scan": LASER_SCAN,
+    "/radar/points": POINT_CLOUD2,
+    "/odom": ODOMETRY,
+    "/cmd_vel": TWIST,
+    "/plan": "nav_msgs/msg/Path",
+}
 
 
 class ReplayError(OmniantError):
@@ -185,6 +191,10 @@ def replay(
     commanded = {t_ns: c for t_ns, c in cmd}
     if len(commanded) != len(cmd) or not set(commanded) <= {t for t, _ in odom}:
         raise ReplayError(f"{p}: every /cmd_vel must carry the stamp of one /odom (its cycle's)")
+    plans = {
+        t: np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses], dtype=np.float64)  # type: ignore[attr-defined]
+        for t, m in msgs["/plan"]
+    }
     scans, clouds = msgs["/scan"], msgs["/radar/points"]
     i_scan = i_cloud = 0
     scan: LaserScan | None = None
@@ -201,6 +211,9 @@ def replay(
             i_cloud += 1
         pose = o.pose.pose  # type: ignore[attr-defined]
         est = np.array([pose.position.x, pose.position.y, yaw_from_quaternion(pose.orientation)])
+        route = plans.get(t_ns)
+        if route is not None:  # the planner took a new route at this cycle (a goal from another shell)
+            controller.set_waypoints(route)
         c = commanded.get(t_ns)
         if c is None:  # a cycle that decided nothing (stale sensors): the perception only moved on
             controller.observe(est, None, None)
