@@ -79,6 +79,7 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/joint_states": cdr(joint_state_from_counts(1.25, rng.integers(-9999, 9999, 3), 360)),
         "/goal_pose": goal_cdr(*rng.normal(size=2), 1.25),
         "/waypoints": path_cdr(rng.normal(size=(3, 2)), 1.25),
+        "/plan": path_cdr(rng.normal(size=(2, 2)), 1.25),
         "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
     }
     assert set(out) == set(TOPICS)
