@@ -33,7 +33,7 @@ from cyclonedds.topic import Topic
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
 from omniant.nodes import dds_transport as dt
-from omniant.nodes.goal import goal_cdr
+from omniant.nodes.goal import goal_cdr, path_cdr
 from omniant.nodes.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
@@ -67,9 +67,10 @@ TYPES = {
     "/odom": ODOMETRY,
     "/cmd_vel": TWIST,
     "/goal_pose": POSE_STAMPED,
+    "/waypoints": "nav_msgs/msg/Path",
     "/clusters": MARKER_ARRAY,
 }
-"""Every ROS type omniant puts on a topic, on its topic (three of them best effort, four reliable)."""
+"""Every ROS type omniant puts on a topic, on its topic (three of them best effort, five reliable)."""
 DOMAIN = 100 + os.getpid() % 120  # a domain of this test run only: concurrent runs do not cross-talk
 
 
@@ -103,6 +104,7 @@ def sample_messages(seed: int) -> dict[str, bytes]:
         "/odom": cdr(odometry_to_msg(1.25, rng.normal(size=3), rng.normal(size=3)), ODOMETRY),
         "/cmd_vel": cdr(twist_to_msg(rng.normal(size=3)), TWIST),
         "/goal_pose": goal_cdr(*rng.normal(size=2), 1.25),
+        "/waypoints": path_cdr(rng.normal(size=(3, 2)), 1.25),
         "/clusters": cdr(clusters_to_markers(clusters, 1.25), MARKER_ARRAY),
     }
     assert set(out) == set(TYPES)
