@@ -198,6 +198,10 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
     assert run["source"] == "emulated" and run["course"] == "course1" and run["sensors"] == "lidar"
     assert run["waypoints"] == "[[4.0, 0.0]]"
     assert f"recorded {tmp_path / 'r.mcap'}" in out
+    from omniant.nodes.replay import replay
+
+    report = replay(tmp_path / "r.mcap")  # the goal change is on /plan: the replay follows it too
+    assert report.cycles > 20 and report.differing == 0, report.summary()
 
 
 def test_a_route_on_waypoints_replaces_the_waypoints_in_order() -> None:

@@ -60,6 +60,7 @@ __all__ = [
     "goal_cdr",
     "goal_to_msg",
     "path_cdr",
+    "path_to_msg",
 ]
 
 POSE_STAMPED: Final = "geometry_msgs/msg/PoseStamped"
@@ -104,12 +105,17 @@ def goal_cdr(x: float, y: float, stamp_s: float, frame_id: str = "odom") -> byte
     return cdr(goal_to_msg(x, y, stamp_s, frame_id), POSE_STAMPED)
 
 
-def path_cdr(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> bytes:
-    """CDR bytes of a ``nav_msgs/msg/Path`` through ``points`` ``(W, 2)`` (metres), each pose
-    stamped ``stamp_s`` with the identity orientation."""
+def path_to_msg(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> Any:
+    """``nav_msgs/msg/Path`` through ``points`` ``(W, 2)`` (metres), each pose stamped ``stamp_s``
+    with the identity orientation."""
     xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     poses = [goal_to_msg(x, y, stamp_s, frame_id) for x, y in xy]
-    return cdr(Path(header=header(stamp_s, frame_id), poses=poses), PATH)
+    return Path(header=header(stamp_s, frame_id), poses=poses)
+
+
+def path_cdr(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> bytes:
+    """CDR bytes of :func:`path_to_msg`."""
+    return cdr(path_to_msg(points, stamp_s, frame_id), PATH)
 
 
 @dataclass

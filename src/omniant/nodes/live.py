@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, TextIO
 
-from omniant.nodes.goal import PATH, POSE_STAMPED
+from omniant.nodes.goal import PATH, PLAN_TOPIC, POSE_STAMPED, path_to_msg
 from omniant.nodes.messages import (
     JOINT_STATE,
     LASER_SCAN,
@@ -66,11 +66,17 @@ def runtime_hook(
     is new), and, after a cycle that stepped the controller, ``/odom`` (its pose estimate and twist),
     ``/cmd_vel`` and ``/clusters``; every message stamped ``clock()`` (host time, seconds), the ROS
     convention. Assumption: the scan/cloud given is the newest read, which the controller used
-    unless it was stale (the runtime stops the motors then)."""
-    last: dict[str, object] = {"scan": None, "cloud": None}
+    unless it was stale (the runtime stops the motors then). The route the controller follows goes
+    on ``/plan`` (``nav_msgs/msg/Path``) at the first cycle and whenever it changed (a goal from
+    another shell), with the cycle's stamp, so a replay applies it at the same cycle."""
+    last: dict[str, object] = {"scan": None, "cloud": None, "route": None}
 
     def on_cycle(runtime: Runtime, out: ControlOutput | None) -> None:
         t = clock()
+        route = runtime.controller.follower.waypoints
+        if route is not last["route"]:
+            last["route"] = route
+            sink(PLAN_TOPIC, PATH, path_to_msg(route, t), t)
         scan = runtime.scan if runtime.scan is not last["scan"] else None
         cloud = runtime.cloud if runtime.cloud is not last["cloud"] else None
         last["scan"] = runtime.scan if runtime.scan is not None else last["scan"]
