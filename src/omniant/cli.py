@@ -21,11 +21,15 @@ examples:
   omniant courses
   omniant trials --seeds 3 --out out/matrix
   omniant run course1 --sensors lidar --moving --seed 3 --plant prototype --out out/c1
-  omniant robot --emulate --course course1 --sensors fusion
-  omniant send-waypoint 1.0 0.5 --connect tcp/127.0.0.1:7447
+  omniant robot --emulate --course course1 --sensors fusion --publish zenoh
+  omniant launch --emulate --course course1 --sensors fusion --transport zenoh --record out/l.mcap
+  omniant echo /scan                      (another shell: live scans of the robot or launch)
+  omniant send-waypoint 1.0 0.5           (another shell: a new goal)
+  omniant graph                           (the nodes and topics, like ros2 node/topic list)
   omniant run my_course.yaml --set avoidance.safety_margin_m=0.08 --set lidar.usable_range_m=3.0
   omniant run course1 --sensors fusion --moving --record out/run.mcap
   omniant replay out/run.mcap --set avoidance.safety_margin_m=0.2
+  omniant compare out/l.mcap --seeds 5    (a logged run against its simulation)
 """
 
 
@@ -148,11 +152,12 @@ def _parser() -> argparse.ArgumentParser:
 
     echo = sub.add_parser(
         "echo",
-        help="print live messages of a topic (zenoh; listens like rmw_zenohd on tcp/127.0.0.1:7447)",
-        epilog="example (two shells):\n  omniant echo /odom --count 5\n  omniant run course1 --publish zenoh",
+        help="print live messages of a topic (zenoh: a hub on tcp/127.0.0.1:7447 or joins one; or dds)",
+        epilog="examples (two shells):\n  omniant launch --emulate --course course1\n  omniant echo /scan\n"
+        "  omniant echo /odom --count 5\n  omniant run course1 --publish zenoh",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    echo.add_argument("topic", help="/scan, /radar/points, /odom, /cmd_vel, /clusters or /goal_pose")
+    echo.add_argument("topic", help="any topic of the graph: /scan, /radar/points, /joint_states, /odom, ...")
     echo.add_argument("--count", type=int, default=10, help="stop after this many messages (default 10)")
     echo.add_argument(
         "--timeout", type=float, default=60.0, help="give up after this many seconds (default 60)"
@@ -161,10 +166,12 @@ def _parser() -> argparse.ArgumentParser:
 
     send = sub.add_parser(
         "send-waypoint",
-        help="send a goal (geometry_msgs/msg/PoseStamped on /goal_pose) to a running `omniant robot`",
-        epilog="example (two shells):\n"
-        "  omniant robot --emulate --publish zenoh --listen tcp/127.0.0.1:7447\n"
-        "  omniant send-waypoint 1.0 0.5",
+        help="send a goal (PoseStamped on /goal_pose) or, with --then, a route (Path on /waypoints)"
+        " to a running `omniant robot --publish` or `omniant launch`",
+        epilog="examples (two shells):\n"
+        "  omniant launch --emulate --course course1\n"
+        "  omniant send-waypoint 1.0 0.5\n"
+        "  omniant send-waypoint 1.0 0.5 --then 2.0,-0.5 3.0,0.0   # a route",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     send.add_argument("x", type=float, help="goal x in metres (the robot's world frame)")
