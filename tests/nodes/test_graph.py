@@ -299,3 +299,36 @@ def test_run_graph_goes_through_the_nodes(monkeypatch: pytest.MonkeyPatch, tmp_p
     monkeypatch.setattr(GraphController, "step", counting)
     assert main(["run", "course1", "--graph", "--out", str(tmp_path)]) == 0
     assert len(steps) > 100  # every control cycle of the plant's run went through the graph
+
+
+def test_the_base_stops_the_robot_one_cycle_after_the_perception_went_stale() -> None:
+    """The graph's stale-data stop: the perception publishes no clusters for a stale cycle, so no
+    command comes, and the base's command timeout (1.5 periods) stops the motors at the next tick."""
+    from omniant.core.types import Scene
+    from omniant.nodes.graph import LidarNode, PlannerNode
+    from omniant.sim.lidar import LidarModel
+
+    course = load_course("course1")
+    config = resolve_config(course, "ideal")
+
+    def build() -> Any:
+        return runner.build_controller(config, "lidar", np.array([[3.0, 0.0]]), 0.1, np.zeros(3))
+
+    bus, motors, clock = InProcessTransport(), FakeMotors(), Clock()
+    lidar = LidarNode(bus, clock=clock)
+    OdometryNode(bus, config.robot, np.zeros(3), clock=clock)
+    perception = PerceptionNode(bus, build(), stale_after_s=0.3, clock=clock)
+    PlannerNode(bus, build(), clock=clock)
+    base = BaseNode(bus, motors, config.robot, cmd_timeout_s=0.15, clock=clock)
+    scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
+    scan = LidarModel().scan(np.zeros(3), scene, 0.0, np.random.default_rng(0))
+    lidar.publish_scan(scan, 0.0)  # the last scan ever
+    moving = {}
+    for k in range(1, 8):
+        clock.t = 0.1 * k
+        base.tick()
+        moving[k] = base.moving
+    # scans 0.1-0.3 s old are fresh: the robot drives; at 0.4 s the scan is stale (no clusters, no
+    # command); at 0.5 s the last command is 0.2 s old and the base stops the robot
+    assert moving == {1: True, 2: True, 3: True, 4: True, 5: False, 6: False, 7: False}
+    assert perception.stale_cycles == 4 and base.timeout_stops == 1 and motors.stops >= 1

@@ -28,8 +28,10 @@ Safety, spread over the graph as the single-process runtime does it in one loop:
 - the ``perception`` publishes nothing for a cycle whose used sensors' newest data are older than
   ``stale_after_s`` (0.3 s) by their stamps (counted in ``stale_cycles``), so the planner never
   plans on old data;
-- the ``base`` stops the motors when no ``/cmd_vel`` arrived for ``cmd_timeout_s`` (two control
-  periods) by its own clock, or when the encoders cannot be read; the MD25's 2 s timeout stays on;
+- the ``base`` stops the motors when no ``/cmd_vel`` arrived for ``cmd_timeout_s`` (1.5 control
+  periods: a cycle's command arrives milliseconds after its encoder reading, so the first tick after
+  a cycle without one finds the last command 1.5 periods old and stops) by its own clock, or when
+  the encoders cannot be read; the MD25's 2 s timeout stays on;
 - a message that does not decode, or that a node rejects, is counted in ``rejected[topic]`` and
   dropped; it never raises into the transport's thread.
 
@@ -586,7 +588,7 @@ class GraphController:
         self.odometry = OdometryNode(transport, robot, first.odometry.pose, clock=clock)
         self.perception = PerceptionNode(transport, factory(), clock=clock)
         self.planner = PlannerNode(transport, first, clock=clock)
-        self.base = BaseNode(transport, self.motors, robot, cmd_timeout_s=2.0 * period_s, clock=clock)
+        self.base = BaseNode(transport, self.motors, robot, cmd_timeout_s=1.5 * period_s, clock=clock)
         self._last: tuple[object, object] = (None, None)
         self._k = 0
 

@@ -192,7 +192,7 @@ def _build(
     if name == "base":
         md25 = dev["md25"]
         motors, closers = devices.open_motors(md25 if isinstance(md25, int) else tuple(md25), config)
-        base = graph.BaseNode(transport, motors, config.robot, cmd_timeout_s=2.0 * period)
+        base = graph.BaseNode(transport, motors, config.robot, cmd_timeout_s=1.5 * period)
         return base, (period, base.tick), [*closers, base.stop]
     if name == "odometry":
         start = np.asarray(spec["start_pose"], dtype=np.float64)
