@@ -10,7 +10,8 @@ node           subscribes                             publishes
 ``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
 ``odometry``   ``/joint_states``                      ``/odom`` Odometry
 ``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray
-``planner``    ``/odom``, ``/clusters``, goals   ``/cmd_vel``
+``planner``    ``/odom``, ``/clusters``,              ``/cmd_vel`` Twist, ``/plan`` Path
+               ``/goal_pose``, ``/waypoints``
 =============  =====================================  =========================================
 
 One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
