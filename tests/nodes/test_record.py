@@ -264,3 +264,63 @@ def test_channels_carry_offered_qos_profiles_that_rosbags_reads(tmp_path: Path) 
     assert qos["/joint_states"].reliability == QosReliability.BEST_EFFORT
     assert qos["/joint_states"].depth == 5
     assert qos["/cmd_vel"].reliability == QosReliability.RELIABLE and qos["/cmd_vel"].depth == 10
+
+
+def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
+    """mcap-ros2-support (Foxglove's ROS 2 decoder for MCAP) decodes each message from the file's
+    own ros2msg schema text alone: the schemas and the CDR agree, as a viewer needs."""
+    pytest.importorskip("mcap_ros2", reason="mcap-ros2-support not installed (pip install 'omniant[dev]')")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from omniant.core.types import Scene
+    from omniant.nodes.goal import goal_to_msg, path_to_msg
+    from omniant.nodes.graph import GRAPH_TOPICS
+    from omniant.nodes.messages import (
+        clusters_to_markers,
+        ground_truth_to_msg,
+        joint_state_from_counts,
+        odometry_to_msg,
+        point_cloud_to_msg,
+    )
+
+    scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
+    scan = LidarModel().scan(np.zeros(3), scene, 0.0, np.random.default_rng(0))
+    cloud = RadarPointCloud(1.0, "radar", np.ones((3, 3)), np.array([0.1, -0.2, 0.0]), np.ones(3), 7)
+    clusters = Clusters(
+        centroid=np.array([[1.0, 0.5]]), radius=np.array([0.2]),
+        velocity=np.array([[0.1, -0.1]]), has_velocity=np.array([True]),
+    )  # fmt: skip
+    msgs = {
+        "/scan": laser_scan_to_msg(scan),
+        "/radar/points": point_cloud_to_msg(cloud),
+        "/joint_states": joint_state_from_counts(1.0, np.array([360, -180, 90]), 360),
+        "/odom": odometry_to_msg(1.0, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.2])),
+        "/clusters": clusters_to_markers(clusters, 1.0),
+        "/cmd_vel": twist_to_msg(np.array([0.2, -0.1, 0.3])),
+        "/goal_pose": goal_to_msg(1.5, -0.5, 1.0),
+        "/waypoints": path_to_msg(np.array([[1.0, 0.0], [2.0, 1.0]]), 1.0),
+        "/plan": path_to_msg(np.array([[3.0, 0.0]]), 1.0),
+        "/ground_truth": ground_truth_to_msg(1.0, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.2])),
+    }
+    assert set(msgs) == set(GRAPH_TOPICS)
+    path = tmp_path / "all.mcap"
+    with McapRecorder(path) as rec:
+        for topic, msg in msgs.items():
+            rec.write(topic, GRAPH_TOPICS[topic], msg, 1.0)
+    got = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            got[channel.topic] = decoded
+    assert set(got) == set(msgs)
+    assert len(got["/scan"].ranges) == 682 and got["/scan"].header.frame_id == "laser"
+    assert got["/radar/points"].width == 3 and got["/radar/points"].point_step == 20
+    assert list(got["/joint_states"].name) == ["wheel_1_joint", "wheel_2_joint", "wheel_3_joint"]
+    assert got["/joint_states"].position[0] == pytest.approx(2 * np.pi)
+    assert got["/odom"].pose.pose.position.y == 2.0 and got["/cmd_vel"].angular.z == 0.3
+    assert [m.type for m in got["/clusters"].markers] == [3, 3, 0]  # DELETEALL, CYLINDER, ARROW
+    assert got["/clusters"].markers[2].points[1].x == pytest.approx(0.1)
+    assert got["/goal_pose"].pose.position.x == 1.5
+    assert [p.pose.position.y for p in got["/waypoints"].poses] == [0.0, 1.0]
+    assert got["/ground_truth"].header.frame_id == "world"
