@@ -161,3 +161,24 @@ def test_launch_on_real_device_ports(tmp_path: Path) -> None:
     # the emulated robot really went there (goal tolerance 0.1 m by odometry, plus the few cm it
     # coasts while the launch stops the nodes)
     assert float(np.hypot(pose[0], pose[1] - 0.5)) < 0.2, (pose, r.stdout)
+
+
+def test_graph_without_zenoh_is_a_one_line_error(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import builtins
+
+    from omniant.cli import main
+
+    real_import = builtins.__import__
+
+    def no_zenoh(name: str, *a: object, **k: object) -> object:
+        if name == "zenoh" or name.startswith("omniant.nodes.zenoh_transport"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_zenoh)
+    monkeypatch.delitem(sys.modules, "omniant.nodes.zenoh_transport", raising=False)
+    assert main(["graph"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install 'omniant[zenoh]'" in err

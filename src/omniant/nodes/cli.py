@@ -284,7 +284,12 @@ def run_graph(args: argparse.Namespace) -> int:
     """Print the graph; exit 1 if nothing was seen."""
     import time
 
-    from omniant.nodes.zenoh_transport import format_graph, graph
+    try:
+        from omniant.nodes.zenoh_transport import format_graph, graph
+    except ImportError as exc:
+        raise TransportError(
+            f"omniant graph needs the eclipse-zenoh package ({exc}): pip install 'omniant[zenoh]'"
+        ) from None
 
     args.transport = "zenoh"
     name, options, where = transport_options(args, "peer")
