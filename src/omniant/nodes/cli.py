@@ -112,8 +112,8 @@ def open_cli_transport(
         if role != "hub" or args.listen or options["mode"] != "router":
             raise
         # the hub's endpoint is taken (another omniant hub or rmw_zenohd): join it as a peer
-        options = {**options, "mode": "peer", "connect": [HUB_ENDPOINT], "listen": None}
-        options.pop("listen")
+        options = {k: v for k, v in options.items() if k != "listen"}
+        options.update(mode="peer", connect=[HUB_ENDPOINT])
         transport = open_transport(name, **options, **named)
         where = f"zenoh peer connecting to {HUB_ENDPOINT} (a router was already there)"
     join = dict(options)

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -41,8 +40,8 @@ import numpy as np
 
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, rotation
-from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, from_cdr, yaw_from_quaternion
-from omniant.nodes.record import RUN_METADATA
+from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, yaw_from_quaternion
+from omniant.nodes.record import RUN_METADATA, read_recording
 from omniant.sim.course import Course
 from omniant.trials.config import TrialConfig
 from omniant.trials.runner import TrialTrace
@@ -93,39 +92,17 @@ def _pose(msg: Any) -> tuple[float, float, float]:
 
 def read_log(path: str | Path) -> LoggedRun:
     """Read ``/odom``, ``/ground_truth``, ``/cmd_vel`` and the run metadata of an MCAP log."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
     p = Path(path)
-    meta: dict[str, str] | None = None
+    meta, msgs = read_recording(p, _TOPICS, error=CompareError, noun="log")
     rows: dict[str, list[tuple[float, int, tuple[float, float, float]]]] = {t: [] for t in _TOPICS}
-    try:
-        with p.open("rb") as f:
-            reader = make_reader(f)
-            for m in reader.iter_metadata():
-                if m.name == RUN_METADATA:
-                    meta = dict(m.metadata)
-            for schema, channel, message in reader.iter_messages(topics=list(_TOPICS), log_time_order=True):
-                want = _TOPICS[channel.topic]
-                if schema is None or schema.name != want or channel.message_encoding != "cdr":
-                    got = schema.name if schema is not None else "no schema"
-                    raise CompareError(
-                        f"{p}: topic {channel.topic!r} carries {got!r} ({channel.message_encoding}), "
-                        f"not {want!r} (cdr)"
-                    )
-                msg: Any = from_cdr(message.data, want)
-                if want == TWIST:
-                    stamp, vals = 0.0, (float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
-                else:
-                    stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                    vals = _pose(msg)
-                rows[channel.topic].append((stamp, message.log_time, vals))
-    except OSError as exc:
-        raise CompareError(f"{p}: cannot read the log ({exc.strerror or exc})") from None
-    except CompareError:
-        raise
-    except (McapError, struct.error, ValueError, KeyError, EOFError, AttributeError) as exc:
-        raise CompareError(f"{p}: not a readable MCAP log ({exc})") from None
+    for topic, entries in msgs.items():
+        for log_time, msg in entries:
+            if _TOPICS[topic] == TWIST:
+                stamp, vals = 0.0, (float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
+            else:
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                vals = _pose(msg)
+            rows[topic].append((stamp, log_time, vals))
     if not rows["/odom"]:
         raise CompareError(f"{p}: no /odom messages (nav_msgs/msg/Odometry); nothing to compare")
 

@@ -66,7 +66,7 @@ from omniant.nodes.goal import (
     WAYPOINTS_TOPIC,
     GoalInbox,
     GoalLimits,
-    path_cdr,
+    path_to_msg,
 )
 from omniant.nodes.messages import (
     GROUND_TRUTH_TOPIC,
@@ -506,8 +506,7 @@ class PlannerNode(Node):
             out = self.controller.plan(est, clusters)
             self.last_output = out
         if new_plan:  # the route this cycle follows, stamped with the cycle (a replay applies it here)
-            self.transport.publish(PLAN_TOPIC, PATH, path_cdr(wps, stamp_ns / _NS), stamp_ns)
-            self.published[PLAN_TOPIC] += 1
+            self.publish(PLAN_TOPIC, PATH, path_to_msg(wps, stamp_ns / _NS), stamp_ns)
         self.publish("/cmd_vel", TWIST, twist_to_msg(out.twist), stamp_ns)
         if out.done:
             self.done.set()

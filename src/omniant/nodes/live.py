@@ -141,10 +141,9 @@ def echo(transport: Transport, topic: str, *, count: int, timeout_s: float, out:
     many were printed. Messages that do not decode are reported on their line, never raised."""
     from omniant.nodes.graph import GRAPH_TOPICS
 
-    known = GRAPH_TOPICS
-    msgtype = known.get(topic)
+    msgtype = GRAPH_TOPICS.get(topic)
     if msgtype is None:
-        raise TransportError(f"echo {topic!r}: unknown topic; known: {', '.join(sorted(known))}")
+        raise TransportError(f"echo {topic!r}: unknown topic; known: {', '.join(sorted(GRAPH_TOPICS))}")
     done = threading.Event()
     lock = threading.Lock()
     seen = [0]

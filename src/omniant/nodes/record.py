@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import yaml
@@ -31,12 +32,21 @@ from omniant.nodes.messages import (
     TYPESTORE,
     cdr,
     cycle_messages,
+    from_cdr,
     odometry_to_msg,
 )
 from omniant.nodes.transport import qos_for
 from omniant.trials.runner import CycleRecord
 
-__all__ = ["RUN_METADATA", "McapRecorder", "RecordError", "run_metadata", "schema_text"]
+__all__ = [
+    "RUN_METADATA",
+    "McapRecorder",
+    "RecordError",
+    "offered_qos_text",
+    "read_recording",
+    "run_metadata",
+    "schema_text",
+]
 
 _NS_PER_S = 1_000_000_000
 
@@ -183,6 +193,49 @@ class McapRecorder:
     def write(self, topic: str, msgtype: str, msg: object, stamp_s: float) -> None:
         """Serialise ``msg`` (a rosbags message of ``msgtype``) to CDR and store it at ``stamp_s``."""
         self.write_cdr(topic, msgtype, cdr(msg, msgtype), stamp_s)
+
+
+def read_recording(
+    path: str | os.PathLike[str],
+    topics: Mapping[str, str],
+    *,
+    error: type[OmniantError] = RecordError,
+    noun: str = "recording",
+) -> tuple[dict[str, str] | None, dict[str, list[tuple[int, Any]]]]:
+    """The ``RUN_METADATA`` record (None if absent) and, per topic of ``topics`` (name → ROS 2
+    type), ``(log_time ns, decoded message)`` in log-time order, of the MCAP file at ``path``.
+
+    A topic carrying another type or encoding than CDR, a file that cannot be opened, or one that is
+    not readable MCAP raises ``error`` with a one-line message naming the file (``noun`` is how it
+    calls it). Shared by ``omniant replay`` and ``omniant compare``."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    p = Path(path)
+    meta: dict[str, str] | None = None
+    msgs: dict[str, list[tuple[int, Any]]] = {topic: [] for topic in topics}
+    try:
+        with p.open("rb") as f:
+            reader = make_reader(f)
+            for m in reader.iter_metadata():
+                if m.name == RUN_METADATA:
+                    meta = dict(m.metadata)
+            for schema, channel, message in reader.iter_messages(topics=list(topics), log_time_order=True):
+                want = topics[channel.topic]
+                if schema is None or schema.name != want or channel.message_encoding != "cdr":
+                    got = schema.name if schema is not None else "no schema"
+                    raise error(
+                        f"{p}: topic {channel.topic!r} carries {got!r} ({channel.message_encoding}), "
+                        f"not {want!r} (cdr)"
+                    )
+                msgs[channel.topic].append((message.log_time, from_cdr(message.data, want)))
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {noun} ({exc.strerror or exc})") from None
+    except error:
+        raise
+    except (McapError, struct.error, ValueError, KeyError, EOFError) as exc:
+        raise error(f"{p}: not a readable MCAP {noun} ({exc})") from None
+    return meta, msgs
 
 
 def trial_observer(recorder: McapRecorder) -> Callable[[CycleRecord], None]:

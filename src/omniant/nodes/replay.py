@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,12 +35,11 @@ from omniant.nodes.messages import (
     ODOMETRY,
     POINT_CLOUD2,
     TWIST,
-    from_cdr,
     laser_scan_from_msg,
     point_cloud_from_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.record import RUN_METADATA
+from omniant.nodes.record import RUN_METADATA, read_recording
 
 __all__ = ["DECISION_TOLERANCE", "CycleDiff", "ReplayError", "ReplayReport", "replay"]
 
@@ -109,34 +107,10 @@ class ReplayReport:
 
 
 def _read(path: Path) -> tuple[dict[str, str], dict[str, list[tuple[int, object]]]]:
-    """The run metadata and, per replayed topic, ``(log_time ns, decoded message)`` in file order."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
-    meta: dict[str, str] | None = None
-    msgs: dict[str, list[tuple[int, object]]] = {topic: [] for topic in _TOPICS}
-    try:
-        with path.open("rb") as f:
-            reader = make_reader(f)
-            for m in reader.iter_metadata():
-                if m.name == RUN_METADATA:
-                    meta = dict(m.metadata)
-            if meta is None:
-                raise ReplayError(
-                    f"{path}: no {RUN_METADATA!r} metadata (record it with 'omniant run ... --record')"
-                )
-            for schema, channel, message in reader.iter_messages(topics=list(_TOPICS), log_time_order=True):
-                want = _TOPICS[channel.topic]
-                if schema is None or schema.name != want:
-                    got = schema.name if schema is not None else "no schema"
-                    raise ReplayError(f"{path}: topic {channel.topic!r} carries {got!r}, not {want!r}")
-                msgs[channel.topic].append((message.log_time, from_cdr(message.data, want)))
-    except OSError as exc:
-        raise ReplayError(f"{path}: cannot read the recording ({exc.strerror or exc})") from None
-    except ReplayError:
-        raise
-    except (McapError, struct.error, ValueError, KeyError, EOFError) as exc:
-        raise ReplayError(f"{path}: not a readable MCAP recording ({exc})") from None
+    """The run metadata and, per replayed topic, ``(log_time ns, decoded message)`` in log-time order."""
+    meta, msgs = read_recording(path, _TOPICS, error=ReplayError, noun="recording")
+    if meta is None:
+        raise ReplayError(f"{path}: no {RUN_METADATA!r} metadata (record it with 'omniant run ... --record')")
     return meta, msgs
 
 

@@ -204,22 +204,15 @@ def simulate(
     robot = config.robot
     start = np.asarray(course.start_pose, dtype=np.float64)
     plant = Plant(robot, config.plant, config.motor, start, plant_rng, loop.physics_dt_s)
-    direct = build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
-    controller: Any = direct
+    def build() -> Controller:
+        return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
+
+    controller: Any = build()
     if graph:
         from omniant.nodes.graph import GraphController
         from omniant.nodes.transport import InProcessTransport
 
-        first: Controller | None = direct
-
-        def factory() -> Controller:
-            nonlocal first
-            if first is not None:
-                made, first = first, None
-                return made
-            return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
-
-        controller = GraphController(factory, InProcessTransport(), period)
+        controller = GraphController(build, InProcessTransport(), period)
 
     ts: list[float] = []
     p_true: list[FloatArray] = []
