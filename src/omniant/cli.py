@@ -201,7 +201,7 @@ def _parser() -> argparse.ArgumentParser:
 def _cmd_run(args: argparse.Namespace) -> int:
     from omniant.sim.course import load_course
     from omniant.trials.config import load_config_file, merge_overrides, parse_set_options
-    from omniant.trials.runner import CycleRecord, Observer
+    from omniant.trials.runner import CycleRecord, Drive, Observer
     from omniant.trials.trial import run_trial, summary_line, write_result
 
     course = load_course(args.course)
@@ -230,6 +230,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             for o in observers:
                 o(rec)
 
+        drive: Drive | None = None
+        if args.graph:
+            from omniant.nodes.graph import graph_drive as drive
         result = run_trial(
             course,
             sensors=args.sensors,
@@ -238,7 +241,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             plant_preset=args.plant,
             overrides=overrides,
             observer=observe if observers else None,
-            graph=args.graph,
+            drive=drive,
         )
         if recorder is not None:
             from omniant.nodes.record import RUN_METADATA, run_metadata

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import omniant.trials.runner as runner
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters
-from omniant.nodes.graph import BaseNode, GraphController, Node, OdometryNode, PerceptionNode
+from omniant.nodes.graph import BaseNode, GraphController, Node, OdometryNode, PerceptionNode, graph_drive
 from omniant.nodes.messages import (
     JOINT_STATE,
     MARKER_ARRAY,
@@ -251,18 +251,48 @@ def test_the_graph_drives_a_trial_as_the_controller_does(
     build = runner.build_controller
     monkeypatch.setattr(runner, "build_controller", lambda *a, **k: Float32Controller(build(*a, **k)))
     direct = runner.simulate(course, config, moving=True, seed=3, sensors=sensors)
-    period = runner.control_period(config, sensors)
-
-    def graph(*a: Any, **k: Any) -> GraphController:
-        return GraphController(lambda: build(*a, **k), InProcessTransport(), period)
-
-    monkeypatch.setattr(runner, "build_controller", graph)
-    via_graph = runner.simulate(course, config, moving=True, seed=3, sensors=sensors)
+    monkeypatch.setattr(runner, "build_controller", build)
+    via_graph = runner.simulate(course, config, moving=True, seed=3, sensors=sensors, drive=graph_drive)
     assert direct.end_reason == via_graph.end_reason == "goal"
     np.testing.assert_array_equal(via_graph.pose_true, direct.pose_true)
     # the graph's odometry pose passes through a quaternion: a few ulps in the commands, no more
     np.testing.assert_allclose(via_graph.cmd_velocity, direct.cmd_velocity, rtol=0, atol=1e-12)
     assert via_graph.mode == direct.mode
+
+
+def _rejecting_drive(factory: Any, period: float) -> GraphController:
+    """The graph with a base whose limits reject every moving command (|v| > 0 m/s)."""
+    return GraphController(factory, InProcessTransport(), period, base_limits=(0.0, 0.0))
+
+
+def test_the_plant_moves_only_by_what_the_base_applied() -> None:
+    """Break the command path: a base that rejects every /cmd_vel. The planner keeps deciding to
+    move, but the plant moves by the base's wheel speeds, so the robot stays where it started."""
+    course = load_course("course1")
+    config = resolve_config(course, "ideal", {"loop": {"timeout_s": 5.0}})
+    trace = runner.simulate(course, config, moving=False, seed=0, sensors="lidar", drive=_rejecting_drive)
+    assert trace.end_reason == "timeout"
+    assert np.abs(trace.cmd_velocity).max() > 0.1  # the planner asked for cruise speed all along
+    start = np.asarray(course.start_pose, dtype=np.float64)
+    np.testing.assert_allclose(trace.phys_pose[-1], start, atol=1e-9)  # ... and nothing moved
+    ok = runner.simulate(course, config, moving=False, seed=0, sensors="lidar", drive=graph_drive)
+    assert float(np.hypot(*(ok.phys_pose[-1, :2] - start[:2]))) > 0.5  # a working base: 5 s of travel
+
+
+def test_the_base_counts_every_rejected_command() -> None:
+    course = load_course("course1")
+    config = resolve_config(course, "ideal")
+    graph = _rejecting_drive(
+        lambda: runner.build_controller(config, "lidar", course.waypoints, 0.1, course.start_pose), 0.1
+    )
+    from omniant.core.types import Scene
+    from omniant.sim.lidar import LidarModel
+
+    scan = LidarModel().scan(np.zeros(3), Scene.from_primitives(), 0.0, np.random.default_rng(0))
+    for _ in range(3):
+        out = graph.step(np.zeros(3, dtype=np.int64), scan)
+        assert out.decision.mode == "clear" and np.all(out.wheel_speeds == 0.0)
+    assert graph.base.cmd_rejected == {"out_of_bound": 3}
 
 
 def test_the_planner_takes_a_route_sent_on_waypoints() -> None:

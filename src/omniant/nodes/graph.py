@@ -55,9 +55,10 @@ from typing import Any, Final
 
 import numpy as np
 
+from omniant.avoidance.controller import Decision
 from omniant.control.pipeline import Controller, ControlOutput
 from omniant.core.errors import OmniantError
-from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud
+from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 from omniant.nodes.goal import (
     GOAL_TOPIC,
     PATH,
@@ -91,8 +92,8 @@ from omniant.nodes.messages import (
     twist_to_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.transport import Transport
-from omniant.robot.kinematics import inverse_kinematics
+from omniant.nodes.transport import InProcessTransport, Transport
+from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
 from omniant.runtime.robot import CloudSource, Motors, ScanSource
@@ -108,6 +109,7 @@ __all__ = [
     "PlannerNode",
     "RadarNode",
     "RecorderNode",
+    "graph_drive",
 ]
 
 GRAPH_TOPICS: Final[dict[str, str]] = {
@@ -570,17 +572,28 @@ class GraphController:
     ``factory()`` builds a fresh :class:`Controller` (the perception and the planner each get one, as
     separate processes would). ``step(counts, scan, cloud)`` publishes the scan and frame when new
     (stamped with the cycle's time, ``k * period_s``), then ticks the base: the odometry, the
-    perception and the planner run inside that tick, and the planner's output is returned. Used to
-    show that the graph drives a simulated trial as the controller does (the sensor data reach the
-    perception as float32, as in every ROS message).
+    perception and the planner run inside that tick, the planner's ``/cmd_vel`` reaches the base,
+    and the base applies it (or rejects it, or stops on its command timeout) to the simulator's
+    motors. The output returned is the planner's decision of the cycle with the **wheel speeds the
+    base applied** (and their twist): that, not the planner's wish, is what moves the plant. A cycle
+    in which the planner decided nothing (stale sensors) returns a ``"stopped"`` decision with
+    whatever the base still applies.
     """
 
-    def __init__(self, factory: Callable[[], Controller], transport: Transport, period_s: float) -> None:
+    def __init__(
+        self,
+        factory: Callable[[], Controller],
+        transport: Transport,
+        period_s: float,
+        *,
+        base_limits: tuple[float, float] = (1.0, 6.0),
+    ) -> None:
         self._t = 0.0
         clock = self._clock
         first = factory()
         self.sensors, self.use_lidar, self.use_radar = first.sensors, first.use_lidar, first.use_radar
         robot = first.params.robot
+        self.robot = robot
         self.motors = _Motors()
         self.period_s = period_s
         self.lidar = LidarNode(transport, clock=clock)
@@ -588,7 +601,15 @@ class GraphController:
         self.odometry = OdometryNode(transport, robot, first.odometry.pose, clock=clock)
         self.perception = PerceptionNode(transport, factory(), clock=clock)
         self.planner = PlannerNode(transport, first, clock=clock)
-        self.base = BaseNode(transport, self.motors, robot, cmd_timeout_s=1.5 * period_s, clock=clock)
+        self.base = BaseNode(
+            transport,
+            self.motors,
+            robot,
+            cmd_timeout_s=1.5 * period_s,
+            max_speed_mps=base_limits[0],
+            max_turn_rad_s=base_limits[1],
+            clock=clock,
+        )
         self._last: tuple[object, object] = (None, None)
         self._k = 0
 
@@ -618,8 +639,27 @@ class GraphController:
             self.radar.publish_cloud(cloud, self._t)
         self._last = (scan, cloud)
         self.motors.counts = np.asarray(counts, dtype=np.int64).copy()
+        self.planner.last_output = None
         self.base.tick()
+        applied = self.motors.speeds.copy()
+        twist = forward_kinematics(applied, self.robot)
         out = self.planner.last_output
         if out is None:
-            raise OmniantError("graph: the planner produced no command this cycle (stale sensors?)")
-        return out
+            pose = self.odometry.odometry.pose
+            return ControlOutput(
+                wheel_speeds=applied,
+                twist=twist,
+                decision=Decision(np.zeros(2), "stopped", False, 0, 0.0),
+                pose_estimate=np.asarray(pose, dtype=np.float64).copy(),
+                preferred=np.zeros(2),
+                clusters=Clusters(),
+                done=self.done,
+            )
+        return replace(out, wheel_speeds=applied, twist=twist)
+
+
+def graph_drive(factory: Callable[[], Controller], period_s: float) -> GraphController:
+    """A :data:`omniant.trials.runner.Drive`: the node graph over a fresh in-process transport, so
+    ``simulate(..., drive=graph_drive)`` (``omniant run --graph``) moves the plant by ``/cmd_vel``
+    as the base node applied it."""
+    return GraphController(factory, InProcessTransport(), period_s)

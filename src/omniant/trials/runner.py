@@ -38,6 +38,7 @@ from omniant.trials.config import TrialConfig
 __all__ = [
     "SENSOR_SETS",
     "CycleRecord",
+    "Drive",
     "Observer",
     "TrialTrace",
     "build_controller",
@@ -127,6 +128,11 @@ class CycleRecord:
 
 Observer = Callable[[CycleRecord], None]
 
+Drive = Callable[[Callable[[], Controller], float], Any]
+"""``drive(build, period_s)``: what steps the plant in place of ``build()``. It must offer the
+controller's ``step(counts, scan, cloud) -> ControlOutput`` (the plant applies the output's
+``wheel_speeds``), ``done``, ``follower`` and ``avoidance``."""
+
 
 def control_params(config: TrialConfig) -> ControlParams:
     """The controller's sections of a trial configuration."""
@@ -183,14 +189,15 @@ def simulate(
     seed: int,
     sensors: str = "lidar",
     observer: Observer | None = None,
-    graph: bool = False,
+    drive: Drive | None = None,
 ) -> TrialTrace:
     """Run one trial and return its trace. Deterministic for a given seed (timings aside).
 
     ``observer``, if given, is called once per control cycle with a ``CycleRecord`` (after the
-    decision, outside the timed part of the cycle). ``graph``: drive the plant through the node
-    graph over the in-process transport (``omniant.nodes.graph.GraphController``: every message
-    serialised, the sensor data reaching the perception as float32) instead of the controller."""
+    decision, outside the timed part of the cycle). ``drive``, if given, is called once as
+    ``drive(build, period_s)`` with the factory of this trial's controller and returns what steps
+    the plant instead of the controller (``omniant.nodes.graph.graph_drive``: the node graph over
+    the in-process transport, the plant moving by the wheel speeds its base node applied)."""
     if sensors not in SENSOR_SETS:
         raise ConfigError("--sensors", f"unknown sensor set {sensors!r}; known: {', '.join(SENSOR_SETS)}")
     plant_rng, lidar_rng, radar_rng = _seed_streams(seed)
@@ -207,12 +214,7 @@ def simulate(
     def build() -> Controller:
         return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
 
-    controller: Any = build()
-    if graph:
-        from omniant.nodes.graph import GraphController
-        from omniant.nodes.transport import InProcessTransport
-
-        controller = GraphController(build, InProcessTransport(), period)
+    controller: Any = build() if drive is None else drive(build, period)
 
     ts: list[float] = []
     p_true: list[FloatArray] = []

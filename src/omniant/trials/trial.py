@@ -22,7 +22,7 @@ from omniant.sim.course import Course
 from omniant.sim.params import PlantParams
 from omniant.trials.config import TrialConfig, resolve_config
 from omniant.trials.metrics import compute_metrics
-from omniant.trials.runner import Observer, TrialTrace, simulate
+from omniant.trials.runner import Drive, Observer, TrialTrace, simulate
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,15 +75,15 @@ def run_trial(
     plant_preset: str = "ideal",
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     observer: Observer | None = None,
-    graph: bool = False,
+    drive: Drive | None = None,
 ) -> TrialResult:
     """Simulate ``course`` with the given plant and, beside it, the nominal model.
 
-    ``observer`` sees every control cycle of the plant's run (not the nominal one); ``graph`` runs
-    the plant's controller as the node graph over the in-process transport (``simulate``)."""
+    ``observer`` sees every control cycle of the plant's run (not the nominal one); ``drive`` steps
+    the plant in place of its controller (``simulate``; e.g. the node graph)."""
     config = resolve_config(course, plant_preset, overrides)
     trace = simulate(
-        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, graph=graph
+        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive
     )
     nominal_config = replace(config, plant=PlantParams())
     nominal = simulate(course, nominal_config, moving=moving, seed=seed, sensors=sensors)
