@@ -1,0 +1,124 @@
+"""scripts/mutation.py without running mutmut: arguments, the staged configuration, the score."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SCRIPT = REPO / "scripts" / "mutation.py"
+
+
+def load_script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("mutation_script", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["mutation_script"] = module  # dataclasses look their module up while decorating
+    spec.loader.exec_module(module)
+    return module
+
+
+mutation = load_script()
+
+
+def test_unknown_package_is_one_line_and_exit_2() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "nosuch"], capture_output=True, text=True, check=False, timeout=60
+    )
+    assert done.returncode == 2
+    assert done.stdout == ""
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert "'nosuch' unknown" in lines[0] and "core" in lines[0] and "drivers" in lines[0]
+
+
+def test_bad_jobs_and_missing_package() -> None:
+    assert mutation.main(["core", "--jobs", "0"]) == 2
+    with pytest.raises(SystemExit) as exc:
+        mutation.main([])
+    assert exc.value.code == 2  # argparse's own usage error
+
+
+def test_packages_are_those_with_tests() -> None:
+    found = mutation.packages()
+    assert {"core", "robot", "perception", "avoidance", "drivers"} <= set(found)
+    assert all((REPO / "tests" / p).is_dir() for p in found)
+
+
+def test_staged_config_scopes_mutmut_to_the_package(tmp_path: Path) -> None:
+    dest = tmp_path / "robot"
+    mutation.stage("robot", dest)
+    conf = tomllib.loads((dest / "pyproject.toml").read_text())
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())
+    assert conf["tool"]["mutmut"]["only_mutate"] == ["src/omniant/robot/*"]
+    assert conf["tool"]["mutmut"]["pytest_add_cli_args_test_selection"] == ["tests/robot"]
+    addopts = project["tool"]["pytest"]["ini_options"]["addopts"]
+    assert "--import-mode=importlib" in addopts
+    assert conf["tool"]["pytest"]["ini_options"]["addopts"] == addopts
+    assert (dest / "src" / "omniant" / "core" / "types.py").is_file()  # the whole package, for imports
+    assert sorted(p.name for p in (dest / "tests").iterdir()) == ["robot"]  # only this package's tests
+    assert not list(dest.rglob("__pycache__"))
+
+
+def test_second_run_of_a_package_is_refused(tmp_path: Path) -> None:
+    dest = tmp_path / "core"
+    lock = mutation.lock(dest)
+    assert lock.read_text() == str(os.getpid())
+    with pytest.raises(mutation.UsageError, match="in progress"):
+        mutation.lock(dest)
+    lock.write_text("999999999")  # a pid that cannot exist: a dead run's lock is taken over
+    assert mutation.lock(dest) == lock
+
+
+DIFF = """--- src/omniant/core/x.py
++++ src/omniant/core/x.py
+@@ -1,3 +1,3 @@
+ def f(a):
+-    return a + 1
++    return a - 1
+"""
+
+
+def row(name: str, status: str, diff: str = "") -> dict[str, str]:
+    return {"name": name, "file": "src/omniant/core/x.py", "status": status, "diff": diff}
+
+
+def test_score_sets_equivalents_apart_by_function_and_change() -> None:
+    eq = mutation.Equivalent(
+        function="omniant.core.x.x_f",
+        removed=("return a + 1",),
+        added=("return a - 1",),
+        reason="test",
+        mutant="omniant.core.x.x_f__mutmut_1",
+    )
+    rows = [
+        row("omniant.core.x.x_f__mutmut_1", "killed"),
+        row("omniant.core.x.x_f__mutmut_2", "timeout"),
+        row("omniant.core.x.x_f__mutmut_7", "survived", DIFF),  # same change, another number: equivalent
+        row("omniant.core.x.x_g__mutmut_1", "survived", DIFF),  # same change, other function: survivor
+        row("omniant.core.x.x_f__mutmut_9", "no tests", DIFF.replace("a - 1", "a * 1")),
+    ]
+    result = mutation.score(rows, [eq])
+    assert (result["total"], result["detected"], result["equivalent"], result["undetected"]) == (5, 2, 1, 2)
+    assert result["score"] == pytest.approx(2 / 4)
+    assert [r["name"] for r in result["survivors"]] == [
+        "omniant.core.x.x_g__mutmut_1",
+        "omniant.core.x.x_f__mutmut_9",
+    ]
+    assert result["stale_equivalents"] == []
+    stale = mutation.score(rows[:2], [eq])  # the change no longer survives: the entry is reported
+    assert stale["stale_equivalents"] == ["omniant.core.x.x_f__mutmut_1"]
+    assert stale["score"] == 1.0
+
+
+def test_equivalents_file_entries_are_complete() -> None:
+    for e in mutation.load_equivalents():
+        assert e.function.startswith("omniant.") and e.reason
+        assert e.removed or e.added
