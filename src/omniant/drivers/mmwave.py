@@ -52,6 +52,11 @@ HEADER_LEN_XWR16XX = 40
 HEADER_LEN_XWR14XX = 36
 PACKET_ALIGN = 32
 DEFAULT_MAX_PACKET_LEN = 1 << 18  # assumption: well above the largest heat-map frame of the demo
+DEFAULT_MAX_FRAME_GAP = 1000
+"""Largest frameNumber jump counted as lost frames: 100 s of a 10 Hz demo (10 s even at 100 Hz). A
+longer silence of a running stream is a reconnect, not a loss; and a bit flip in bits 10..31 of the
+u32 frameNumber (22 of its 32 bits) jumps by at least 1024, so it is counted as a jump, not as
+millions of lost frames. (A forward flip in bits 0..9 looks like a real gap of at most 512.)"""
 
 _HEADER = struct.Struct("<8I")  # version .. numTLVs (+ subFrameNumber: 9th word read separately)
 _U32 = struct.Struct("<I")
@@ -262,7 +267,16 @@ def decode_frame(
 @dataclass(slots=True)
 class ParserStats:
     """Counters of a :class:`FrameParser`. Invariant: ``bytes_in == frame_bytes + bytes_discarded +
-    pending`` (the parser's buffered bytes)."""
+    pending`` (the parser's buffered bytes).
+
+    ``frame_gaps`` counts frames missing between consecutive frameNumbers, but only for a plausible
+    forward step of at most ``max_frame_gap`` missing frames; any other change (backwards, a repeat,
+    or a jump beyond the bound: a corrupted frameNumber, a sensor restart, a very long outage, the
+    u32 wrap after 13.6 years at 10 Hz) is one ``frame_jumps``, and counting restarts from that frame.
+    A single corrupted frameNumber therefore shows as two jumps (away and back) and no gap.
+    ``bytes_scanned`` is the work of the magic-word searches: each byte is searched about once
+    (plus a 7-byte overlap per search), whatever the chunking.
+    """
 
     bytes_in: int = 0
     frames: int = 0
@@ -271,7 +285,9 @@ class ParserStats:
     truncated: int = 0
     inconsistent: int = 0
     tlvs_skipped: int = 0
-    frame_gaps: int = 0  # frames missing between consecutive frameNumbers
+    frame_gaps: int = 0
+    frame_jumps: int = 0
+    bytes_scanned: int = 0
 
 
 class FrameParser:
@@ -280,21 +296,51 @@ class FrameParser:
     A frame is dropped (and counted ``truncated``) when another magic word starts before its
     ``totalPacketLen`` is reached, and dropped as ``inconsistent`` when :func:`decode_frame` rejects
     it; parsing resumes at the next magic word after the bad one. Never raises on bad bytes.
+
+    Linear in the bytes fed, whatever the chunking (one byte at a time included): the buffer is a
+    ``bytearray`` consumed from the front, and a pending frame remembers how far it has been searched
+    for an intruding magic word, so each new chunk is searched once, with a ``len(MAGIC) - 1`` overlap.
+
+    ``max_frame_gap`` (default :data:`DEFAULT_MAX_FRAME_GAP`) bounds what counts as lost frames
+    (:class:`ParserStats`).
     """
 
     def __init__(
-        self, doppler_resolution_mps: float | None = None, max_packet_len: int = DEFAULT_MAX_PACKET_LEN
+        self,
+        doppler_resolution_mps: float | None = None,
+        max_packet_len: int = DEFAULT_MAX_PACKET_LEN,
+        max_frame_gap: int = DEFAULT_MAX_FRAME_GAP,
     ) -> None:
+        if max_frame_gap < 0:
+            raise MmwaveError(f"FrameParser: max_frame_gap must be >= 0, got {max_frame_gap}")
         self._buf = bytearray()
         self._res = doppler_resolution_mps
         self._max = max_packet_len
+        self._max_gap = max_frame_gap
         self._last_frame: int | None = None
+        self._in_frame = False  # the buffer starts with a magic word (a frame being received)
+        self._search = 0  # magic-word starts below this index are searched (in a frame: from index 8 on)
         self.stats = ParserStats()
 
     @property
     def pending(self) -> int:
         """Bytes buffered, waiting for the rest of a frame (or of a magic word)."""
         return len(self._buf)
+
+    def _find(self, start: int, end: int) -> int:
+        """``buf.find(MAGIC, start, end)``; the bytes it looked at are added to ``stats.bytes_scanned``."""
+        i = self._buf.find(MAGIC, start, end)
+        self.stats.bytes_scanned += max(0, end - start) if i < 0 else i + len(MAGIC) - start
+        return i
+
+    def _count_frame_number(self, fn: int) -> None:
+        if self._last_frame is not None:
+            gap = fn - self._last_frame - 1
+            if 0 <= gap <= self._max_gap:
+                self.stats.frame_gaps += gap
+            else:
+                self.stats.frame_jumps += 1
+        self._last_frame = fn
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame]:
         """Append ``data`` and return the frames it completed, in stream order."""
@@ -303,49 +349,52 @@ class FrameParser:
         buf = self._buf
         buf += data
         out: list[Frame] = []
-        pos, n = 0, len(buf)
+        n, pos, search, in_frame = len(buf), 0, self._search, self._in_frame
+        magic = len(MAGIC)
         while True:
-            i = buf.find(MAGIC, pos)
-            if i < 0:
-                keep = max(pos, n - (len(MAGIC) - 1))  # a magic word may straddle two chunks
-                st.bytes_discarded += keep - pos
-                pos = keep
-                break
-            st.bytes_discarded += i - pos
-            pos = i
+            if not in_frame:
+                i = self._find(search, n)
+                if i < 0:
+                    keep = max(pos, n - (magic - 1))  # a magic word may straddle two chunks
+                    st.bytes_discarded += keep - pos
+                    pos = search = keep
+                    break
+                st.bytes_discarded += i - pos
+                pos, search, in_frame = i, i + magic, True
             if n - pos < 16:
                 break
             total = _U32.unpack_from(buf, pos + 12)[0]
             if total % PACKET_ALIGN or total < HEADER_LEN_XWR14XX or total > self._max:
                 st.inconsistent += 1
-                st.bytes_discarded += len(MAGIC)
-                pos += len(MAGIC)
+                st.bytes_discarded += magic
+                pos, in_frame = pos + magic, False
                 continue
-            nxt = buf.find(MAGIC, pos + len(MAGIC), pos + total)
+            end = min(n, pos + total)
+            nxt = self._find(search, end)
             if nxt >= 0:  # the next frame starts inside this one: this one was cut short
                 st.truncated += 1
                 st.bytes_discarded += nxt - pos
-                pos = nxt
+                pos, search = nxt, nxt + magic
                 continue
+            search = max(search, end - (magic - 1))  # searched up to here; a magic word may straddle
             if n - pos < total:
                 break
+            in_frame = False
             try:
                 frame = decode_frame(buf, pos, self._res, self._max)
-            except MmwaveError:
+            except MmwaveError:  # no magic word in buf[pos + 8 : pos + total - 7]: search on from there
                 st.inconsistent += 1
-                st.bytes_discarded += len(MAGIC)
-                pos += len(MAGIC)
+                st.bytes_discarded += magic
+                pos += magic
                 continue
             out.append(frame)
             st.frames += 1
             st.frame_bytes += total
             st.tlvs_skipped += sum(1 for t, _ in frame.tlvs if t not in (TLV_DETECTED_POINTS, TLV_SIDE_INFO))
-            fn = frame.header.frame_number
-            if self._last_frame is not None and fn > self._last_frame + 1:
-                st.frame_gaps += fn - self._last_frame - 1
-            self._last_frame = fn
-            pos += total
-        del buf[:pos]
+            self._count_frame_number(frame.header.frame_number)
+            pos = search = pos + total
+        del buf[:pos]  # O(1) amortised in CPython: bytearray drops its head without copying the rest
+        self._search, self._in_frame = search - pos, in_frame
         return out
 
 
