@@ -178,7 +178,7 @@ def test_character_outside_encoding_is_caught_even_when_the_sum_matches() -> Non
     bad = GD_REPLY.replace(b"1Dh00D000A", b"1D(00D000A")
     with pytest.raises(ScipFramingError, match="0x28") as exc:
         scip.parse_scan(bad, GD_CMD)
-    assert exc.value.line == 3 and exc.value.offset == GD_REPLY.index(b"1Dh")
+    assert exc.value.line == 3 and exc.value.offset == GD_REPLY.index(b"1Dh") + 2  # the bad byte itself
 
 
 def test_status_error_names_command_and_meaning() -> None:

@@ -15,7 +15,11 @@ Wire format (Hokuyo C-42-03320B "SCIP2.0 standard" §6–§9; project notes ``PR
 Validation is strict so that a corrupted line never yields a distance: every line is length-checked,
 every data character must lie in ``0x30..0x6F`` and every sum must match. Because a sum only sees
 the low 6 bits, a byte changed by 64 or 128 would escape it, but such a byte always falls outside
-``0x30..0x6F``; so any single corrupted byte of a scan reply raises :class:`ScipError`.
+``0x30..0x6F``; so any single corrupted byte of a scan reply raises :class:`ScipError`. The same
+blind spot is closed elsewhere: status characters must be ``0-9`` / ``A-Z`` (a ``0`` turned ``p``
+keeps the sum, and is a framing error, not a sensor status), and the numeric fields of PP (decimal)
+and II ``TIME`` (hex) must be numbers. Free text of VV/PP/II (``MODL``, ``FIRM``...) cannot be
+checked beyond its sum and ASCII.
 
 Ranges (:func:`ranges_from_mm`, REP 117 as in :class:`omniant.core.types.LaserScan`): a value in
 ``[dmin, dmax]`` mm is a distance; ``0`` ("possibly an object at 22 m", SCIP-SPEC Table 3: no return)
@@ -34,6 +38,12 @@ from omniant.core.types import FloatArray, IntArray
 LF = b"\n"
 DATA_LINE_CHARS = 64  # SCIP-SPEC §7: data are split into lines of at most 64 characters
 CHAR_MIN, CHAR_MAX = 0x30, 0x6F  # 0x30 + 0..63
+STATUS_CHARS = frozenset(b"0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ")  # every code of SCIP-SPEC §8-§9
+_DEC, _HEX = "0123456789", "0123456789ABCDEFabcdef"
+NUMERIC_INFO: dict[bytes, dict[str, str]] = {  # VV/PP/II fields that are numbers: key -> their digits
+    b"PP": dict.fromkeys(("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN"), _DEC),
+    b"II": {"TIME": _HEX},  # hex milliseconds, e.g. 081615 (PROTOCOLS.md §1.5)
+}
 
 COMMON_ERRORS = {
     "0A": "cannot create reply internally",
@@ -120,7 +130,7 @@ def decode(chars: bytes) -> int:
     value = 0
     for pos, ch in enumerate(chars):
         if not CHAR_MIN <= ch <= CHAR_MAX:
-            raise ScipFramingError(f"byte 0x{ch:02x} at position {pos} is not a SCIP character")
+            raise ScipFramingError(f"byte 0x{ch:02x} at position {pos} is not a SCIP character", None, pos)
         value = (value << 6) | (ch - 0x30)
     return value
 
@@ -139,7 +149,8 @@ def decode_array(payload: bytes, width: int) -> IntArray:
     """``len(payload) / width`` values from concatenated characters, shape ``(N,)`` int64.
 
     ``c = frombuffer(payload) - 0x30`` reshaped ``(N, width)``; ``value = sum_k c[:, k] << 6 (width-1-k)``.
-    Raises :class:`ScipFramingError` naming the first character outside ``0x30..0x6F``.
+    Raises :class:`ScipFramingError` naming the first character outside ``0x30..0x6F`` (its
+    position in ``payload`` is the error's ``offset``).
     """
     if len(payload) % width:
         raise ScipFramingError(f"{len(payload)} data characters is not a multiple of {width}")
@@ -148,7 +159,8 @@ def decode_array(payload: bytes, width: int) -> IntArray:
     bad = (c < 0) | (c > 0x3F)
     if bad.any():
         pos = int(np.argmax(bad))
-        raise ScipFramingError(f"byte 0x{raw[pos]:02x} at data position {pos} is not a SCIP character")
+        what = f"byte 0x{raw[pos]:02x} at data position {pos} is not a SCIP character"
+        raise ScipFramingError(what, None, pos)
     c = c.reshape(-1, width)
     out = c[:, 0].copy()
     for k in range(1, width):
@@ -232,7 +244,9 @@ def split_reply(data: bytes) -> Reply:
     elif len(st) == 3:
         if st[2] != checksum(st[:2]):
             raise ScipChecksumError(f"status line {st!r} has a bad sum", 1, offsets[1])
-        status = st[:2].decode("ascii", "replace")
+        if not all(ch in STATUS_CHARS for ch in st[:2]):  # e.g. '0' -> 'p': a change of 64 the sum misses
+            raise ScipFramingError(f"status line {st!r} is not a status code (0-9, A-Z)", 1, offsets[1])
+        status = st[:2].decode("ascii")
     else:
         raise ScipFramingError(f"status line {st!r} is not 2 characters and a sum", 1, offsets[1])
     return Reply(echo, status, tuple(lines[2:]), tuple(offsets))
@@ -260,7 +274,8 @@ def parse_simple(data: bytes, expected: bytes, ok: tuple[str, ...] = ("00",)) ->
 
 
 def parse_info(data: bytes, expected: bytes) -> dict[str, str]:
-    """VV / PP / II reply as ``{KEY: value}`` from its ``KEY:value;sum`` lines."""
+    """VV / PP / II reply as ``{KEY: value}`` from its ``KEY:value;sum`` lines; the values in
+    :data:`NUMERIC_INFO` (PP's DMIN..SCAN, II's TIME) must be numbers (:class:`ScipFramingError`)."""
     r = split_reply(data)
     _check_echo(r, expected)
     if r.status != "00":
@@ -276,6 +291,9 @@ def parse_info(data: bytes, expected: bytes) -> dict[str, str]:
             key, value = ln[:-2].decode("ascii").split(":", 1)
         except UnicodeDecodeError:
             raise ScipFramingError(f"line {ln!r} is not ASCII", i, off) from None
+        digits = NUMERIC_INFO.get(r.echo, {}).get(key)
+        if digits is not None and not (value and all(ch in digits for ch in value)):
+            raise ScipFramingError(f"line {ln!r}: {key} {value!r} is not a number", i, off)
         info[key] = value
     return info
 
@@ -300,7 +318,7 @@ def _echo_fields(echo: bytes) -> tuple[str, int, int, int, int | None]:
     n = {"GD": 12, "GS": 12, "MD": 15, "MS": 15}.get(cmd)
     if n is None or len(echo) != n or not echo[2:].isdigit():
         raise ScipFramingError(f"echo {echo!r} is not a GD/GS/MD/MS command", 0, 0)
-    start, end, cluster = int(echo[2:6]), int(echo[6:10]), int(echo[10:12] or b"1")
+    start, end, cluster = int(echo[2:6]), int(echo[6:10]), int(echo[10:12])
     remaining = int(echo[13:15]) if n == 15 else None
     return cmd, start, end, cluster, remaining
 
@@ -325,12 +343,15 @@ def parse_scan(data: bytes, expected: bytes | None = None) -> ScanReply:
     if end < start:
         raise ScipFramingError(f"echo {r.echo!r} has end < start", 0, 0)
     if not r.lines or len(r.lines[0]) != 5:
-        at = r.offsets[min(2, len(r.offsets) - 1)]
-        raise ScipFramingError("missing or malformed time-stamp line", 2, at)
+        raise ScipFramingError("missing or malformed time-stamp line", 2,
+                               r.offsets[2] if r.lines else len(data) - 1)
     ts = r.lines[0]
     if ts[4] != checksum(ts[:4]):
         raise ScipChecksumError(f"time-stamp line {ts!r} has a bad sum", 2, r.offsets[2])
-    timestamp = decode(ts[:4])
+    try:
+        timestamp = decode(ts[:4])
+    except ScipFramingError as e:  # a character changed by 64: the sum cannot see it
+        raise ScipFramingError(e.what, 2, r.offsets[2] + (e.offset or 0)) from None
     body = r.lines[1:]
     for j, ln in enumerate(body):
         i = j + 3
@@ -344,11 +365,12 @@ def parse_scan(data: bytes, expected: bytes | None = None) -> ScanReply:
     payload = b"".join(ln[:-1] for ln in body)
     if len(payload) != count * width:
         raise ScipFramingError(f"{len(payload)} data characters, expected {count * width}", 3,
-                               r.offsets[min(3, len(r.offsets) - 1)])
+                               r.offsets[3] if body else len(data) - 1)
     try:
         values = decode_array(payload, width)
-    except ScipFramingError as e:
-        raise ScipFramingError(e.what, 3, r.offsets[3]) from None
+    except ScipFramingError as e:  # name the line and byte of the bad character
+        line, col = divmod(e.offset or 0, DATA_LINE_CHARS)  # every line but the last holds 64
+        raise ScipFramingError(e.what, 3 + line, r.offsets[3 + line] + col) from None
     return ScanReply(cmd, start, end, cluster, remaining, timestamp, values)
 
 
