@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from omniant.core.config import check_fields
 from omniant.core.types import BoolArray, Clusters, FloatArray
 from omniant.perception.radar import RadarDetections
 
@@ -58,6 +59,9 @@ class FusionParams:
         default=0.10,
         metadata={"min": 0.0, "max": 10.0, "doc": "radius of a cluster made from one RADAR detection (m)"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True, slots=True)

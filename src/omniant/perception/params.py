@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from omniant.core.config import check_fields
+
 
 @dataclass(frozen=True, slots=True)
 class DetectionParams:
@@ -33,6 +35,9 @@ class DetectionParams:
         default=1.0,
         metadata={"min": 0.0, "max": 100.0, "doc": "keep returns within this range of the sensor (m)"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,11 +52,14 @@ class ClusteringParams:
         default=0.10,
         metadata={
             "min": 1e-3,
-            "max": 10.0,
-            "doc": "groups are split until every cluster's radius is at most this (m)",
+            "max": 100.0,
+            "doc": "groups are split until every cluster's radius is at most this (m); 100: no splitting",
         },
     )
     min_points: int = field(
         default=1,
         metadata={"min": 1, "max": 100000, "doc": "linked groups with fewer points are dropped as noise"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from omniant.core.config import check_fields
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray, RadarPointCloud
 from omniant.perception.clustering import link_groups
 
@@ -70,6 +71,9 @@ class RadarDetectionParams:
         },
     )
 
+    def __post_init__(self) -> None:
+        check_fields(self)
+
 
 @dataclass(frozen=True, slots=True)
 class RadarClusteringParams:
@@ -102,6 +106,9 @@ class RadarClusteringParams:
         default=1,
         metadata={"min": 1, "max": 100000, "doc": "groups with fewer points are dropped as noise"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True, slots=True)

@@ -53,10 +53,11 @@ a trial should give the RADAR its own generator if other streams must not depend
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from omniant.core.config import check_fields
 from omniant.core.errors import ConfigError
 from omniant.core.raycast import RayFan
 from omniant.core.types import BoolArray, FloatArray, IntArray, RadarPointCloud, Scene
@@ -126,16 +127,14 @@ class RadarParams:
     mount_y_m: float = _f(0.0, -1.0, 1.0, "sensor origin in the robot frame")
     mount_yaw_rad: float = _f(0.0, -math.pi, math.pi, "sensor yaw in the robot frame")
 
+    def __post_init__(self) -> None:
+        _check(self)
+
 
 def _check(p: RadarParams) -> None:
-    """Bounds of every field (metadata) and the relations between fields; errors name the field."""
-    for f in fields(p):
-        v = getattr(p, f.name)
-        if isinstance(v, bool):
-            continue
-        lo, hi = f.metadata.get("min"), f.metadata.get("max")
-        if not math.isfinite(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
-            raise ConfigError(f"RadarParams.{f.name}", f"must be finite and in [{lo}, {hi}], got {v!r}")
+    """Type and bounds of every field (``check_fields``) and the relations between fields; errors
+    name the field."""
+    check_fields(p)
     if p.ramp_end_time_us < p.adc_start_time_us + p.num_adc_samples / (p.sample_rate_ksps * 1e-3):
         raise ConfigError(
             "RadarParams.ramp_end_time_us",
