@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from omniant.perception.clustering import (
+    ARC_HALF_WINDOW,
     ORDERED_FILL,
     cluster_labels,
     cluster_points,
@@ -180,7 +182,7 @@ def test_ordered_and_unordered_agree_and_match_slow_linkage(seed: int) -> None:
     pts = random_blobs(seed, link)
     if pts is None:
         return
-    params = ClusteringParams(link_distance_m=link, max_cluster_radius_m=100.0)
+    params = ClusteringParams(link_distance_m=link, max_cluster_radius_m=10.0)
     a = cluster_labels(pts, params, ordered=True)
     b = cluster_labels(pts, params, ordered=False)
     assert partition(a) == partition(b) == partition(slow_single_linkage(pts, link))
@@ -293,7 +295,7 @@ def test_fast_ordered_path_bounds_radius_covers_every_point_and_keeps_chains_apa
 def test_fast_ordered_path_matches_the_reference_partition_when_nothing_needs_splitting(seed: int) -> None:
     rng = np.random.default_rng(1000 + seed)
     pts = scan_scene(rng, noise=0.015)
-    params = ClusteringParams(link_distance_m=float(rng.uniform(0.03, 0.15)), max_cluster_radius_m=100.0)
+    params = ClusteringParams(link_distance_m=float(rng.uniform(0.03, 0.15)), max_cluster_radius_m=10.0)
     fast = cluster_labels(pts, params, ordered=True)
     slow = slab_cluster_labels(pts, params, ordered=True)
     groups, _ = link_groups(pts, params.link_distance_m, ordered=True)
@@ -353,3 +355,161 @@ def test_a_chain_longer_than_one_run_but_within_the_bound_stays_whole() -> None:
     cl = cluster_points(both, params, ordered=True)
     assert len(cl) > 2 and np.all(cl.radius <= params.max_cluster_radius_m)
     check_invariants(both, params, ordered=True)
+
+
+# --- oblique walls: where the cuts fall --------------------------------------------------------
+
+
+def even_wall(deg: float, n: int, length: float) -> np.ndarray:
+    """``n`` evenly spaced points on a straight wall of ``length`` at ``deg`` to the x axis, in order."""
+    u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+    return np.array([0.3, -0.2]) + np.arange(n)[:, None] * (length / (n - 1)) * u
+
+
+@pytest.mark.parametrize("deg", [0.0, 17.0, 30.0, 90.0, 135.0, -60.0])
+@pytest.mark.parametrize("ordered", [True, False])
+def test_an_oblique_wall_is_cut_at_known_indices(deg: float, ordered: bool) -> None:
+    # 1.1 m, 111 points 1 cm apart, max radius 0.1 m. Ordered: runs of at most 2 * 0.8 * 0.1 = 0.16 m,
+    # n = ceil(1.1 / 0.16) = 7; general: slabs of at most 2 * 0.85 * 0.1 = 0.17 m, n = ceil(1.1 / 0.17)
+    # = 7. Both cut at 1.1 k / 7 m (k = 1..6): after points 15, 31, 47, 62, 78, 94 (110 k / 7 = 15.7,
+    # 31.4, 47.1, 62.9, 78.6, 94.3), whatever the wall's direction.
+    pts = even_wall(deg, 111, 1.1)
+    labels = cluster_labels(pts, ClusteringParams(), ordered)
+    bounds = [0, 16, 32, 48, 63, 79, 95, 111]
+    assert partition(labels) == {frozenset(range(a, b)) for a, b in itertools.pairwise(bounds)}
+    cl = cluster_points(pts, ClusteringParams(), ordered)
+    order = np.argsort(cl.centroid @ (pts[-1] - pts[0]))
+    for k, (a, b) in zip(order, itertools.pairwise(bounds), strict=True):
+        np.testing.assert_allclose(cl.centroid[k], pts[a:b].mean(axis=0), atol=1e-12)
+        assert cl.radius[k] == pytest.approx(0.01 * (b - a - 1) / 2, abs=1e-12)  # half the run's length
+
+
+@pytest.mark.parametrize("deg", [0.0, 25.0, 120.0])
+def test_ordered_runs_and_general_slabs_differ_where_their_fill_factors_do(deg: float) -> None:
+    # 1 m, 80 points (79 gaps). Ordered: n = ceil(1 / 0.16) = 7, cuts at 79 k / 7 = 11.3, 22.6, 33.9,
+    # 45.1, 56.4, 67.7; general: n = ceil(1 / 0.17) = 6, cuts at 79 k / 6 = 13.2, 26.3, 39.5, 52.7, 65.8
+    pts = even_wall(deg, 80, 1.0)
+    params = ClusteringParams()
+    runs = [0, 12, 23, 34, 46, 57, 68, 80]
+    slabs = [0, 14, 27, 40, 53, 66, 80]
+    assert partition(cluster_labels(pts, params, True)) == {
+        frozenset(range(a, b)) for a, b in itertools.pairwise(runs)
+    }
+    assert partition(cluster_labels(pts, params, False)) == {
+        frozenset(range(a, b)) for a, b in itertools.pairwise(slabs)
+    }
+    # the general method linked in beam order splits the same way as unordered
+    assert partition(slab_cluster_labels(pts, params, True)) == partition(cluster_labels(pts, params, False))
+
+
+def test_a_wall_exactly_one_run_long_is_not_cut_and_a_hair_longer_is() -> None:
+    # ordered: runs of 0.16 m at max radius 0.1; a 0.16 m wall (radius 0.08) is one cluster even
+    # before the exact radius test; 0.4 m (radius 0.2) needs ceil(0.4 / 0.16) = 3 runs of 0.133 m
+    params = ClusteringParams()
+    for ordered in (True, False):
+        assert len(cluster_points(even_wall(45.0, 17, 0.16), params, ordered)) == 1
+    pts = even_wall(45.0, 41, 0.4)
+    # 40 gaps: cuts at 40 k / 3 = 13.3, 26.7
+    assert partition(cluster_labels(pts, params, True)) == {
+        frozenset(range(0, 14)),
+        frozenset(range(14, 27)),
+        frozenset(range(27, 41)),
+    }
+    # general: n = ceil(0.4 / 0.17) = 3 as well, same cuts
+    assert partition(cluster_labels(pts, params, False)) == partition(cluster_labels(pts, params, True))
+
+
+def test_oblique_walls_hug_their_line_and_the_two_methods_agree_on_coverage() -> None:
+    # scanned (uneven spacing, 15 mm noise) oblique walls: every disk stays within max_r of its wall
+    for phi in (20.0, 50.0, 110.0, 160.0):
+        u = np.array([math.cos(math.radians(phi)), math.sin(math.radians(phi))])
+        normal = np.array([-u[1], u[0]])
+        mid = 0.5 * (normal if normal[0] > 0 else -normal)
+        pts = scan_segments(np.concatenate([mid - 1.2 * u, mid + 1.2 * u])[None, :], noise=0.0, gate=1.2)
+        for ordered in (True, False):
+            for max_r in (0.05, 0.1):
+                params = ClusteringParams(max_cluster_radius_m=max_r)
+                cl = cluster_points(pts, params, ordered)
+                off_line = np.abs((cl.centroid - mid) @ normal)
+                assert np.all(off_line + cl.radius <= max_r + 1e-12), (phi, ordered, max_r)
+                check_invariants(pts, params, ordered)
+
+
+# --- the ordered fast path against a plain, loop-by-loop reference of its documented method -------
+
+
+def slow_ordered_labels(points: np.ndarray, params: ClusteringParams) -> np.ndarray:
+    """``_cluster_ordered`` as its docstring states it, one point at a time.
+
+    Chains break at gaps over the link distance; chains under ``min_points`` are dropped; over the
+    kept points ``s`` accumulates the smoothed steps (mean step over a chord of up to
+    ``2 ARC_HALF_WINDOW - 1`` steps, clamped to the chain; 0 across a chain break); a chain within
+    the radius bound is one run, any other is cut into ``ceil(S / (2 ORDERED_FILL max_r))`` runs of
+    equal ``s``-length; a run over the bound is cut at the first point with ``s`` at or past its
+    ``s``-midpoint, kept between its first and last quarter, until none is over."""
+    n, link, max_r, h = len(points), params.link_distance_m, params.max_cluster_radius_m, ARC_HALF_WINDOW
+    chains, lo = [], 0
+    for i in range(1, n + 1):
+        if i == n or math.dist(points[i - 1], points[i]) > link:
+            if i - lo >= params.min_points:
+                chains.append(list(range(lo, i)))
+            lo = i
+    kept = [i for c in chains for i in c]
+    p = points[kept]
+    bounds, start = [], 0
+    for c in chains:
+        bounds.append((start, start + len(c) - 1))
+        start += len(c)
+    s = [0.0]
+    for first, last in bounds:
+        for k in range(first, last + 1):
+            if k == len(p) - 1:
+                break
+            if k == last:  # the step into the next chain
+                s.append(s[-1] + 0.0)
+                continue
+            a, e = max(k - h + 1, first), min(k + h, last)
+            dx, dy = p[e, 0] - p[a, 0], p[e, 1] - p[a, 1]
+            s.append(s[-1] + math.sqrt(dx * dx + dy * dy) / (e - a))
+
+    def radius(a: int, b: int) -> float:  # of p[a..b] inclusive
+        m = p[a : b + 1]
+        return float(np.hypot(*(m - m.mean(axis=0)).T).max())
+
+    runs: list[tuple[int, int]] = []
+    for first, last in bounds:
+        length = s[last] - s[first]
+        n_runs = (
+            1 if radius(first, last) <= max_r else max(1, math.ceil(length / (2.0 * ORDERED_FILL * max_r)))
+        )
+        width = length * (1.0 + 1e-9) / n_runs if length > 0 else 1.0
+        run_of = [math.floor((s[j] - s[first]) / width) for j in range(first, last + 1)]
+        a = first
+        for j in range(first + 1, last + 2):
+            if j == last + 1 or run_of[j - first] != run_of[j - 1 - first]:
+                runs.append((a, j - 1))
+                a = j
+    done: list[tuple[int, int]] = []
+    while runs:
+        a, b = runs.pop()
+        if radius(a, b) <= max_r:
+            done.append((a, b))
+            continue
+        c = b - a + 1
+        q = max(c // 4, 1)
+        target = 0.5 * (s[a] + s[b])
+        mid = next(j for j in range(a, b + 1) if s[j] >= target)
+        mid = min(max(mid, a + q), a + c - q)
+        runs += [(a, mid - 1), (mid, b)]
+    labels = np.full(n, -1)
+    for k, (a, b) in enumerate(sorted(done)):
+        labels[kept[a : b + 1]] = k
+    return labels
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_fast_ordered_path_matches_the_loop_reference(seed: int) -> None:
+    rng = np.random.default_rng(3000 + seed)
+    pts = scan_scene(rng, noise=float(rng.choice([0.0, 0.005, 0.015, 0.03])))
+    params = random_params(rng)
+    np.testing.assert_array_equal(cluster_labels(pts, params, ordered=True), slow_ordered_labels(pts, params))
