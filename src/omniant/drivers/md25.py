@@ -140,6 +140,11 @@ def _name(cmd: Command) -> str:
     return f"{cmd.name} (0x{int(cmd):02X})"
 
 
+def _check_mode(mode: int) -> None:
+    if mode not in (0, 1, 2, 3):
+        raise Md25ValueError(f"MD25: mode {mode!r} is not 0..3")
+
+
 # -- pure codec --------------------------------------------------------------------------------------
 def build_command(cmd: Command | int, *data: int) -> bytes:
     """``0x00, cmd, *data`` with the data count checked against the command table."""
@@ -374,8 +379,8 @@ class Md25:
     """
 
     def __init__(self, transport: Transport, mode: int = 0) -> None:
+        _check_mode(mode)
         self.transport = transport
-        speed_to_byte(0 if mode in (1, 3) else 128, mode)  # validates the mode
         self.mode = mode
 
     @classmethod
@@ -390,8 +395,7 @@ class Md25:
 
     def set_mode(self, mode: int) -> None:
         """SET MODE 0..3 (see module docstring)."""
-        if mode not in (0, 1, 2, 3):
-            raise Md25ValueError(f"MD25: mode {mode!r} is not 0..3")
+        _check_mode(mode)
         self.transport.send(Command.SET_MODE, mode)
         self.mode = mode
 
