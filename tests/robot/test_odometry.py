@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from omniant.core.types import wrap_angle
-from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
+from omniant.robot.kinematics import forward_kinematics, forward_rows, inverse_kinematics
 from omniant.robot.odometry import Odometry, integrate_odometry
 from omniant.robot.params import RobotParams
 from omniant.sim.params import MotorParams
@@ -200,3 +200,75 @@ def test_pose_is_wrapped_on_construction_and_reset_and_bad_method_is_rejected_ea
         odo.reset(np.zeros(2))
     with pytest.raises(ValueError, match="method"):
         Odometry(P, np.zeros(3), "euler")  # type: ignore[arg-type]
+
+
+GEOM = RobotParams(wheel_radius_m=0.03, center_to_wheel_m=0.12, wheel_drive_angles_deg=(10.0, 250.0, 125.0))
+
+
+def test_a_non_nominal_geometry_integrates_through_its_own_forward_map() -> None:
+    # with 0/240/120 deg the forward map has equal entries (r W^-1 rows [2/3, -1/3, -1/3] and
+    # [1, 1, 1] / 3L); with other drive angles every wheel has its own weight
+    rows = forward_rows(GEOM)
+    assert len({rows[0][1], rows[0][2]}) == 2 and len(set(rows[2])) == 3
+    rad = 2 * math.pi / GEOM.encoder_counts_per_rev
+    rng = np.random.default_rng(21)
+    for method in ("arc", "midpoint"):
+        pose = np.array([0.2, -0.1, 1.0])
+        odo = Odometry(GEOM, pose, method)  # type: ignore[arg-type]
+        counts = np.zeros(3, dtype=np.int64)
+        odo.update(counts)
+        for _ in range(50):
+            step = rng.integers(-40, 41, 3)
+            counts = counts + step
+            dx, dy, dth = forward_kinematics(step * rad, GEOM)  # the array path, its own W^-1
+            h = 0.5 * dth
+            k = math.sin(h) / h if method == "arc" else 1.0
+            a = pose[2] + h
+            ref = np.array(
+                [
+                    pose[0] + k * (math.cos(a) * dx - math.sin(a) * dy),
+                    pose[1] + k * (math.sin(a) * dx + math.cos(a) * dy),
+                    float(wrap_angle(pose[2] + dth)),
+                ]
+            )
+            got = integrate_odometry(pose, step, GEOM, method)  # type: ignore[arg-type]
+            np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+            assert np.array_equal(odo.update(counts), got)
+            pose = got
+
+
+def test_headings_are_wrapped_exactly_like_wrap_angle() -> None:
+    # one angle wrap in the project: the odometry's scalar one gives wrap_angle's floats, bit for bit
+    thetas = np.random.default_rng(8).uniform(-12.0, 12.0, 3000)
+    odo = Odometry(P, np.zeros(3))
+    for th in thetas.tolist():
+        expected = float(wrap_angle(th))
+        assert Odometry(P, np.array([0.0, 0.0, th])).pose[2] == expected
+        odo.reset(np.array([0.0, 0.0, th]))
+        assert odo.pose[2] == expected
+        # a zero increment moves nothing and wraps the heading the same way
+        assert integrate_odometry(np.array([1.0, 2.0, th]), np.zeros(3, dtype=np.int64), P)[2] == expected
+
+
+def test_bad_input_errors_name_where() -> None:
+    with pytest.raises(
+        ValueError,
+        match=r"^integrate_odometry: need pose \(3,\) and delta_counts \(3,\), got \(2,\), \(3,\)$",
+    ):
+        integrate_odometry(np.zeros(2), FORWARD, P)
+    with pytest.raises(ValueError, match=r"^integrate_odometry: need pose .* got \(3,\), \(2,\)$"):
+        integrate_odometry(np.zeros(3), FORWARD[:2], P)
+    with pytest.raises(
+        ValueError, match=r"^integrate_odometry: unknown method 'euler' \(use 'arc' or 'midpoint'\)$"
+    ):
+        integrate_odometry(np.zeros(3), FORWARD, P, "euler")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^Odometry: unknown method 'euler'"):
+        Odometry(P, np.zeros(3), "euler")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^Odometry: pose0 must have shape \(3,\), got \(2,\)$"):
+        Odometry(P, np.zeros(2))
+    odo = Odometry(P, np.zeros(3), "midpoint")
+    assert odo.params is P and odo.method == "midpoint"
+    with pytest.raises(ValueError, match=r"^Odometry\.reset: pose must have shape \(3,\), got \(4,\)$"):
+        odo.reset(np.zeros(4))
+    with pytest.raises(ValueError, match=r"^Odometry\.update: counts must have shape \(3,\), got \(2,\)$"):
+        odo.update([1, 2])
