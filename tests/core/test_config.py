@@ -7,7 +7,7 @@ from typing import Literal
 
 import pytest
 
-from omniant.core.config import apply_overrides, suggest, to_dict
+from omniant.core.config import SEED_LIMIT, apply_overrides, check_seed, quote, suggest, to_dict
 from omniant.core.errors import ConfigError
 from omniant.robot.params import RobotParams
 
@@ -77,3 +77,40 @@ def test_nested_override_and_int_to_float() -> None:
 def test_suggest_returns_nothing_for_unrelated_names() -> None:
     assert suggest("zzzz", ["radius", "center"]) == ""
     assert "radius" in suggest("radious", ["radius", "center"])
+
+
+def test_huge_numbers_are_named_not_overflowed() -> None:
+    with pytest.raises(ConfigError, match=r"^cfg\.yaml\.inner\.gain: expected a finite number, got 9{40}"):
+        apply_overrides(Outer(), {"inner": {"gain": int("9" * 400)}}, "cfg.yaml")
+    with pytest.raises(ConfigError) as e:
+        apply_overrides(Outer(), {"count": int("9" * 400)}, "cfg.yaml")
+    msg = str(e.value)
+    assert msg.startswith("cfg.yaml.count: 9999") and "(400 characters) is out of range" in msg
+    assert len(msg) <= 130  # the value is quoted short, on one line
+
+
+def test_quote_shortens_long_values() -> None:
+    assert quote(1.5) == "1.5" and quote("ab") == "'ab'"
+    q = quote(list(range(1000)))
+    assert q.startswith("[0, 1, 2") and q.endswith("998, 999] (4890 characters)") and len(q) < 80
+
+
+@pytest.mark.parametrize("seed", [0, 7, SEED_LIMIT - 1])
+def test_seeds_in_range_are_accepted(seed: int) -> None:
+    assert check_seed(seed) == seed
+
+
+@pytest.mark.parametrize(
+    ("seed", "fragment"),
+    [
+        (-1, "--seed: a seed must be an integer in [0, 2**63), got -1"),
+        (SEED_LIMIT, "--seed: a seed must be an integer in [0, 2**63), got 9223372036854775808"),
+        (int("9" * 400), "--seed: a seed must be an integer in [0, 2**63), got 99999"),
+        (True, "--seed: expected an integer seed, got True"),
+        (1.0, "--seed: expected an integer seed, got 1.0"),
+    ],
+)
+def test_bad_seeds_are_config_errors(seed: object, fragment: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        check_seed(seed)
+    assert str(e.value).startswith(fragment)

@@ -302,3 +302,51 @@ def test_format_version_and_required_keys(tmp_path: Path) -> None:
     assert "unsupported course format 2" in error_of(tmp_path, MINIMAL.replace("format: 1", "format: 2"))
     assert "missing required key 'waypoints'" in error_of(tmp_path, "format: 1\nstart: {x: 0, y: 0}\n")
     assert "empty" in error_of(tmp_path, "")
+
+
+# ------------------------------------------------------------------------- hostile files
+
+LAUGHS = MINIMAL + "".join(
+    [
+        'a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n',
+        *(f"{c}: &{c} [{','.join([f'*{p}'] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi", strict=True)),
+    ]
+)
+
+
+def test_nested_aliases_are_refused_with_file_and_line(tmp_path: Path) -> None:
+    # 9**9 strings once expanded; indexing the lines of the expanded tree took 9-19 s and 1.6 GB
+    assert 380 < len(LAUGHS.encode()) < 420
+    msg = error_of(tmp_path, LAUGHS)
+    assert msg == (
+        f"{tmp_path / 'bad.yaml'}: malformed YAML: anchors (&a) are not allowed; write each value out "
+        "at line 4, column 4"
+    )
+
+
+def test_an_alias_alone_is_refused_too(tmp_path: Path) -> None:
+    msg = error_of(tmp_path, MINIMAL.replace("[[2, 0]]", "*goal"))
+    assert "bad.yaml: malformed YAML: aliases (*goal) are not allowed" in msg and "line 3, column 12" in msg
+
+
+def test_oversized_course_file_is_refused_before_parsing(tmp_path: Path) -> None:
+    path = write(tmp_path, MINIMAL + "# padding\n" * 110_000)
+    with pytest.raises(ConfigError, match=r"bad\.yaml: the course file is larger than the limit of 1 MiB"):
+        load_course(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        (MINIMAL.replace("x: 0,", "x: " + "9" * 400 + ","), "start.x: expected a finite number, got 9999"),
+        (MINIMAL + "robot: {encoder_counts_per_rev: " + "9" * 400 + "}\n", "encoder_counts_per_rev: 9999"),
+        (MINIMAL + "robot: {wheel_radius_m: " + "9" * 400 + "}\n", "robot.wheel_radius_m: expected a finite"),
+        (MINIMAL + "name: 2001-02-30\n", "cannot read the value '2001-02-30'"),
+        (MINIMAL + "walls: " + "[" * 40 + "]" * 40 + "\n", "nesting deeper than 32 levels"),
+        (MINIMAL + "sensors: {lidar: {usable_range_m: 0.01}}\n", "sensors.lidar.range_min_m: 0.02 must be"),
+    ],
+)  # fmt: skip
+def test_hostile_values_are_one_line_errors(tmp_path: Path, text: str, fragment: str) -> None:
+    msg = error_of(tmp_path, text)
+    assert msg.startswith(f"{tmp_path / 'bad.yaml'}: ") and fragment in msg and "\n" not in msg
+    assert len(msg) - len(str(tmp_path)) < 200

@@ -107,7 +107,7 @@ def yaml_problem(e: yaml.YAMLError) -> str:
     if isinstance(e, yaml.MarkedYAMLError):
         mark = e.problem_mark or e.context_mark
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        return f"{e.problem or e.context}{at}"
+        return " ".join(p for p in (e.context, e.problem) if p) + at
     return " ".join(str(e).split())
 
 

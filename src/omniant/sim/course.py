@@ -2,8 +2,10 @@
 
 A course file is read once into a frozen :class:`Course`. Every error a course file can hold raises
 ``ConfigError`` naming the file, the field path (``course1.yaml: static_obstacles[3].radius``), what
-is wrong, and the YAML line where it is known. Obstacle numbering (``Scene.*_obstacle``) follows the
-file: ``static_obstacles[i]`` is obstacle ``i``, ``moving_obstacles[j]`` is ``len(static) + j``.
+is wrong, and the YAML line where it is known. Files are read as plain YAML (``core.files``): at
+most 1 MiB, no anchors or aliases, nesting at most 32 deep. Obstacle numbering
+(``Scene.*_obstacle``) follows the file: ``static_obstacles[i]`` is obstacle ``i``,
+``moving_obstacles[j]`` is ``len(static) + j``.
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from omniant.core.config import apply_overrides, suggest
+from omniant.core.config import apply_overrides, quote, suggest
 from omniant.core.errors import ConfigError
+from omniant.core.files import MAX_FILE_BYTES, PlainYamlLoader, read_text_capped, yaml_problem
 from omniant.core.types import FloatArray
 from omniant.robot.params import RobotParams
 from omniant.sim.params import LidarParams, PlantParams
@@ -100,7 +103,9 @@ class _Doc:
     def __init__(self, text: str, label: str) -> None:
         self.label = label
         self.lines: dict[str, int] = {}
-        loader = yaml.SafeLoader(text)
+        if len(text) > MAX_FILE_BYTES:
+            raise ConfigError(label, f"the course is longer than {MAX_FILE_BYTES} characters; refused")
+        loader = PlainYamlLoader(text)  # no aliases: the node tree is as large as the text
         try:
             node = loader.get_single_node()
             if node is None:
@@ -109,21 +114,13 @@ class _Doc:
                 )
             self._index(node, "")
             self.data: Any = loader.construct_document(node)
-        except yaml.MarkedYAMLError as e:
-            mark = e.problem_mark or e.context_mark
-            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            raise ConfigError(label, f"malformed YAML{at}: {e.problem or e.context}") from None
         except yaml.YAMLError as e:
-            raise ConfigError(label, f"malformed YAML: {e}") from None
+            raise ConfigError(label, f"malformed YAML: {yaml_problem(e)}") from None
         finally:
             loader.dispose()
 
-    def _index(self, node: yaml.Node, path: str, depth: int = 0) -> None:
+    def _index(self, node: yaml.Node, path: str) -> None:
         self.lines.setdefault(path, node.start_mark.line + 1)
-        if depth > 50:  # only a recursive alias (&a [*a]) nests this deep in a course
-            raise ConfigError(
-                self.where(re.split(r"[.\[]", path)[0]), "nesting too deep (a recursive alias?)"
-            )
         if isinstance(node, yaml.MappingNode):
             seen: set[str] = set()
             for key, value in node.value:
@@ -135,10 +132,10 @@ class _Doc:
                     )
                 seen.add(name)
                 self.lines[sub] = key.start_mark.line + 1
-                self._index(value, sub, depth + 1)
+                self._index(value, sub)
         elif isinstance(node, yaml.SequenceNode):
             for i, item in enumerate(node.value):
-                self._index(item, f"{path}[{i}]", depth + 1)
+                self._index(item, f"{path}[{i}]")
 
     def where(self, path: str) -> str:
         return f"{self.label}: {path}" if path else self.label
@@ -166,12 +163,12 @@ def _mapping(
     doc: _Doc, value: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()
 ) -> dict[str, Any]:
     if not isinstance(value, Mapping):
-        raise doc.error(path, f"expected a mapping with keys {', '.join(allowed)}, got {value!r}")
+        raise doc.error(path, f"expected a mapping with keys {', '.join(allowed)}, got {quote(value)}")
     for key in value:
         if key not in allowed:
             sub = f"{path}.{key}" if path else str(key)
             raise doc.error(
-                sub, f"unknown key {key!r}{suggest(str(key), allowed)}; allowed: {', '.join(allowed)}"
+                sub, f"unknown key {quote(key)}{suggest(str(key), allowed)}; allowed: {', '.join(allowed)}"
             )
     for key in required:
         if key not in value:
@@ -182,33 +179,39 @@ def _mapping(
 def _number(
     doc: _Doc, value: Any, path: str, *, positive: bool = False, minimum: float | None = None
 ) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    finite = isinstance(value, int | float) and not isinstance(value, bool)
+    if finite:
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer beyond the float range
+            finite = False
+    if not finite:
         hint = ""
         if isinstance(value, str) and re.fullmatch(r"[-+]?\d+(\.\d*)?[eE][-+]?\d+", value.strip()):
             hint = " (YAML reads exponents without a decimal point as text: write 1.0e-3, not 1e-3)"
-        raise doc.error(path, f"expected a finite number, got {value!r}{hint}")
+        raise doc.error(path, f"expected a finite number, got {quote(value)}{hint}")
     if positive and value <= 0:
-        raise doc.error(path, f"must be > 0, got {value!r}")
+        raise doc.error(path, f"must be > 0, got {quote(value)}")
     if minimum is not None and value < minimum:
-        raise doc.error(path, f"must be >= {minimum}, got {value!r}")
+        raise doc.error(path, f"must be >= {minimum}, got {quote(value)}")
     return float(value)
 
 
 def _points(doc: _Doc, value: Any, path: str, size: int = 2, min_count: int = 1) -> FloatArray:
     what = "a list of [x, y]" if size == 2 else "a list of [x1, y1, x2, y2]"
     if not isinstance(value, list) or len(value) < min_count:
-        raise doc.error(path, f"expected {what} with at least {min_count} entries, got {value!r}")
+        raise doc.error(path, f"expected {what} with at least {min_count} entries, got {quote(value)}")
     rows = []
     for i, item in enumerate(value):
         if not isinstance(item, list) or len(item) != size:
-            raise doc.error(f"{path}[{i}]", f"expected a list of {size} numbers, got {item!r}")
+            raise doc.error(f"{path}[{i}]", f"expected a list of {size} numbers, got {quote(item)}")
         rows.append([_number(doc, v, f"{path}[{i}][{k}]") for k, v in enumerate(item)])
     return np.array(rows, dtype=np.float64).reshape(-1, size)
 
 
 def _point(doc: _Doc, value: Any, path: str) -> FloatArray:
     if not isinstance(value, list) or len(value) != 2:
-        raise doc.error(path, f"expected [x, y], got {value!r}")
+        raise doc.error(path, f"expected [x, y], got {quote(value)}")
     return np.array([_number(doc, v, f"{path}[{k}]") for k, v in enumerate(value)])
 
 
@@ -219,13 +222,14 @@ def _shape(doc: _Doc, value: Any, path: str, *, relative: bool) -> Shape:
     """A ``{type: circle|rectangle|polygon, ...}`` mapping; ``center`` defaults to [0, 0] if ``relative``."""
     if not isinstance(value, Mapping) or "type" not in value:
         raise doc.error(
-            path, f"expected a shape mapping with 'type' ({', '.join(_SHAPE_KEYS)}), got {value!r}"
+            path, f"expected a shape mapping with 'type' ({', '.join(_SHAPE_KEYS)}), got {quote(value)}"
         )
     kind = value["type"]
     if kind not in _SHAPE_KEYS:
         raise doc.error(
             f"{path}.type",
-            f"unknown shape type {kind!r}{suggest(str(kind), _SHAPE_KEYS)}; known: {', '.join(_SHAPE_KEYS)}",
+            f"unknown shape type {quote(kind)}{suggest(str(kind), _SHAPE_KEYS)}; "
+            f"known: {', '.join(_SHAPE_KEYS)}",
         )
     keys = _SHAPE_KEYS[kind]
     required = tuple(k for k in keys if k != "angle_deg" and not (relative and k == "center"))
@@ -241,7 +245,7 @@ def _shape(doc: _Doc, value: Any, path: str, *, relative: bool) -> Shape:
         return Circle(center, _number(doc, m["radius"], f"{path}.radius", positive=True))
     size = _point(doc, m["size"], f"{path}.size")
     if np.any(size <= 0):
-        raise doc.error(f"{path}.size", f"width and height must be > 0, got {m['size']!r}")
+        raise doc.error(f"{path}.size", f"width and height must be > 0, got {quote(m['size'])}")
     angle = _number(doc, m.get("angle_deg", 0.0), f"{path}.angle_deg")
     return rectangle(center, size, math.radians(angle))
 
@@ -258,7 +262,7 @@ def _moving(doc: _Doc, value: Any, path: str) -> MovingObstacle:
             raise doc.error(f"{path}.{extra[0]}", f"{extra[0]!r} applies to 'path' motions, not 'trajectory'")
         samples = m["trajectory"]
         if not isinstance(samples, list) or not samples:
-            raise doc.error(f"{path}.trajectory", f"expected a list of {{t, x, y}}, got {samples!r}")
+            raise doc.error(f"{path}.trajectory", f"expected a list of {{t, x, y}}, got {quote(samples)}")
         rows = []
         for i, s in enumerate(samples):
             sp = f"{path}.trajectory[{i}]"
@@ -280,7 +284,7 @@ def _moving(doc: _Doc, value: Any, path: str) -> MovingObstacle:
     mode = m.get("mode", "loop")
     if mode not in ("loop", "bounce"):
         raise doc.error(
-            f"{path}.mode", f"{mode!r} is not 'loop' or 'bounce'{suggest(str(mode), ('loop', 'bounce'))}"
+            f"{path}.mode", f"{quote(mode)} is not 'loop' or 'bounce'{suggest(str(mode), ('loop', 'bounce'))}"
         )
     speed = _number(doc, m["speed_mps"], f"{path}.speed_mps", positive=True)
     start = _number(doc, m.get("start_time_s", 0.0), f"{path}.start_time_s", minimum=0.0)
@@ -356,13 +360,13 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
     fmt = top["format"]
     if fmt != FORMAT_VERSION or isinstance(fmt, bool):
         raise doc.error(
-            "format", f"unsupported course format {fmt!r}; this version reads format {FORMAT_VERSION}"
+            "format", f"unsupported course format {quote(fmt)}; this version reads format {FORMAT_VERSION}"
         )
     stem = Path(source).stem
     name, description = top.get("name", stem), top.get("description", "")
     for key, v in (("name", name), ("description", description)):
         if not isinstance(v, str) or (key == "name" and not v.strip()):
-            raise doc.error(key, f"expected a {'non-empty ' if key == 'name' else ''}string, got {v!r}")
+            raise doc.error(key, f"expected a {'non-empty ' if key == 'name' else ''}string, got {quote(v)}")
     arena = _arena(doc, top["arena"]) if "arena" in top else None
     walls = [np.zeros((0, 4))]
     if arena is not None:
@@ -386,12 +390,12 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
     moving_list = top.get("moving_obstacles", []) or []
     for key, v in (("static_obstacles", static_list), ("moving_obstacles", moving_list)):
         if not isinstance(v, list):
-            raise doc.error(key, f"expected a list, got {v!r}")
+            raise doc.error(key, f"expected a list, got {quote(v)}")
     _overrides(doc, PlantParams(), top.get("plant"), "plant")  # validated here, applied by the plant
     sensors = _mapping(doc, top.get("sensors", {}) or {}, "sensors", _SENSORS)
     radar = sensors.get("radar", {}) or {}
     if not isinstance(radar, Mapping):
-        raise doc.error("sensors.radar", f"expected a mapping of radar parameters, got {radar!r}")
+        raise doc.error("sensors.radar", f"expected a mapping of radar parameters, got {quote(radar)}")
     _overrides(doc, RadarParams(), radar, "sensors.radar")  # validated here, applied per trial
     course = Course(
         name=name,
@@ -442,14 +446,7 @@ def load_course(name_or_path: str | Path) -> Course:
             )
         res = _shipped_dir().joinpath(f"{text}.yaml")
         return parse_course(res.read_text(encoding="utf-8"), source=str(res), label=f"{text}.yaml")
-    path = Path(text)
-    try:
-        content = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(text, "no such course file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(text, f"cannot read the course file: {e}") from None
-    return parse_course(content, source=text, label=text)
+    return parse_course(read_text_capped(text, "course file"), source=text, label=text)
 
 
 def shipped_courses() -> list[tuple[str, str]]:
