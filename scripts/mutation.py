@@ -1,8 +1,8 @@
 """Mutation testing of one omniant package with mutmut 3: how many one-token bugs its tests catch.
 
-Usage: ``python scripts/mutation.py PACKAGE [--jobs N] [--keep]``, PACKAGE one of the subpackages of
-``src/omniant`` that has a ``tests/PACKAGE`` folder (``core``, ``robot``, ``perception``,
-``avoidance``, ``drivers``, ...). Not part of the test suite (minutes to an hour per package);
+Usage: ``python scripts/mutation.py PACKAGE [--jobs N] [--ref COMMIT] [--keep]``, PACKAGE one of
+the subpackages of ``src/omniant`` that has a ``tests/PACKAGE`` folder (``core``, ``robot``,
+``perception``, ``avoidance``, ``drivers``, ...). Not part of the test suite (minutes to an hour per package);
 docs/testing.md says when and how to run it.
 
 What it does:
@@ -11,7 +11,9 @@ What it does:
    ``tests/PACKAGE`` only, and a ``pyproject.toml`` whose ``[tool.mutmut]`` mutates only
    ``src/omniant/PACKAGE`` and whose pytest options are the project's (``--import-mode=importlib``
    included). A snapshot, so edits made in the work tree during the run do not leak into it, and
-   one folder per package, so two packages can be run at the same time.
+   one folder per package, so two packages can be run at the same time. The snapshot is of the
+   work tree, or with ``--ref COMMIT`` of that commit (``git archive``): in a tree others are
+   editing, a score of a commit is one anyone can reproduce.
 2. Runs ``python -m mutmut run`` there. mutmut copies the staged tree into
    ``mutants/PACKAGE/mutants/``, puts its ``src`` first on ``sys.path`` (so ``import omniant`` gets
    the mutated copy, not the editable install) and runs, for each mutant, only the tests that
@@ -29,11 +31,13 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import io
 import json
 import os
 import shutil
 import subprocess
 import sys
+import tarfile
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -156,13 +160,47 @@ def pyproject_for(package: str, root: Path = REPO) -> str:
     )
 
 
-def stage(package: str, dest: Path, root: Path = REPO) -> None:
-    """Write the snapshot mutmut runs in (see the module docstring), replacing any earlier one."""
+def git(args: list[str], root: Path = REPO) -> str:
+    """Output of ``git args`` in ``root``; ``UsageError`` with git's first line if it fails."""
+    done = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        first = (done.stderr.strip().splitlines() or ["(no output)"])[0]
+        raise UsageError(f"git {' '.join(args)}: {first}")
+    return done.stdout.strip()
+
+
+def source_of(ref: str | None, root: Path = REPO) -> str:
+    """What a snapshot is of, for the summary: ``commit abc1234`` or ``work tree at abc1234 (+ changes)``."""
+    if ref is not None:
+        return f"commit {git(['rev-parse', '--short', ref + '^{commit}'], root)}"
+    head = git(["rev-parse", "--short", "HEAD"], root)
+    dirty = git(["status", "--porcelain", "--", "src/omniant"], root)
+    return f"work tree at {head}" + (" (+ uncommitted changes in src/omniant)" if dirty else "")
+
+
+def stage(package: str, dest: Path, root: Path = REPO, ref: str | None = None) -> None:
+    """Write the snapshot mutmut runs in (see the module docstring), replacing any earlier one:
+    the work tree's files, or those of commit ``ref``."""
     if dest.exists():
         shutil.rmtree(dest)
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    shutil.copytree(root / "src" / "omniant", dest / "src" / "omniant", ignore=ignore)
-    shutil.copytree(root / "tests" / package, dest / "tests" / package, ignore=ignore)
+    if ref is None:
+        ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+        shutil.copytree(root / "src" / "omniant", dest / "src" / "omniant", ignore=ignore)
+        shutil.copytree(root / "tests" / package, dest / "tests" / package, ignore=ignore)
+    else:
+        git(["rev-parse", "--verify", "--quiet", ref + "^{commit}"], root)
+        dest.mkdir(parents=True)
+        archive = subprocess.run(
+            ["git", "archive", "--format=tar", ref, "src/omniant", f"tests/{package}"],
+            cwd=root,
+            capture_output=True,
+            check=False,
+        )
+        if archive.returncode != 0:
+            first = (archive.stderr.decode(errors="replace").strip().splitlines() or ["(no output)"])[0]
+            raise UsageError(f"git archive {ref}: {first}")
+        with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+            tar.extractall(dest, filter="data")
     (dest / "pyproject.toml").write_text(pyproject_for(package, root), encoding="utf-8")
 
 
@@ -239,11 +277,11 @@ def markdown(package: str, result: dict[str, Any]) -> str:
     lines = [
         f"# Mutation testing: omniant.{package}",
         "",
-        "| package | detected / considered | score | equivalent | date | command |",
-        "|---|---|---|---|---|---|",
+        "| package | detected / considered | score | equivalent | date | source | command |",
+        "|---|---|---|---|---|---|---|",
         f"| {package} | {result['detected']} / {result['total'] - result['equivalent']} "
         f"| {100 * result['score']:.1f} % | {result['equivalent']} | {result['date']} "
-        f"| `python scripts/mutation.py {package}` |",
+        f"| {result.get('source', '')} | `{result.get('command', '')}` |",
         "",
         f"Verdicts: {', '.join(f'{k} {v}' for k, v in sorted(result['counts'].items()))}.",
     ]
@@ -271,6 +309,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--jobs", type=int, default=1, help="mutants tested at once (default 1: the cores are shared)"
     )
     parser.add_argument(
+        "--ref", metavar="COMMIT", help="mutate this commit's files instead of the work tree's (e.g. HEAD)"
+    )
+    parser.add_argument(
         "--keep", action="store_true", help="keep mutants/PACKAGE/ after the run (to `mutmut show` a mutant)"
     )
     args = parser.parse_args(argv)
@@ -286,9 +327,10 @@ def run(args: argparse.Namespace) -> int:
     out = REPO / "mutants"
     dest = out / package
     equivalents = load_equivalents()
+    source = source_of(args.ref)
     lockfile = lock(dest)
     try:
-        stage(package, dest)
+        stage(package, dest, ref=args.ref)
         env = dict(os.environ)
         # Tests that find shared data relative to the repository would look next to the staged copy.
         env.setdefault("OMNIANT_SHARED_DATA", str(REPO.parent / "shared" / "data"))
@@ -315,6 +357,8 @@ def run(args: argparse.Namespace) -> int:
         result = score(json.loads(collected.stdout), equivalents)
         result["package"] = package
         result["date"] = datetime.date.today().isoformat()
+        result["source"] = source
+        result["command"] = "python scripts/mutation.py " + " ".join(argv_of(args))
         result["mutmut"] = _mutmut_version()
         (out / f"{package}.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         (out / f"{package}.md").write_text(markdown(package, result), encoding="utf-8")
@@ -335,6 +379,11 @@ def run(args: argparse.Namespace) -> int:
         if not args.keep and dest.exists():
             shutil.rmtree(dest)
         lockfile.unlink(missing_ok=True)
+
+
+def argv_of(args: argparse.Namespace) -> list[str]:
+    """The arguments that select what was measured (not --jobs or --keep)."""
+    return [args.package] + (["--ref", args.ref] if args.ref else [])
 
 
 def _mutmut_version() -> str:

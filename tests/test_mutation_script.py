@@ -67,6 +67,48 @@ def test_staged_config_scopes_mutmut_to_the_package(tmp_path: Path) -> None:
     assert not list(dest.rglob("__pycache__"))
 
 
+def test_staging_a_commit_takes_its_files_not_the_work_tree(tmp_path: Path) -> None:
+    repo = tmp_path / "repo"
+    for rel, text in (
+        ("src/omniant/__init__.py", ""),
+        ("src/omniant/core/__init__.py", ""),
+        ("src/omniant/core/x.py", "A = 1\n"),
+        ("tests/core/test_x.py", "def test_x() -> None:\n    pass\n"),
+        ("pyproject.toml", (REPO / "pyproject.toml").read_text()),
+    ):
+        (repo / rel).parent.mkdir(parents=True, exist_ok=True)
+        (repo / rel).write_text(text)
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}
+    env["GIT_COMMITTER_EMAIL"] = "t@t"
+    for cmd in (["init", "-q"], ["add", "."], ["commit", "-q", "-m", "one"]):
+        subprocess.run(["git", *cmd], cwd=repo, check=True, env=env)
+    (repo / "src/omniant/core/x.py").write_text("A = 2\n")  # an uncommitted edit
+    mutation.stage("core", tmp_path / "at_head", root=repo, ref="HEAD")
+    mutation.stage("core", tmp_path / "tree", root=repo)
+    assert (tmp_path / "at_head/src/omniant/core/x.py").read_text() == "A = 1\n"
+    assert (tmp_path / "tree/src/omniant/core/x.py").read_text() == "A = 2\n"
+    assert (tmp_path / "at_head/tests/core/test_x.py").is_file()
+    assert mutation.source_of("HEAD", repo).startswith("commit ")
+    assert mutation.source_of(None, repo).endswith("(+ uncommitted changes in src/omniant)")
+    with pytest.raises(mutation.UsageError, match=r"^git rev-parse"):
+        mutation.stage("core", tmp_path / "bad", root=repo, ref="no-such-ref")
+
+
+def test_unknown_ref_is_one_line_and_exit_2() -> None:
+    lock = REPO / "mutants" / ".robot.lock"
+    locked_before = lock.exists()  # a real run of robot may be going on
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "robot", "--ref", "no-such-ref-xyz"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert len(done.stderr.strip().splitlines()) == 1 and "no-such-ref-xyz" in done.stderr
+    assert lock.exists() == locked_before  # refused before taking the lock
+
+
 def test_second_run_of_a_package_is_refused(tmp_path: Path) -> None:
     dest = tmp_path / "core"
     lock = mutation.lock(dest)
