@@ -163,7 +163,7 @@ def test_status_meanings() -> None:
         (GD_REPLY.replace(b"m2@0?", b"m2@?"), ScipFramingError, 2),
         (GD_REPLY.replace(b"000A", b"000B"), ScipChecksumError, 3),
         (GD_REPLY.replace(b"1Dh00D000A", b"1Dh00D00Q"), ScipFramingError, 3),  # 8 chars (sum right), not 9
-        (GD_REPLY.replace(b"GD0044004601", b"GD00440046x1"), ScipFramingError, 0),
+        (GD_REPLY.replace(b"GD0044004601", b"GD00440046x1"), ScipEchoError, 0),  # not what was sent
         (GD_REPLY.replace(b"GD0044004601", b"GD0046004401"), ScipEchoError, 0),
     ],
 )

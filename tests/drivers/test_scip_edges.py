@@ -276,3 +276,14 @@ def test_info_line_shapes() -> None:
     e = error_of(scip.parse_simple, b"BM\n01" + bytes([scip.checksum(b"01")]) + b"\n\n", scip.CMD_BM)
     assert type(e) is ScipStatusError
     assert str(e) == "SCIP: BM answered status '01': laser malfunction (line 1, byte 3)"
+
+
+def test_a_reply_to_another_command_is_an_echo_error() -> None:
+    for data in (b"QT\n00P\n\n", b"BM\n02R\n\n", GD_REPLY.replace(b"GD0044004601", b"GD0044004602")):
+        e = error_of(scip.parse_scan, data, GD_CMD)
+        assert type(e) is ScipEchoError and (e.line, e.offset) == (0, 0)
+    md = b"MD0044004601003\n"
+    for echo in (b"MD004400460100", b"MD00440046010021", b"MS0044004601002", b"QT"):
+        e = error_of(scip.parse_scan, scan_reply(echo, [1, 2, 3], status=b"99"), md)
+        assert type(e) is ScipEchoError, echo
+    assert scip.parse_scan(scan_reply(b"MD0044004601002", [1, 2, 3], status=b"99"), md).remaining == 2

@@ -331,12 +331,15 @@ def parse_scan(data: bytes, expected: bytes | None = None) -> ScanReply:
     ``ceil((end - start + 1) / max(cluster, 1))``.
     """
     r = split_reply(data)
-    cmd, start, end, cluster, remaining = _echo_fields(r.echo)
-    if expected is not None:
+    if expected is not None:  # first: a reply to another command (QT, BM...) is foreign, not corrupt
         want = expected.rstrip(b"\r\n")
-        same = r.echo[:-2] == want[:-2] if remaining is not None else r.echo == want
+        if want[:2] in (b"MD", b"MS"):
+            same = len(r.echo) == len(want) and r.echo[:-2] == want[:-2]
+        else:
+            same = r.echo == want
         if not same:
             raise ScipEchoError(f"echo {r.echo!r} does not answer {want!r}", 0, 0)
+    cmd, start, end, cluster, remaining = _echo_fields(r.echo)
     ok = "99" if remaining is not None else "00"
     if r.status != ok:
         raise ScipStatusError(cmd, r.status, 1, r.offsets[1])
