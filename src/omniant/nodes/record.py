@@ -13,8 +13,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import struct
-from collections.abc import Callable, Mapping
+import sys
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -39,9 +43,11 @@ from omniant.nodes.transport import qos_for
 from omniant.trials.runner import CycleRecord
 
 __all__ = [
+    "DEFAULT_CHUNK_SIZE",
     "RUN_METADATA",
     "McapRecorder",
     "RecordError",
+    "interrupt_on_signals",
     "offered_qos_text",
     "read_recording",
     "run_metadata",
@@ -49,6 +55,9 @@ __all__ = [
 ]
 
 _NS_PER_S = 1_000_000_000
+
+DEFAULT_CHUNK_SIZE = 64 * 1024
+"""Uncompressed bytes per MCAP chunk: what a killed recorder can lose (about 0.8 s of a fusion run)."""
 
 RUN_METADATA = "omniant.run"
 """Name of the MCAP metadata record that says which run a recording is (see :func:`run_metadata`)."""
@@ -90,23 +99,107 @@ def schema_text(msgtype: str) -> str:
     return text
 
 
+class _SignalGate:
+    """SIGINT and SIGTERM as ``KeyboardInterrupt``, held back while the main thread is inside a
+    recorder's write or close (:func:`interrupt_on_signals`), so an interrupt never lands between
+    two halves of a record."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.pending: int | None = None
+
+    def handler(self, signum: int, _frame: object) -> None:
+        if self.depth > 0:
+            self.pending = signum
+            return
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    @contextmanager
+    def held(self) -> Iterator[None]:
+        if threading.current_thread() is not threading.main_thread():
+            yield  # signals run their handlers on the main thread only
+            return
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+            if self.depth == 0 and self.pending is not None:
+                signum, self.pending = self.pending, None
+                raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+_GATE = _SignalGate()
+
+
+@contextmanager
+def interrupt_on_signals() -> Iterator[None]:
+    """Within this block (main thread), SIGINT and SIGTERM raise ``KeyboardInterrupt``, so a
+    ``kill`` ends a run the way Ctrl-C does: through its ``finally`` blocks (motors stopped,
+    recordings closed). A signal that arrives while a recorder writes or closes is raised when it
+    is done. A SIGINT ignored at start-up (a background job) stays ignored. Outside the main thread
+    this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is signal.SIG_IGN:
+            continue
+        previous[signum] = signal.signal(signum, _GATE.handler)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _part_candidates(path: Path) -> Iterator[Path]:
+    yield path.with_name(f".{path.name}.part")
+    for k in range(2, 100):
+        yield path.with_name(f".{path.name}.{k}.part")
+
+
 class McapRecorder:
     """A ros2-profile MCAP file being written; use as a context manager.
 
     ``write(topic, msgtype, msg, stamp_s)`` serialises and stores one message; ``write_cdr`` stores
     bytes already serialised. A topic keeps the type of its first message. ``counts`` gives the
     messages written per topic. ``compression``: ``"zstd"`` (default, as rosbag2), ``"lz4"`` or
-    ``"none"``.
+    ``"none"``. Thread-safe.
+
+    Nothing is lost to a crash but the last chunk: the file is written as ``.NAME.part`` beside
+    ``path`` (``.NAME.2.part``, ... if that exists: a crashed run's remains are never overwritten),
+    in chunks of ``chunk_size`` uncompressed bytes (64 KiB, under a second of a robot run), each
+    flushed to the operating system when it is complete, with chunk, data-section and summary CRCs.
+    :meth:`close` writes the summary and renames the file to ``path``; until then an existing file
+    at ``path`` is untouched. Leaving the ``with`` block by an exception (other than
+    ``KeyboardInterrupt``, which closes normally) finishes the file but keeps it as ``.part``
+    (removed if no message was written). A killed process leaves the ``.part`` file, which
+    :func:`read_recording` reads up to its last complete chunk. A failed write (disk full) raises
+    :class:`RecordError` once and stops the recording; what was written stays in the ``.part`` file.
     """
 
-    def __init__(self, path: str | os.PathLike[str], compression: str = "zstd") -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        compression: str = "zstd",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+    ) -> None:
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in kinds:
             raise RecordError(f"compression {compression!r}: choose one of {', '.join(kinds)}")
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+            raise RecordError(f"chunk_size {chunk_size!r}: need a positive number of bytes")
         self.path = Path(path)
+        self.part_path: Path | None = None
+        """Where the file is being written (None before :meth:`open`)."""
         self._compression = kinds[compression]
+        self._chunk_size = chunk_size
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
+        self._failed: str | None = None
+        self._lock = threading.Lock()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequence: dict[str, int] = {}
@@ -117,28 +210,78 @@ class McapRecorder:
         return dict(self._sequence)
 
     def open(self) -> McapRecorder:
-        """Create the file and write the MCAP header (profile ``ros2``)."""
-        if self._stream is not None:
-            raise RecordError(f"{self.path}: already open")
-        try:
-            self._stream = self.path.open("wb")
-        except OSError as exc:
-            raise RecordError(f"{self.path}: cannot create the recording ({exc.strerror})") from exc
-        self._writer = Writer(self._stream, compression=self._compression)
-        self._writer.start(profile="ros2", library="omniant")
+        """Create the ``.part`` file and write the MCAP header (profile ``ros2``)."""
+        with _GATE.held(), self._lock:
+            if self._stream is not None:
+                raise RecordError(f"{self.path}: already open")
+            for part in _part_candidates(self.path):
+                try:
+                    stream = part.open("xb")
+                    break
+                except FileExistsError:
+                    continue
+                except OSError as exc:
+                    raise RecordError(f"{self.path}: cannot create the recording ({exc.strerror})") from None
+            else:
+                raise RecordError(f"{self.path}: 98 unfinished .part recordings beside it; move them away")
+            self._stream, self.part_path, self._failed = stream, part, None
+            self._writer = Writer(
+                stream, chunk_size=self._chunk_size, compression=self._compression, enable_data_crcs=True
+            )
+            self._guarded(lambda w: w.start(profile="ros2", library="omniant"))
         return self
 
-    def close(self) -> None:
-        """Write the summary and close the file; closing twice is harmless."""
-        if self._stream is None:
-            return
+    def _guarded(self, action: Callable[[Writer], object]) -> None:
+        """Run ``action(writer)`` and flush what it wrote; an ``OSError`` stops the recording (call
+        with the lock held)."""
+        writer, stream = self._writer, self._stream
+        if writer is None or stream is None:
+            raise RecordError(f"{self.path}: not open (use 'with McapRecorder(path) as rec:')")
+        if self._failed is not None:
+            raise RecordError(self._failed)
         try:
-            if self._writer is not None:
-                self._writer.finish()  # type: ignore[no-untyped-call]
-        finally:
-            self._stream.close()
-            self._stream = None
-            self._writer = None
+            action(writer)
+            stream.flush()
+        except OSError as exc:
+            self._failed = (
+                f"{self.path}: recording stopped ({exc.strerror or exc}); the messages written before "
+                f"are kept in {self.part_path}"
+            )
+            raise RecordError(self._failed) from None
+
+    def close(self) -> None:
+        """Write the summary, close the file and rename it to ``path``; closing twice is harmless."""
+        self._finish(into_place=True)
+
+    def _finish(self, into_place: bool) -> None:
+        with _GATE.held(), self._lock:
+            stream, part = self._stream, self.part_path
+            if stream is None or part is None:
+                return
+            finished = self._failed is None
+            try:
+                if finished:
+                    self._guarded(lambda w: w.finish())  # type: ignore[no-untyped-call]
+                    os.fsync(stream.fileno())
+            except (RecordError, OSError):
+                finished = False  # the .part file keeps what was written
+            finally:
+                self._stream = self._writer = None
+                try:
+                    stream.close()
+                except OSError:  # the buffer of a failed write, still unwritable: already reported
+                    finished = False
+            if not (finished and into_place):
+                if finished and not self._sequence:
+                    part.unlink(missing_ok=True)  # nothing recorded: nothing to keep
+                return
+            try:
+                os.replace(part, self.path)
+            except OSError as exc:
+                raise RecordError(
+                    f"{self.path}: cannot move the finished recording into place ({exc.strerror}); "
+                    f"it is kept in {part}"
+                ) from None
 
     def __enter__(self) -> McapRecorder:
         return self.open()
@@ -146,17 +289,15 @@ class McapRecorder:
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        self.close()
+        self._finish(into_place=exc_type is None or issubclass(exc_type, KeyboardInterrupt))
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Store a metadata record ``name`` of string keys and values (MCAP ``Metadata``)."""
-        writer = self._writer
-        if writer is None:
-            raise RecordError(f"{self.path}: not open (use 'with McapRecorder(path) as rec:')")
         bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
         if bad:
             raise RecordError(f"metadata {name!r}: keys and values must be strings ({bad[0]!r})")
-        writer.add_metadata(name, dict(data))
+        with _GATE.held(), self._lock:
+            self._guarded(lambda w: w.add_metadata(name, dict(data)))
 
     def _channel(self, writer: Writer, topic: str, msgtype: str) -> int:
         known = self._channels.get(topic)
@@ -179,20 +320,26 @@ class McapRecorder:
 
     def write_cdr(self, topic: str, msgtype: str, data: bytes, stamp_s: float) -> None:
         """Store CDR bytes (encapsulation header included) of type ``msgtype`` at ``stamp_s`` seconds."""
-        writer = self._writer
-        if writer is None:
-            raise RecordError(f"{self.path}: not open (use 'with McapRecorder(path) as rec:')")
         if not stamp_s >= 0.0 or stamp_s == float("inf"):
             raise RecordError(f"topic {topic!r}: stamp {stamp_s!r} s must be finite and >= 0")
-        channel_id = self._channel(writer, topic, msgtype)
         ns = round(stamp_s * _NS_PER_S)
-        seq = self._sequence[topic]
-        writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns, sequence=seq)
-        self._sequence[topic] = seq + 1
+
+        def add(writer: Writer) -> None:
+            channel_id = self._channel(writer, topic, msgtype)
+            seq = self._sequence[topic]
+            writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns, sequence=seq)
+            self._sequence[topic] = seq + 1
+
+        with _GATE.held(), self._lock:
+            self._guarded(add)
 
     def write(self, topic: str, msgtype: str, msg: object, stamp_s: float) -> None:
         """Serialise ``msg`` (a rosbags message of ``msgtype``) to CDR and store it at ``stamp_s``."""
         self.write_cdr(topic, msgtype, cdr(msg, msgtype), stamp_s)
+
+
+def _stderr_note(text: str) -> None:
+    print(f"omniant: warning: {text}", file=sys.stderr, flush=True)
 
 
 def read_recording(
@@ -201,40 +348,53 @@ def read_recording(
     *,
     error: type[OmniantError] = RecordError,
     noun: str = "recording",
+    on_loss: Callable[[str], None] | None = None,
 ) -> tuple[dict[str, str] | None, dict[str, list[tuple[int, Any]]]]:
     """The ``RUN_METADATA`` record (None if absent) and, per topic of ``topics`` (name → ROS 2
     type), ``(log_time ns, decoded message)`` in log-time order, of the MCAP file at ``path``.
 
-    A topic carrying another type or encoding than CDR, a file that cannot be opened, or one that is
-    not readable MCAP raises ``error`` with a one-line message naming the file (``noun`` is how it
-    calls it). Shared by ``omniant replay`` and ``omniant compare``."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    Every CRC the file carries is checked (:mod:`omniant.nodes.mcap_scan`). A damaged file, a
+    topic carrying another type or encoding than CDR, a message that does not decode, or a file
+    that cannot be opened raises ``error`` with a one-line message naming the file and where
+    (``noun`` is how it calls it). A file cut short (its writer killed: no summary) gives what it
+    holds up to its last complete record, and ``on_loss(text)`` is told how much is lost (default:
+    a warning line on stderr). Shared by ``omniant replay`` and ``omniant compare``."""
+    from rosbags.serde import SerdeError
+
+    from omniant.nodes.mcap_scan import scan
 
     p = Path(path)
-    meta: dict[str, str] | None = None
-    msgs: dict[str, list[tuple[int, Any]]] = {topic: [] for topic in topics}
     try:
-        with p.open("rb") as f:
-            reader = make_reader(f)
-            for m in reader.iter_metadata():
-                if m.name == RUN_METADATA:
-                    meta = dict(m.metadata)
-            for schema, channel, message in reader.iter_messages(topics=list(topics), log_time_order=True):
-                want = topics[channel.topic]
-                if schema is None or schema.name != want or channel.message_encoding != "cdr":
-                    got = schema.name if schema is not None else "no schema"
-                    raise error(
-                        f"{p}: topic {channel.topic!r} carries {got!r} ({channel.message_encoding}), "
-                        f"not {want!r} (cdr)"
-                    )
-                msgs[channel.topic].append((message.log_time, from_cdr(message.data, want)))
+        found = scan(p, error, noun)
     except OSError as exc:
         raise error(f"{p}: cannot read the {noun} ({exc.strerror or exc})") from None
-    except error:
-        raise
-    except (McapError, struct.error, ValueError, KeyError, EOFError) as exc:
-        raise error(f"{p}: not a readable MCAP {noun} ({exc})") from None
+    meta: dict[str, str] | None = None
+    for m in found.metadata:
+        if m.name == RUN_METADATA:
+            meta = dict(m.metadata)
+    msgs: dict[str, list[tuple[int, Any]]] = {topic: [] for topic in topics}
+    for at, message in sorted(found.messages, key=lambda am: am[1].log_time):
+        channel = found.channels[message.channel_id]
+        want = topics.get(channel.topic)
+        if want is None:
+            continue
+        schema = found.schemas.get(channel.schema_id)
+        if schema is None or schema.name != want or channel.message_encoding != "cdr":
+            got = schema.name if schema is not None else "no schema"
+            raise error(
+                f"{p}: topic {channel.topic!r} carries {got!r} ({channel.message_encoding}), "
+                f"not {want!r} (cdr)"
+            )
+        try:
+            decoded = from_cdr(message.data, want)
+        except (SerdeError, ValueError, struct.error, IndexError, UnicodeDecodeError) as exc:
+            raise error(
+                f"{p}: topic {channel.topic!r}: the message logged at {message.log_time * 1e-9:.3f} s "
+                f"(record at byte {at}) does not decode as {want} ({exc})"
+            ) from None
+        msgs[channel.topic].append((message.log_time, decoded))
+    if found.loss is not None:
+        (on_loss or _stderr_note)(f"{p}: {found.loss}")
     return meta, msgs
 
 
