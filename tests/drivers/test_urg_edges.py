@@ -154,13 +154,13 @@ def test_endless_garbage_is_dropped_in_one_mib_pieces() -> None:
             return b"x" * size
 
     s = Firehose()
-    u = Urg(lambda: s, timeout_s=600.0, clock=Clock(1.0), sleep=lambda t: None)
+    u = Urg(lambda: s, timeout_s=300.0, clock=Clock(1.0), sleep=lambda t: None)
     u._port = s  # connected, no handshake: the garbage would drown it
     with pytest.raises(UrgTimeoutError):
         u.version()
-    # two attempts of 600 reads of 4096 bytes; the buffer is dropped whenever it passes 2**20 bytes,
+    # two attempts of 300 reads of 4096 bytes; the buffer is dropped whenever it passes 2**20 bytes,
     # i.e. every 257 reads
-    assert u.bad_replies == (2 * 600) // 257
+    assert u.bad_replies == (2 * 300) // 257 == 2
 
 
 def test_handshake_accepts_both_scip2_answers_and_tolerates_a_scip11_qt() -> None:
