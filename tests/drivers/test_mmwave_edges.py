@@ -12,6 +12,7 @@ import json
 import os
 import struct
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +140,26 @@ def test_encoder_details() -> None:
     with pytest.raises(MmwaveError) as e:
         encode_frame(empty, 0, version=SDK2)
     assert str(e.value) == "encode_frame writes SDK 3.x frames only, got version 0x02010004"
+
+
+def test_encoder_clips_snr_and_noise_to_int16() -> None:
+    pts = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    c = RadarPointCloud(stamp=0.0, frame_id="radar", points=pts, doppler=np.zeros(2),
+                        snr=np.array([1e6, -1e6]), frame_number=0)
+    f = decode_frame(encode_frame(c, 0, noise_db=1e6))
+    np.testing.assert_allclose(f.snr_db, [3276.7, -3276.8])  # int16 x 0.1 dB, not wrapped
+    np.testing.assert_allclose(f.noise_db, [3276.7, 3276.7])
+    np.testing.assert_allclose(decode_frame(encode_frame(c, 0, noise_db=-1e6)).noise_db, [-3276.8] * 2)
+
+
+def test_signalling_nan_points_decode_quietly() -> None:
+    snan = struct.pack("<I", 0x7F800001)  # float32 signalling NaN: casting it warns unless told not to
+    raw = bytearray(GOOD)
+    raw[48:52] = snan  # x of the only point
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        f = decode_frame(bytes(raw))
+    assert np.isnan(f.xyz[0, 0]) and f.xyz[0, 1] == 2.0
 
 
 # --- header checks -----------------------------------------------------------------------------------
@@ -295,8 +316,9 @@ def test_garbage_keeps_only_a_possible_magic_prefix() -> None:
     assert p.feed(MAGIC[:7]) == [] and p.pending == 7 and p.stats.bytes_discarded == 50
     assert p.feed(MAGIC[7:] + GOOD[8:15]) == [] and p.pending == 15  # magic found, header incomplete
     assert len(p.feed(GOOD[15:])) == 1 and p.pending == 0 and p.stats.bytes_discarded == 50
+    # searched: 50 (garbage), 14 (7 kept + 7 new), 8 (up to the magic at 0), 88 (the frame after it)
     assert p.stats == ParserStats(bytes_in=146, frames=1, frame_bytes=96, bytes_discarded=50,
-                                  bytes_scanned=p.stats.bytes_scanned)
+                                  bytes_scanned=50 + 14 + 8 + 88)
 
 
 def test_bad_total_is_rejected_as_soon_as_the_header_arrives() -> None:
