@@ -350,3 +350,111 @@ def test_ray_fan_rejects_what_cast_rays_rejects() -> None:
         RayFan(np.array([0.0, np.nan]))
     r, i = fan.cast(np.zeros(2), 0.0, make_scene(), 1.0)
     assert np.all(r == INF) and np.all(i == -1)
+
+
+# --- degenerate geometry the random scenes rarely produce -----------------------------------------
+
+
+def test_a_segment_lying_exactly_along_an_oblique_beam() -> None:
+    # p = 2 d and q = 4 d with d = (cos a, sin a): scaling by powers of two is exact, so the beam is
+    # exactly parallel (den == 0.0) and both ends are exactly on its line: the hit is the nearer
+    # end ahead (2 d.d), 0 when the segment spans the origin, a miss when it lies behind
+    for a in (0.3, -2.2, 1.0):
+        d = np.array([np.cos(a), np.sin(a)])
+        for p, q in ((2 * d, 4 * d), (4 * d, 2 * d), (-2 * d, 2 * d), (-4 * d, -2 * d)):
+            scene = make_scene([[*p, *q]])
+            tp, tq = p[0] * d[0] + p[1] * d[1], q[0] * d[0] + q[1] * d[1]  # = 2 (d.d), etc.
+            expect = max(min(tp, tq), 0.0) if max(tp, tq) >= 0 else INF
+            for meth in METHODS:
+                r, i = cast_rays(np.zeros(2), np.array([a]), scene, 10.0, method=meth)
+                assert r[0] == expect and i[0] == (0 if expect < INF else -1), (a, p, q, meth)
+            check_against_reference(np.zeros(2), np.array([a, a + 0.1]), scene, 10.0)
+
+
+def test_parallel_with_one_end_on_the_line_and_the_other_off_it_by_rounding_is_a_miss() -> None:
+    # the rule is "both ends exactly on the line": search (seeded) for beams where den == 0.0 but
+    # the far end's cross product is not exactly 0.0 (it was rounded off the line)
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-np.pi, np.pi, 200_000)
+    dx, dy = np.cos(a), np.sin(a)
+    k = rng.uniform(0.5, 3.0, a.shape[0])
+    qx, qy = (1.0 + k) * dx, (1.0 + k) * dy
+    sx, sy = qx - dx, qy - dy
+    odd = np.flatnonzero((dx * sy - dy * sx == 0.0) & (qx * dy - qy * dx != 0.0))[:5]
+    assert odd.shape[0] == 5
+    for j in odd:
+        scene = make_scene([[dx[j], dy[j], qx[j], qy[j]]])
+        for meth in METHODS:
+            r, i = cast_rays(np.zeros(2), a[j : j + 1], scene, 10.0, method=meth)
+            assert r[0] == INF and i[0] == -1
+        check_against_reference(np.zeros(2), a[j : j + 1], scene, 10.0)
+
+
+def test_a_wall_a_few_micrometres_away_at_that_range_is_kept_by_the_cull() -> None:
+    # the cull's margin has an absolute part (1e-12 m) that matters at tiny ranges: a wall exactly
+    # at max_range = 10 um is still a hit, for both strategies and through a RayFan
+    scene = make_scene([[1e-5, -1.0, 1e-5, 1.0]])
+    angles = np.array([-0.5, 0.0, 0.5])
+    for meth in METHODS:
+        r, i = cast_rays(np.zeros(2), angles, scene, 1e-5, method=meth)
+        assert r[1] == 1e-5 and i.tolist() == [-1, 0, -1]
+        r, i = RayFan(angles).cast(np.zeros(2), 0.0, scene, 1e-5, method=meth)
+        assert r[1] == 1e-5 and i.tolist() == [-1, 0, -1]
+
+
+def test_casting_raises_no_floating_point_errors_whatever_the_caller_set() -> None:
+    # parallel beams divide by zero and miss circles take sqrt of negatives: the caster keeps those
+    # to itself even when the caller turns every floating-point error into an exception
+    scene = make_scene([[1.0, 0.0, 3.0, 0.0], [2.0, -1.0, 2.0, 1.0]], [[0.0, 3.0, 0.5]])
+    angles = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2, 0.3])
+    fan = RayFan(angles)
+    with np.errstate(all="raise"):
+        for meth in ("auto", *METHODS):
+            r0, _ = cast_rays(np.zeros(2), angles, scene, 10.0, method=meth)
+            r1, _ = fan.cast(np.zeros(2), 0.0, scene, 10.0, method=meth)
+            np.testing.assert_array_equal(r0, r1)
+            assert r0[0] == 1.0
+
+
+def test_ray_fan_input_contract() -> None:
+    fan = RayFan([0, 1, 2])  # integers are bearings too
+    assert fan.angles.dtype == np.float64 and fan.angles.tolist() == [0.0, 1.0, 2.0]
+    with pytest.raises(ValueError, match="read-only"):
+        fan.angles[0] = 5.0
+    one = RayFan([0.25])  # a single beam is a fan
+    r, i = one.cast(np.zeros(2), 0.0, make_scene([[1.0, -1.0, 1.0, 1.0]]), 5.0)
+    assert r[0] == pytest.approx(1.0 / math.cos(0.25)) and i[0] == 0
+    for bad in (np.zeros((2, 3)), np.float64(0.5), np.zeros(0), [0.0, np.inf]):
+        with pytest.raises(ValueError, match=r"^RayFan: angles must be a non-empty finite \(N,\) array"):
+            RayFan(bad)
+
+
+def test_ray_fan_at_short_ranges_and_equal_numbers_of_segments_and_circles() -> None:
+    # one segment and one circle (M == K), ranges under 1 m, a yaw: still cast_rays' answer
+    scene = make_scene([[0.6, -1.0, 0.6, 1.0]], [[0.0, 0.4, 0.1]])
+    base = np.linspace(-2.0, 2.0, 41)
+    fan = RayFan(base)
+    hits = dict.fromkeys((0.5, 0.65, 2.0), 0)
+    for yaw in (0.0, 0.7, -1.3):
+        for max_range in (0.5, 0.65, 2.0):
+            r0, i0 = cast_rays(np.zeros(2), yaw + base, scene, max_range, directions=fan.directions(yaw))
+            r1, i1 = fan.cast(np.zeros(2), yaw, scene, max_range)
+            np.testing.assert_array_equal(r1, r0)
+            np.testing.assert_array_equal(i1, i0)
+            hits[max_range] += int(np.count_nonzero(i1 >= 0))
+    assert all(h > 0 for h in hits.values())  # the circle at 0.3 m is in range of every max_range
+
+
+def test_ray_fan_errors_quote_the_bad_value() -> None:
+    fan = RayFan(np.linspace(-1.0, 1.0, 11))
+    scene = make_scene([[1.0, -1.0, 1.0, 1.0]])
+    with pytest.raises(
+        ValueError, match=r"^cast_rays: method must be 'auto', 'interval' or 'dense', got 'fast'$"
+    ):
+        fan.cast(np.zeros(2), 0.0, scene, 1.0, method="fast")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^cast_rays: max_range must be >= 0, got nan$"):
+        fan.cast(np.zeros(2), 0.0, scene, math.nan)
+    with pytest.raises(
+        ValueError, match=r"^cast_rays: origin must be \(2,\) and angles \(N,\), got \(3,\) and \(11,\)$"
+    ):
+        fan.cast(np.zeros(3), 0.0, scene, 1.0)
