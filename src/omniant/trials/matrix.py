@@ -20,6 +20,9 @@ from omniant.trials.trial import run_trial
 
 COURSES: tuple[str, ...] = ("course1", "course2")
 OBSTACLE_SETS: tuple[bool, ...] = (False, True)
+MAX_SEEDS = 10_000
+"""Most seeds per cell the ``trials`` command accepts: 10000 seeds of the 12 cells are 120 000
+trials, days of computing on a workstation; more is a typo, not an experiment."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,7 +1,9 @@
 """Matrix outputs: ``results.csv``, ``results.json``, ``summary.md`` and ``index.html``.
 
 ``results.*`` hold one row per trial and seed (the ``result.json`` keys; the CSV leaves out the
-nested configuration, which ``results.json`` keeps). ``summary.md`` holds one row per cell: rates
+nested configuration, which ``results.json`` keeps). Both are strict: a non-finite number (the
+``inf`` minimum distance of a course with nothing to be near) is ``null`` in the JSON and an empty
+cell in the CSV. ``summary.md`` holds one row per cell: rates
 over the seeds, and mean ± standard deviation (population) of the continuous metrics.
 """
 
@@ -9,13 +11,13 @@ from __future__ import annotations
 
 import csv
 import html
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from omniant.core.files import finite_or_none, strict_json
 from omniant.trials.metrics import SAFE_DISTANCE_M
 
 SUMMARY_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -38,17 +40,17 @@ def _scalar_keys(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def write_rows(rows: Sequence[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
-    """``results.csv`` and ``results.json``."""
+    """``results.csv`` and ``results.json`` (non-finite numbers: empty cells, ``null``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     json_path = out_dir / "results.json"
-    json_path.write_text(json.dumps(list(rows), indent=1) + "\n")
+    json_path.write_text(strict_json(list(rows), indent=1))
     csv_path = out_dir / "results.csv"
     keys = _scalar_keys(rows)
     with csv_path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: row.get(k, "") for k in keys})
+            writer.writerow({k: finite_or_none(row.get(k, "")) for k in keys})  # None: an empty cell
     return csv_path, json_path
 
 
@@ -170,7 +172,8 @@ def index_html(summary: Sequence[dict[str, Any]], plant: str, figures: dict[str,
 
 
 def write_reports(rows: Sequence[dict[str, Any]], out_dir: Path, plant: str) -> dict[str, Path]:
-    """Every matrix output; returns their paths by name."""
+    """Every matrix output, written straight into ``out_dir``; returns their paths by name. (The
+    ``trials`` command points it at a staging folder, ``core.files.staged_outputs``.)"""
     csv_path, json_path = write_rows(rows, out_dir)
     summary = summarise(rows)
     md_path = out_dir / "summary.md"

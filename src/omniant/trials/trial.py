@@ -8,7 +8,6 @@ trajectory), the robot's odometry, and the nominal simulation.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -17,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from omniant import __version__
-from omniant.core.config import to_dict
+from omniant.core.config import check_seed, to_dict
+from omniant.core.files import staged_outputs, strict_json
 from omniant.sim.course import Course
 from omniant.sim.params import PlantParams
 from omniant.trials.config import TrialConfig, resolve_config
@@ -40,7 +40,8 @@ class TrialResult:
     nominal: TrialTrace
 
     def to_json(self) -> dict[str, Any]:
-        """The ``result.json`` document."""
+        """The ``result.json`` document (as numbers: ``min_distance_m`` is ``inf`` when the course has
+        nothing to be near; :func:`write_result` writes such a value as ``null``)."""
         nominal_gap = trajectory_gap(self.trace, self.nominal)
         return {
             "omniant_version": __version__,
@@ -81,6 +82,7 @@ def run_trial(
 
     ``observer`` sees every control cycle of the plant's run (not the nominal one); ``drive`` steps
     the plant in place of its controller (``simulate``; e.g. the node graph)."""
+    seed = check_seed(seed, "seed")
     config = resolve_config(course, plant_preset, overrides)
     trace = simulate(
         course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive
@@ -108,12 +110,15 @@ def summary_line(result: TrialResult) -> str:
 
 
 def write_result(result: TrialResult, out_dir: Path) -> tuple[Path, Path]:
-    """Write ``result.json`` and ``trial.png`` into ``out_dir``; return both paths."""
+    """Write ``result.json`` (strict JSON: a non-finite number is ``null``) and ``trial.png`` into
+    ``out_dir``; return both paths.
+
+    Both are written in a temporary folder inside ``out_dir`` and moved into place only when both
+    are complete (``core.files.staged_outputs``): a failure midway leaves an older result as it was.
+    """
     from omniant.trials.plot import plot_trial
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    json_path = out_dir / "result.json"
-    json_path.write_text(json.dumps(result.to_json(), indent=2) + "\n")
-    png_path = out_dir / "trial.png"
-    plot_trial(result, png_path)
-    return json_path, png_path
+    with staged_outputs(out_dir) as stage:
+        (stage / "result.json").write_text(strict_json(result.to_json()))
+        plot_trial(result, stage / "trial.png")
+    return out_dir / "result.json", out_dir / "trial.png"
