@@ -34,7 +34,15 @@ import threading
 import weakref
 from typing import Any, Final
 
-from cyclonedds.core import GuardCondition, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.core import (
+    DDSException,
+    GuardCondition,
+    InstanceState,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.idl import IdlStruct, make_idl_struct
 from cyclonedds.idl import types as idl
@@ -368,6 +376,21 @@ class DdsTransport:
         check_topic(topic)
         check_msgtype(msgtype)
         self._writer(topic, msgtype)
+
+    def matched_subscribers(self, topic: str, msgtype: str) -> tuple[str, ...]:
+        """The DDS readers this transport's writer of ``msgtype`` on ``topic`` is matched with now
+        (publication matched status), each as ``"a DDS reader of participant <GUID>"``."""
+        check_topic(topic)
+        check_msgtype(msgtype)
+        writer = self._writer(topic, msgtype)
+        found = []
+        for handle in writer.get_matched_subscriptions():
+            try:
+                data = writer.get_matched_subscription_data(handle)
+            except DDSException:  # the reader left between the two calls
+                continue
+            found.append(f"a DDS reader of participant {data.participant_key}")
+        return tuple(sorted(found))
 
     def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None:
         check_topic(topic)

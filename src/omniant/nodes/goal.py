@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import math
 import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Final
 
@@ -43,7 +45,7 @@ from rosbags.typesys.stores import ros2_jazzy as _store
 from omniant.core.errors import ConfigError
 from omniant.core.types import FloatArray
 from omniant.nodes.messages import Point, Pose, Quaternion, cdr, from_cdr, header
-from omniant.nodes.transport import Subscription, Transport
+from omniant.nodes.transport import MatchingTransport, Subscription, Transport, TransportError
 
 if TYPE_CHECKING:
     from omniant.runtime.robot import Runtime
@@ -61,6 +63,7 @@ __all__ = [
     "goal_to_msg",
     "path_cdr",
     "path_to_msg",
+    "wait_for_subscribers",
 ]
 
 POSE_STAMPED: Final = "geometry_msgs/msg/PoseStamped"
@@ -116,6 +119,38 @@ def path_to_msg(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> A
 def path_cdr(points: FloatArray, stamp_s: float, frame_id: str = "odom") -> bytes:
     """CDR bytes of :func:`path_to_msg`."""
     return cdr(path_to_msg(points, stamp_s, frame_id), PATH)
+
+
+def wait_for_subscribers(
+    transport: Transport,
+    topic: str,
+    msgtype: str,
+    timeout_s: float,
+    *,
+    poll_s: float = 0.05,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> tuple[str, ...]:
+    """Who would receive ``msgtype`` on ``topic`` from ``transport``, waiting at most ``timeout_s``
+    for at least one (polled every ``poll_s``): their descriptions
+    (:meth:`~omniant.nodes.transport.MatchingTransport.matched_subscribers`), or ``()`` if none came.
+
+    What ``omniant send-waypoint`` asks before it sends: a goal published with no one listening is
+    lost without a trace. Raises :class:`TransportError` for a transport that cannot tell, or a
+    ``timeout_s`` that is not a finite number >= 0."""
+    if not (isinstance(timeout_s, int | float) and math.isfinite(timeout_s) and timeout_s >= 0.0):
+        raise TransportError(f"timeout {timeout_s!r}: need a finite number of seconds >= 0")
+    if not isinstance(transport, MatchingTransport):
+        raise TransportError(f"{type(transport).__name__}: cannot tell whether anyone subscribes to {topic}")
+    deadline = clock() + float(timeout_s)
+    while True:
+        found = transport.matched_subscribers(topic, msgtype)
+        if found:
+            return found
+        left = deadline - clock()
+        if left <= 0.0:
+            return ()
+        sleep(min(poll_s, left))
 
 
 @dataclass

@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import struct
 import sys
 import threading
 from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -30,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 from omniant.core.config import to_dict
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, rotation, wrap_angle
+from omniant.nodes.interrupts import held_signals
 from omniant.nodes.messages import (
     GROUND_TRUTH_TOPIC,
     ODOMETRY,
@@ -47,7 +46,6 @@ __all__ = [
     "RUN_METADATA",
     "McapRecorder",
     "RecordError",
-    "interrupt_on_signals",
     "offered_qos_text",
     "read_recording",
     "run_metadata",
@@ -97,61 +95,6 @@ def schema_text(msgtype: str) -> str:
         raise RecordError(f"message type {msgtype!r} is not in the ROS 2 type store")
     text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
     return text
-
-
-class _SignalGate:
-    """SIGINT and SIGTERM as ``KeyboardInterrupt``, held back while the main thread is inside a
-    recorder's write or close (:func:`interrupt_on_signals`), so an interrupt never lands between
-    two halves of a record."""
-
-    def __init__(self) -> None:
-        self.depth = 0
-        self.pending: int | None = None
-
-    def handler(self, signum: int, _frame: object) -> None:
-        if self.depth > 0:
-            self.pending = signum
-            return
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    @contextmanager
-    def held(self) -> Iterator[None]:
-        if threading.current_thread() is not threading.main_thread():
-            yield  # signals run their handlers on the main thread only
-            return
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-            if self.depth == 0 and self.pending is not None:
-                signum, self.pending = self.pending, None
-                raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-_GATE = _SignalGate()
-
-
-@contextmanager
-def interrupt_on_signals() -> Iterator[None]:
-    """Within this block (main thread), SIGINT and SIGTERM raise ``KeyboardInterrupt``, so a
-    ``kill`` ends a run the way Ctrl-C does: through its ``finally`` blocks (motors stopped,
-    recordings closed). A signal that arrives while a recorder writes or closes is raised when it
-    is done. A SIGINT ignored at start-up (a background job) stays ignored. Outside the main thread
-    this does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        if signal.getsignal(signum) is signal.SIG_IGN:
-            continue
-        previous[signum] = signal.signal(signum, _GATE.handler)
-    try:
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
 
 
 def _part_candidates(path: Path) -> Iterator[Path]:
@@ -211,7 +154,7 @@ class McapRecorder:
 
     def open(self) -> McapRecorder:
         """Create the ``.part`` file and write the MCAP header (profile ``ros2``)."""
-        with _GATE.held(), self._lock:
+        with held_signals(), self._lock:
             if self._stream is not None:
                 raise RecordError(f"{self.path}: already open")
             for part in _part_candidates(self.path):
@@ -254,7 +197,7 @@ class McapRecorder:
         self._finish(into_place=True)
 
     def _finish(self, into_place: bool) -> None:
-        with _GATE.held(), self._lock:
+        with held_signals(), self._lock:
             stream, part = self._stream, self.part_path
             if stream is None or part is None:
                 return
@@ -296,7 +239,7 @@ class McapRecorder:
         bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
         if bad:
             raise RecordError(f"metadata {name!r}: keys and values must be strings ({bad[0]!r})")
-        with _GATE.held(), self._lock:
+        with held_signals(), self._lock:
             self._guarded(lambda w: w.add_metadata(name, dict(data)))
 
     def _channel(self, writer: Writer, topic: str, msgtype: str) -> int:
@@ -330,7 +273,7 @@ class McapRecorder:
             writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns, sequence=seq)
             self._sequence[topic] = seq + 1
 
-        with _GATE.held(), self._lock:
+        with held_signals(), self._lock:
             self._guarded(add)
 
     def write(self, topic: str, msgtype: str, msg: object, stamp_s: float) -> None:

@@ -25,7 +25,7 @@ import re
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Final, Protocol
+from typing import Final, Protocol, runtime_checkable
 
 from omniant.core.config import suggest
 from omniant.core.errors import OmniantError
@@ -36,6 +36,7 @@ __all__ = [
     "TRANSPORTS",
     "Callback",
     "InProcessTransport",
+    "MatchingTransport",
     "QosProfile",
     "Subscription",
     "Transport",
@@ -111,6 +112,16 @@ class Transport(Protocol):
 
     def close(self) -> None:
         """Release the transport and its subscriptions (idempotent)."""
+        ...
+
+
+@runtime_checkable
+class MatchingTransport(Transport, Protocol):
+    """A transport that can tell who would receive what it publishes (``omniant send-waypoint``)."""
+
+    def matched_subscribers(self, topic: str, msgtype: str) -> tuple[str, ...]:
+        """Declare the publisher of ``msgtype`` on ``topic`` if needed and describe, now, each
+        subscriber it matches (a node name where the middleware tells it); ``()`` if none."""
         ...
 
 
@@ -196,6 +207,11 @@ class InProcessTransport:
 
     def advertise(self, topic: str, msgtype: str) -> None:
         self._check(topic, msgtype)
+
+    def matched_subscribers(self, topic: str, msgtype: str) -> tuple[str, ...]:
+        """One ``"in-process subscription N"`` per open subscription on ``topic``."""
+        self._check(topic, msgtype)
+        return tuple(f"in-process subscription {k + 1}" for k in range(len(self._subs.get(topic, ()))))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback) -> Subscription:
         self._check(topic, msgtype)

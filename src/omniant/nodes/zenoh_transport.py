@@ -315,6 +315,20 @@ class ZenohTransport:
         (idempotent; :meth:`publish` does it on first use)."""
         self._publisher(topic, msgtype)
 
+    def matched_subscribers(self, topic: str, msgtype: str, query_s: float = 1.0) -> tuple[str, ...]:
+        """The subscribers this session's publisher of ``msgtype`` on ``topic`` reaches now: empty
+        unless zenoh's matching status says one matches; then the nodes whose ``MS`` liveliness token
+        on that topic and type a liveliness query (at most ``query_s``) returns, by name, or
+        ``"a zenoh subscriber with no ROS graph token"`` if none has one."""
+        publisher, _, _, _ = self._publisher(topic, msgtype)
+        if not publisher.matching_status.matching:
+            return ()
+        g = graph(self, timeout_s=query_s)
+        names = sorted(
+            {e.node_fqn for e in g.entities if e.kind == "MS" and e.topic == topic and e.msgtype == msgtype}
+        )
+        return tuple(names) if names else ("a zenoh subscriber with no ROS graph token",)
+
     def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None:
         if self._closed:
             raise TransportError("zenoh transport: used after close()")
