@@ -340,3 +340,68 @@ def test_time_horizon_frees_a_far_obstacle_dead_ahead() -> None:
         params = AvoidanceParams(time_horizon_s=horizon)
         got = infeasible_candidates(ahead, centroid, radius, np.zeros((1, 2)), 0.15, params)
         assert bool(got[0]) is blocked, horizon
+
+
+# --- static scenes with obstacles out of consideration, and the controller's kernel ``decide`` ---
+
+RADAR_LIKE = SensorFov(0.08, 0.0, 0.0, math.radians(60.0), 1.0)
+
+
+def polar(d: float, deg: float) -> list[float]:
+    return [d * math.cos(math.radians(deg)), d * math.sin(math.radians(deg))]
+
+
+# preferred (0.2, 0); widened radii R = r + 0.15 + 0.10:
+#   C (0.5 m, 0 deg, r 0.05): considered; R 0.30 blocks |direction| < asin(0.3 / 0.5) = 36.87 deg
+#   A (1.0 m, 40 deg, r 0.05): in the field of view, surface 0.95 m > 0.7 m warning zone: ignored;
+#     if considered it would block 40 +- asin(0.3) = 22.5..57.5 deg
+#   B (0.5 m, 70 deg, r 0.02): surface 0.48 m, but at 79 deg from the sensor (> 60 + 2.4 deg): unseen;
+#     if seen it would block 70 +- asin(0.27 / 0.5) = 37.3..102.7 deg
+SCENE = (np.array([[0.5, 0.0], polar(1.0, 40.0), polar(0.5, 70.0)]), np.array([0.05, 0.05, 0.02]))
+
+
+def static_scene(keep: list[int] | None = None) -> Clusters:
+    cen, rad = SCENE
+    idx = list(range(3)) if keep is None else keep
+    return clusters(cen[idx].tolist(), rad[idx].tolist())
+
+
+def test_static_scene_ignores_obstacles_outside_the_warning_zone_and_every_fov() -> None:
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene(), BODY, [RADAR_LIKE], P)
+    # C alone decides: +-5..35 deg blocked, so the least deviation is 40 deg, left on the tie (index 8)
+    blocked = [k for k in range(72) if min(k, 72 - k) * 5 < 36.87]
+    assert np.flatnonzero(res.infeasible).tolist() == blocked
+    assert (res.index, res.n_obstacles_considered, res.feasible) == (8, 1, True)
+    np.testing.assert_allclose(
+        res.velocity, [0.2 * math.cos(math.radians(40)), 0.2 * math.sin(math.radians(40))]
+    )
+    alone = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene([0]), BODY, [RADAR_LIKE], P)
+    np.testing.assert_array_equal(res.infeasible, alone.infeasible)
+    np.testing.assert_array_equal(res.velocity, alone.velocity)
+
+
+def test_the_ignored_obstacles_would_change_the_choice_if_considered() -> None:
+    # the difference the filtering makes: each ignored obstacle, once considered, blocks the 40 deg side
+    wide_zone = AvoidanceParams(warning_zone_m=2.0)  # A now considered: left blocked to 55 deg
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene(), BODY, [RADAR_LIKE], wide_zone)
+    assert (res.index, res.n_obstacles_considered) == (64, 2)  # 40 deg right beats 60 deg left
+    assert np.flatnonzero(res.infeasible[:36]).tolist() == list(range(12))
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene(), BODY, [EVERYWHERE], P)
+    assert (res.index, res.n_obstacles_considered) == (64, 2)  # B now seen: left blocked to 100 deg
+    assert np.flatnonzero(res.infeasible[:36]).tolist() == list(range(21))
+
+
+def test_an_ignored_moving_obstacle_takes_the_masked_branch_with_the_same_answer() -> None:
+    cen, rad = SCENE
+    moving = clusters(cen.tolist(), rad.tolist(), [[0.0, 0.0], [-0.3, 0.0], [0.0, -0.3]])
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), moving, BODY, [RADAR_LIKE], P)
+    ref = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene([0]), BODY, [RADAR_LIKE], P)
+    assert (res.index, res.n_obstacles_considered) == (8, 1)
+    np.testing.assert_array_equal(res.infeasible, ref.infeasible)
+
+
+def test_nothing_considered_when_every_obstacle_is_far_or_unseen() -> None:
+    far_or_unseen = static_scene([1, 2])
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), far_or_unseen, BODY, [RADAR_LIKE], P)
+    assert (res.index, res.n_obstacles_considered) == (0, 0) and not res.infeasible.any()
+    np.testing.assert_array_equal(res.velocity, [0.2, 0.0])
