@@ -185,6 +185,13 @@ def _parser() -> argparse.ArgumentParser:
         help="more waypoints after X Y: sent as one route (nav_msgs/msg/Path on /waypoints)",
     )
     send.add_argument("--repeat", type=int, default=5, help="send the goal N times over ~1 s (default 5)")
+    send.add_argument(
+        "--timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="wait at most S s for a subscriber to the goal's topic; none: exit 1 (default 5)",
+    )
 
     from omniant.runtime.cli import add_robot_parser
 
@@ -221,9 +228,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
             stack.callback(transport.close)
             observers.append(publishing_observer(transport))
         if args.record is not None:
-            from omniant.nodes.record import McapRecorder, trial_observer
+            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
+            from omniant.trials.config import resolve_config
 
+            course_id = str(args.course)
+            if Path(course_id).is_file():
+                course_id = str(Path(course_id).resolve())  # a replay may run from another folder
+            config = resolve_config(course, args.plant, overrides)  # what run_trial resolves
+            meta = run_metadata(
+                course_id, moving=args.moving, sensors=args.sensors, seed=args.seed, plant=args.plant,
+                config=config,
+            )  # fmt: skip
             recorder = stack.enter_context(McapRecorder(args.record))
+            recorder.add_metadata(RUN_METADATA, meta)  # first: a run cut short still says what it was
             observers.append(trial_observer(recorder))
 
         def observe(rec: CycleRecord) -> None:
@@ -243,23 +260,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
             observer=observe if observers else None,
             drive=drive,
         )
-        if recorder is not None:
-            from omniant.nodes.record import RUN_METADATA, run_metadata
-
-            course_id = str(args.course)
-            if Path(course_id).is_file():
-                course_id = str(Path(course_id).resolve())  # a replay may run from another folder
-            recorder.add_metadata(
-                RUN_METADATA,
-                run_metadata(
-                    course_id,
-                    moving=args.moving,
-                    sensors=args.sensors,
-                    seed=args.seed,
-                    plant=args.plant,
-                    config=result.config,
-                ),
-            )
     if recorder is not None:
         counts = ", ".join(f"{t} {n}" for t, n in sorted(recorder.counts.items()))
         print(f"recorded {args.record}: {counts}")
@@ -295,10 +295,20 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     import numpy as np
 
     from omniant.nodes.cli import open_cli_transport
-    from omniant.nodes.goal import GOAL_TOPIC, PATH, POSE_STAMPED, WAYPOINTS_TOPIC, goal_cdr, path_cdr
+    from omniant.nodes.goal import (
+        GOAL_TOPIC,
+        PATH,
+        POSE_STAMPED,
+        WAYPOINTS_TOPIC,
+        goal_cdr,
+        path_cdr,
+        wait_for_subscribers,
+    )
 
     if args.repeat < 1:
         raise OmniantError(f"--repeat: expected at least 1, got {args.repeat}")
+    if not (math.isfinite(args.timeout) and args.timeout > 0.0):
+        raise OmniantError(f"send-waypoint --timeout: expected positive seconds, got {args.timeout}")
     if not (math.isfinite(args.x) and math.isfinite(args.y)):
         raise OmniantError(f"send-waypoint: X and Y must be finite metres, got {args.x}, {args.y}")
     stamp_s = time.time()
@@ -316,15 +326,27 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     else:
         topic, msgtype, data = GOAL_TOPIC, POSE_STAMPED, goal_cdr(args.x, args.y, stamp_s)
     with ExitStack() as stack:
-        transport, _, _ = open_cli_transport(args, "peer")
+        transport, where, _ = open_cli_transport(args, "peer")
         stack.callback(transport.close)
+        receivers = wait_for_subscribers(transport, topic, msgtype, args.timeout)
+        if not receivers:
+            print(
+                f"omniant send-waypoint: no subscriber on {topic} within {args.timeout:g} s ({where}); "
+                "nothing sent",
+                file=sys.stderr,
+            )
+            return 1
         gap = 1.0 / max(1, args.repeat - 1) if args.repeat > 1 else 0.0
         for i in range(args.repeat):
             # the same goal and stamp each time: the robot applies it once and counts the repeats
-            time.sleep(0.2 if i == 0 else gap)  # the first lets the session connect
+            if i > 0:
+                time.sleep(gap)
             transport.publish(topic, msgtype, data, round(stamp_s * 1e9))
     what = ", ".join(f"({x:.3f}, {y:.3f})" for x, y in points)
-    print(f"sent {'route' if len(points) > 1 else 'goal'} {what} m on {topic} {args.repeat} times")
+    print(
+        f"sent {'route' if len(points) > 1 else 'goal'} {what} m on {topic} {args.repeat} times "
+        f"to {', '.join(receivers)}"
+    )
     return 0
 
 
@@ -386,6 +408,15 @@ def _cmd_courses(_: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``omniant`` console script."""
     args = _parser().parse_args(argv)
+    if args.command in ("run", "robot", "launch"):  # SIGTERM ends them as Ctrl-C does: files closed
+        from omniant.nodes.interrupts import interrupt_on_signals
+
+        with interrupt_on_signals():
+            return _dispatch(args)
+    return _dispatch(args)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         if args.command == "run":
             return _cmd_run(args)
@@ -422,6 +453,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OmniantError as e:
         print(f"omniant: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"omniant {args.command}: interrupted", file=sys.stderr)
+        return 130
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 
