@@ -135,7 +135,13 @@ def check_value(value: Any, hint: Any, metadata: Mapping[str, Any], where: str) 
     Raises ``ConfigError`` at ``where`` for a wrong type, a non-finite float, an integer beyond 64
     bits, or a number outside the bounds. The one check behind ``check_fields`` and ``apply_overrides``.
     """
-    v = _coerce(value, hint, where)
+    t = type(value)  # fast paths for the canonical values every default and most overrides are
+    if hint is float and t is float and math.isfinite(value):
+        v = value
+    elif (hint is int and t is int and -INT_LIMIT <= value < INT_LIMIT) or (hint is bool and t is bool):
+        v = value
+    else:
+        v = _coerce(value, hint, where)
     lo, hi = metadata.get("min"), metadata.get("max")
     if lo is None and hi is None:
         return v
@@ -167,10 +173,10 @@ def check_fields(obj: Any) -> None:
     ``ClassName.field`` in the error; values are stored in canonical form (``1`` in a float field
     becomes ``1.0``), so a parameter object holds exactly what ``to_dict`` saves.
     """
-    cls = type(obj)
-    for f, hint in _fields_and_hints(cls):
+    prefix = type(obj).__name__
+    for f, hint in _fields_and_hints(type(obj)):
         value = getattr(obj, f.name)
-        v = check_value(value, hint, f.metadata, f"{cls.__name__}.{f.name}")
+        v = check_value(value, hint, f.metadata, prefix + "." + f.name)
         if v is not value:
             object.__setattr__(obj, f.name, v)  # frozen: canonical form, set once at construction
 
