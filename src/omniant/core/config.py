@@ -135,13 +135,13 @@ def check_value(value: Any, hint: Any, metadata: Mapping[str, Any], where: str) 
     Raises ``ConfigError`` at ``where`` for a wrong type, a non-finite float, an integer beyond 64
     bits, or a number outside the bounds. The one check behind ``check_fields`` and ``apply_overrides``.
     """
-    t = type(value)  # fast paths for the canonical values every default and most overrides are
-    if hint is float and t is float and math.isfinite(value):
-        v = value
-    elif (hint is int and t is int and -INT_LIMIT <= value < INT_LIMIT) or (hint is bool and t is bool):
-        v = value
-    else:
-        v = _coerce(value, hint, where)
+    t = type(value)  # a fast path for the canonical values every default and most overrides are
+    canonical = (
+        (hint is float and t is float and math.isfinite(value))
+        or (hint is int and t is int and -INT_LIMIT <= value < INT_LIMIT)
+        or (hint is bool and t is bool)
+    )
+    v = value if canonical else _coerce(value, hint, where)
     lo, hi = metadata.get("min"), metadata.get("max")
     if lo is None and hi is None:
         return v
