@@ -207,6 +207,18 @@ def test_replay_of_a_cut_short_recording_says_how_much_is_lost(
     assert 5 < cycles < 40 and ", 0 with a different decision" in out
 
 
+def test_compare_of_a_cut_short_recording_says_how_much_is_lost(
+    recording: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = recording.read_bytes()
+    cut = tmp_path / ".run.mcap.part"
+    cut.write_bytes(data[: _chunk_messages(data)[2][0] + 10])
+    assert main(["compare", str(cut), "--out", str(tmp_path / "cmp.png")]) == 0
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith(f"omniant: warning: {cut}: read ") and "is lost" in err
+    assert (tmp_path / "cmp.png").stat().st_size > 0 and out
+
+
 # ------------------------------------------------------------------------------ processes cut short
 
 
