@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _timing import median_time
 from omniant.avoidance.controller import AvoidanceController
-from omniant.avoidance.mdvo import SensorFov
+from omniant.core.sensors import SENSOR_SETS, SensorFov
 from omniant.perception.clustering import cluster_points
 from omniant.perception.detection import detect_lidar
 from omniant.perception.fusion import fuse
@@ -23,10 +23,10 @@ from omniant.perception.radar import detect_radar
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.radar import RadarModel
-from omniant.trials.config import resolve_config
+from omniant.trials.config import resolve_config, sensor_layout
 from omniant.trials.matrix import cells, default_jobs, run_matrix
 from omniant.trials.report import write_reports
-from omniant.trials.runner import SENSOR_SETS, sensor_fovs, simulate
+from omniant.trials.runner import simulate
 
 Row = tuple[str, float, str]
 
@@ -80,7 +80,7 @@ def fused_cycle() -> list[Row]:
     scan = lidar.scan(pose, scene, 6.0, np.random.default_rng(0))
     cloud = radar.frame(pose, twist, scene, 6.0, np.random.default_rng(0))
     controller = AvoidanceController(
-        config.avoidance, config.robot.body_radius_m, sensor_fovs("fusion", lidar, radar, config)
+        config.avoidance, config.robot.body_radius_m, sensor_layout(config).fovs("fusion")
     )
     preferred = np.array([0.2, 0.0])
     mount, rmount = lidar.mount_pose, radar.mount_pose

@@ -1,20 +1,24 @@
 """The ``omniant`` command: a thin layer over the library.
 
-Exit codes: 0 success; 1 the trial ran but failed (collision, timeout, stall); 2 bad input (a file, an
-argument, a value), reported on one line without a traceback.
+Exit codes mean the same for every command (``EXIT_CODES``, shown in each command's ``--help`` and in
+the README): 0 done (for ``run``, ``robot`` and ``launch``: the goal reached without a collision);
+1 done but failed, or stopped by something other than bad input; 2 bad input (a file, an argument, a
+value), reported on one line without a traceback and before any output is opened; 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from omniant import __version__
 from omniant.core.errors import OmniantError
+
+T = TypeVar("T")
 
 EXAMPLES = """\
 examples:
@@ -32,14 +36,55 @@ examples:
   omniant compare out/l.mcap --seeds 5    (a logged run against its simulation)
 """
 
+EXIT_CODES: dict[str, str] = {
+    "run": "0 the robot reached its last waypoint without a collision; 1 the trial ran and failed "
+    "(collision, timeout, stall); 2 bad input (course, parameters, seed, --out, --record), reported "
+    "before anything is written",
+    "trials": "0 the experiment ran to the end (failed trials are results, counted in the table); "
+    "1 it stopped (a worker process died), nothing written; 2 bad input, before any trial runs",
+    "courses": "0 listed",
+    "replay": "0 replayed (decisions that differ are reported, not an error); 2 bad input (an unreadable "
+    "or empty recording, a bad --config or --set)",
+    "compare": "0 compared, figure and JSON written; 2 bad input (an unreadable log, an unknown course, a "
+    "bad --set) or outputs that cannot be written",
+    "robot": "0 the last waypoint was reached (emulated: without a collision in ground truth); 1 the run "
+    "failed (timeout, collision, a fault stop, Ctrl-C or SIGTERM); 2 bad input (ports, files, values)",
+    "launch": "0 the planner reached the last waypoint without a collision; 1 the run failed (a node "
+    "exited, collision, timeout, Ctrl-C or SIGTERM); 2 bad input",
+    "echo": "0 --count messages printed; 1 fewer arrived within --timeout; 2 bad input or no transport",
+    "send-waypoint": "0 sent; 1 no subscriber on the topic within --timeout, nothing sent; 2 bad input "
+    "or no transport",
+    "graph": "0 nodes or topics listed; 1 nothing seen within --wait; 2 bad input or eclipse-zenoh "
+    "missing",
+    "node": "(a process of `omniant launch`) 0 stopped; the emulator exits 1 on an emulator error and 3 "
+    "on a collision; 2 a bad spec",
+}
+"""What each command's exit status means; every command also exits 2 on a usage error (argparse) and
+130 when Ctrl-C (or SIGTERM, for run) interrupts it outside the robot loop. An unexpected internal error
+(a bug) prints a traceback and exits 1."""
+
+EXIT_CODES_COMMON = (
+    "any command: 2 on a usage error; 130 interrupted (Ctrl-C); a traceback and 1 on an internal error"
+)
+
+
+def _exit_codes_epilog(command: str) -> str:
+    import textwrap
+
+    lines = [textwrap.fill(t, 96, initial_indent="  ", subsequent_indent="    ") for t in
+             (EXIT_CODES[command], f"({EXIT_CODES_COMMON})")]  # fmt: skip
+    return "exit codes:\n" + "\n".join(lines)
+
 
 def _parser() -> argparse.ArgumentParser:
-    from omniant.trials.runner import SENSOR_SETS
+    from omniant.core.sensors import SENSOR_SETS
 
     p = argparse.ArgumentParser(
         prog="omniant",
         description="Obstacle detection and collision avoidance for the Omni-ANT omnidirectional robot.",
-        epilog=EXAMPLES,
+        epilog=EXAMPLES
+        + "\nexit codes: 0 done; 1 done but failed, or stopped; 2 bad input (one line, nothing written);\n"
+        "130 interrupted. `omniant COMMAND --help` says what each means for COMMAND.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--version", action="version", version=f"omniant {__version__}")
@@ -77,7 +122,12 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="also publish every cycle's messages live (see `omniant echo`)",
     )
-    from omniant.nodes.cli import add_graph_parser, add_launch_parser, add_node_parser, add_transport_args
+    from omniant.commands.nodes import (
+        add_graph_parser,
+        add_launch_parser,
+        add_node_parser,
+        add_transport_args,
+    )
 
     add_transport_args(run, with_transport=False)
     run.add_argument(
@@ -193,7 +243,7 @@ def _parser() -> argparse.ArgumentParser:
         help="wait at most S s for a subscriber to the goal's topic; none: exit 1 (default 5)",
     )
 
-    from omniant.runtime.cli import add_robot_parser
+    from omniant.commands.robot import add_robot_parser
 
     add_robot_parser(sub)
     add_launch_parser(sub)
@@ -202,24 +252,37 @@ def _parser() -> argparse.ArgumentParser:
     from omniant.nodes.compare import add_compare_parser
 
     add_compare_parser(sub)
+    for command, sp in sub.choices.items():  # every command's --help ends with its exit codes
+        sp.epilog = (sp.epilog.rstrip() + "\n\n" if sp.epilog else "") + _exit_codes_epilog(command)
+        sp.formatter_class = argparse.RawDescriptionHelpFormatter
     return p
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from omniant.core.files import check_output_dir, check_output_file
     from omniant.sim.course import load_course
-    from omniant.trials.config import load_config_file, merge_overrides, parse_set_options
+    from omniant.trials.config import load_config_file, merge_overrides, parse_set_options, resolve_config
     from omniant.trials.runner import CycleRecord, Drive, Observer
     from omniant.trials.trial import run_trial, summary_line, write_result
 
+    # Every input is checked before any output is opened: bad input never truncates an existing
+    # recording, and an --out that cannot be written fails before the trial runs, not after. (The
+    # seed, as every command's, is checked by _dispatch.)
     course = load_course(args.course)
     from_file = load_config_file(args.config) if args.config is not None else {}
     overrides = merge_overrides(from_file, parse_set_options(args.overrides))
+    config = resolve_config(course, args.plant, overrides)  # every override and relation, as run_trial
+    name = f"{course.name}{'-moving' if args.moving else ''}-{args.sensors}-{args.plant}-s{args.seed}"
+    out = args.out if args.out is not None else Path("out") / name
+    check_output_dir(out, "--out")
+    if args.record is not None:
+        check_output_file(args.record, "--record")
 
     with ExitStack() as stack:
         observers: list[Observer] = []
         recorder = None
         if args.publish is not None:
-            from omniant.nodes.cli import open_cli_transport
+            from omniant.commands.nodes import open_cli_transport
             from omniant.nodes.live import publishing_observer
 
             args.transport = args.publish
@@ -229,12 +292,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             observers.append(publishing_observer(transport))
         if args.record is not None:
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
-            from omniant.trials.config import resolve_config
 
             course_id = str(args.course)
             if Path(course_id).is_file():
                 course_id = str(Path(course_id).resolve())  # a replay may run from another folder
-            config = resolve_config(course, args.plant, overrides)  # what run_trial resolves
             meta = run_metadata(
                 course_id, moving=args.moving, sensors=args.sensors, seed=args.seed, plant=args.plant,
                 config=config,
@@ -263,16 +324,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if recorder is not None:
         counts = ", ".join(f"{t} {n}" for t, n in sorted(recorder.counts.items()))
         print(f"recorded {args.record}: {counts}")
-    name = f"{course.name}{'-moving' if args.moving else ''}-{args.sensors}-{args.plant}-s{args.seed}"
-    out = args.out if args.out is not None else Path("out") / name
-    json_path, png_path = write_result(result, out)
+    json_path, png_path = _written(lambda: write_result(result, out), out)
     print(summary_line(result))
     print(f"wrote {json_path} and {png_path}")
     return 0 if result.metrics["success"] else 1
 
 
 def _cmd_echo(args: argparse.Namespace) -> int:
-    from omniant.nodes.cli import open_cli_transport
+    from omniant.commands.nodes import open_cli_transport
     from omniant.nodes.live import echo
 
     if args.count < 1:
@@ -294,7 +353,7 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from omniant.nodes.cli import open_cli_transport
+    from omniant.commands.nodes import open_cli_transport
     from omniant.nodes.goal import (
         GOAL_TOPIC,
         PATH,
@@ -352,15 +411,18 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
 
 def _cmd_trials(args: argparse.Namespace) -> int:
     import time
+    from concurrent.futures.process import BrokenProcessPool
 
-    from omniant.trials.matrix import cells, default_jobs, run_matrix
+    from omniant.core.files import check_output_dir, staged_outputs
+    from omniant.trials.matrix import MAX_SEEDS, cells, default_jobs, run_matrix
     from omniant.trials.report import write_reports
 
-    if args.seeds < 1:
-        raise OmniantError(f"--seeds: expected at least 1, got {args.seeds}")
+    if not 1 <= args.seeds <= MAX_SEEDS:
+        raise OmniantError(f"--seeds: expected 1 to {MAX_SEEDS} seeds per cell, got {args.seeds}")
     jobs = default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
+    check_output_dir(args.out, "--out")  # before hours of trials, not after
     cell_list = cells(args.sensors)
     t0 = time.perf_counter()
 
@@ -373,18 +435,40 @@ def _cmd_trials(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    figures = None if args.no_figures else args.out / "figures"
-    rows = run_matrix(
-        cell_list, args.seeds, plant=args.plant, figures_dir=figures, jobs=jobs, progress=progress
-    )
-    paths = write_reports(rows, args.out, args.plant)
+    def experiment() -> dict[str, Path]:
+        # figures and reports go to a staging folder and move into --out once all are written, so
+        # an experiment stopped midway leaves the previous one's files as they were
+        with staged_outputs(args.out) as stage:
+            figures = None if args.no_figures else stage / "figures"
+            rows.extend(
+                run_matrix(
+                    cell_list, args.seeds, plant=args.plant, figures_dir=figures, jobs=jobs, progress=progress
+                )
+            )
+            staged = write_reports(rows, stage, args.plant)
+        return {k: args.out / p.relative_to(stage) for k, p in staged.items()}
+
+    rows: list[dict[str, Any]] = []
+    try:
+        paths = _written(experiment, args.out)
+    except BrokenProcessPool as e:
+        print(f"omniant trials: stopped: a worker process died ({e}); nothing written", file=sys.stderr)
+        return 1
     failed = sum(not r["success"] for r in rows)
     print(
         f"{len(rows)} trials ({len(cell_list)} cells x {args.seeds} seeds) in "
         f"{time.perf_counter() - t0:.1f} s: {len(rows) - failed} reached the waypoint, {failed} failed"
     )
     print(f"wrote {paths['summary']}, {paths['csv']}, {paths['json']}, {paths['html']}")
-    return 0 if failed == 0 else 1
+    return 0  # the experiment ran: a failed trial is a result (in the table), not an error
+
+
+def _written(write: Callable[[], T], out: Path) -> T:
+    """``write()``, with an OS error writing the outputs as one line naming ``out`` (exit 2)."""
+    try:
+        return write()
+    except OSError as e:
+        raise OmniantError(f"{out}: cannot write the outputs: {e.strerror or e}") from None
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -418,6 +502,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _dispatch(args: argparse.Namespace) -> int:
     try:
+        if getattr(args, "seed", None) is not None:  # run, robot, launch, compare: one rule for seeds
+            from omniant.core.config import check_seed
+
+            check_seed(args.seed, "--seed")
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "courses":
@@ -431,11 +519,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         if args.command == "replay":
             return _cmd_replay(args)
         if args.command == "launch":
-            from omniant.nodes.cli import run_launch
+            from omniant.commands.nodes import run_launch
 
             return run_launch(args)
         if args.command == "graph":
-            from omniant.nodes.cli import run_graph
+            from omniant.commands.nodes import run_graph
 
             return run_graph(args)
         if args.command == "node":
@@ -447,7 +535,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
             return run_compare(args)
         if args.command == "robot":
-            from omniant.runtime.cli import run_robot
+            from omniant.commands.robot import run_robot
 
             return run_robot(args)
     except OmniantError as e:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from omniant.control.factory import build_controller
 from omniant.control.pipeline import ControlOutput
 from omniant.core.errors import ConfigError
 from omniant.core.types import IntArray, LaserScan, Scene
@@ -20,8 +21,7 @@ from omniant.nodes.messages import TOPICS, cdr, twist_to_msg
 from omniant.nodes.transport import InProcessTransport
 from omniant.runtime.robot import Runtime
 from omniant.sim.lidar import LidarModel
-from omniant.trials.config import TrialConfig
-from omniant.trials.runner import build_controller
+from omniant.trials.config import TrialConfig, control_config
 
 PERIOD = 0.1
 START_WPS = np.array([[4.0, 0.0]])
@@ -65,7 +65,7 @@ def _setup(bound_m: float = 100.0) -> tuple[Runtime, GoalInbox, InProcessTranspo
     for topic, msgtype in TOPICS.items():
         bus.subscribe(topic, msgtype, lambda _d, _ns, t=topic: seen.__setitem__(t, seen.get(t, 0) + 1))
     clock = _Clock()
-    ctl = build_controller(TrialConfig(), "lidar", START_WPS, 0.1, np.zeros(3))
+    ctl = build_controller(control_config(TrialConfig()), "lidar", START_WPS, np.zeros(3))
     rt = Runtime(
         ctl,
         _Motors(),

@@ -36,7 +36,7 @@ from omniant.nodes.messages import (
 from omniant.nodes.transport import InProcessTransport
 from omniant.robot.params import RobotParams
 from omniant.sim.course import load_course
-from omniant.trials.config import resolve_config
+from omniant.trials.config import control_config, resolve_config
 
 finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
 
@@ -180,7 +180,7 @@ def test_odometry_node_publishes_the_pose_with_the_encoder_stamp() -> None:
 def _perception(bus: InProcessTransport, sensors: str) -> PerceptionNode:
     course = load_course("course1")
     config = resolve_config(course, "ideal")
-    ctl = runner.build_controller(config, sensors, course.waypoints, 0.1, course.start_pose)
+    ctl = runner.build_controller(control_config(config), sensors, course.waypoints, course.start_pose)
     return PerceptionNode(bus, ctl, stale_after_s=0.3)
 
 
@@ -282,8 +282,9 @@ def test_the_plant_moves_only_by_what_the_base_applied() -> None:
 def test_the_base_counts_every_rejected_command() -> None:
     course = load_course("course1")
     config = resolve_config(course, "ideal")
+    ctl = control_config(config)
     graph = _rejecting_drive(
-        lambda: runner.build_controller(config, "lidar", course.waypoints, 0.1, course.start_pose), 0.1
+        lambda: runner.build_controller(ctl, "lidar", course.waypoints, course.start_pose), 0.1
     )
     from omniant.core.types import Scene
     from omniant.sim.lidar import LidarModel
@@ -303,8 +304,9 @@ def test_the_planner_takes_a_route_sent_on_waypoints() -> None:
     course = load_course("course1")
     config = resolve_config(course, "ideal")
     bus = InProcessTransport()
+    ctl = control_config(config)
     graph = GraphController(
-        lambda: runner.build_controller(config, "lidar", course.waypoints, 0.1, course.start_pose), bus, 0.1
+        lambda: runner.build_controller(ctl, "lidar", course.waypoints, course.start_pose), bus, 0.1
     )
     scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
     scan = LidarModel().scan(np.zeros(3), scene, 0.0, np.random.default_rng(0))
@@ -342,7 +344,7 @@ def test_the_base_stops_the_robot_one_cycle_after_the_perception_went_stale() ->
     config = resolve_config(course, "ideal")
 
     def build() -> Any:
-        return runner.build_controller(config, "lidar", np.array([[3.0, 0.0]]), 0.1, np.zeros(3))
+        return runner.build_controller(control_config(config), "lidar", np.array([[3.0, 0.0]]), np.zeros(3))
 
     bus, motors, clock = InProcessTransport(), FakeMotors(), Clock()
     lidar = LidarNode(bus, clock=clock)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from omniant.nodes.cli import add_transport_args, transport_options
+from omniant.commands.nodes import add_transport_args, transport_options
 from omniant.nodes.launch import node_names
 
 pytest.importorskip("zenoh", reason="the launch test needs eclipse-zenoh (pip install 'omniant[zenoh]')")
@@ -139,7 +139,7 @@ def test_launch_on_real_device_ports(tmp_path: Path) -> None:
     are given, here the ptys of an emulated robot run by the test itself."""
     import numpy as np
 
-    from omniant.runtime.emulate import EmulatedRobot
+    from omniant.emulation.robot import EmulatedRobot
     from omniant.sim.course import load_course
     from omniant.trials.config import resolve_config
 

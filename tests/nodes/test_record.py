@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from omniant.control.pipeline import Controller
+from omniant.control.factory import build_controller
 from omniant.core.types import Clusters, FloatArray, LaserScan, RadarPointCloud
 from omniant.nodes.messages import (
     LASER_SCAN,
@@ -35,8 +35,7 @@ from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
 from omniant.sim.radar import RadarModel
-from omniant.trials.config import resolve_config
-from omniant.trials.runner import control_params, sensor_fovs
+from omniant.trials.config import control_config, resolve_config
 
 CYCLES = 5
 
@@ -60,17 +59,7 @@ def _simulate_cycles() -> list[Cycle]:
     start = np.asarray(course.start_pose, dtype=np.float64)
     plant = Plant(config.robot, config.plant, config.motor, start, plant_rng, config.loop.physics_dt_s)
     period = 1.0 / config.lidar.rate_hz
-    controller = Controller(
-        control_params(config),
-        "fusion",
-        course.waypoints,
-        course.goal_tolerance_m,
-        start,
-        lidar_mount=lidar.mount_pose,
-        radar_mount=radar.mount_pose,
-        fovs=sensor_fovs("fusion", lidar, radar, config),
-        period_s=period,
-    )
+    controller = build_controller(control_config(config), "fusion", course.waypoints, start)
     world = course.world(True)
     t = 0.0
     cycles = []
@@ -227,8 +216,8 @@ def test_run_record_writes_every_cycle_to_mcap(tmp_path: Path) -> None:
             str(out),
         ]
     )
-    assert code in (0, 1)
     result = json.loads((out / "result.json").read_text())
+    assert code == (0 if result["success"] else 1)  # the exit status is the trial's outcome
     cycles = result["control_cycles"]
     with AnyReader([mcap_path]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from omniant.cli import main
+from omniant.control.factory import build_controller
 from omniant.control.pipeline import Controller
 from omniant.core.config import apply_overrides
 from omniant.nodes.messages import TWIST, twist_to_msg
@@ -16,9 +17,7 @@ from omniant.nodes.record import RUN_METADATA, McapRecorder
 from omniant.nodes.replay import ReplayError, replay
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
-from omniant.sim.radar import RadarModel
-from omniant.trials.config import TrialConfig, resolve_config
-from omniant.trials.runner import control_params, sensor_fovs
+from omniant.trials.config import TrialConfig, control_config, resolve_config
 
 
 @pytest.fixture(scope="module")
@@ -28,8 +27,9 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str,
     path, out = tmp / "run.mcap", tmp / "out"
     argv = ["run", "course1", "--moving", "--sensors", "fusion", "--seed", "3", "--plant", "prototype"]
     code = main([*argv, "--record", str(path), "--out", str(out)])
-    assert code in (0, 1)
-    return path, json.loads((out / "result.json").read_text())
+    result = json.loads((out / "result.json").read_text())
+    assert code == (0 if result["success"] else 1)  # the exit status is the trial's outcome
+    return path, result
 
 
 def test_unmodified_replay_reproduces_every_decision(recording: tuple[Path, dict[str, object]]) -> None:
@@ -99,21 +99,11 @@ def test_step_is_odometry_then_decide() -> None:
     """Two controllers on the same inputs: ``step`` and ``odometry.update`` + ``decide`` agree bit for bit."""
     course = load_course("course1")
     config = resolve_config(course)
-    lidar, radar = LidarModel(config.lidar), RadarModel(config.radar)
+    lidar = LidarModel(config.lidar)
     start = np.asarray(course.start_pose, dtype=np.float64)
 
     def build() -> Controller:
-        return Controller(
-            control_params(config),
-            "lidar",
-            course.waypoints,
-            course.goal_tolerance_m,
-            start,
-            lidar_mount=lidar.mount_pose,
-            radar_mount=radar.mount_pose,
-            fovs=sensor_fovs("lidar", lidar, radar, config),
-            period_s=0.1,
-        )
+        return build_controller(control_config(config), "lidar", course.waypoints, start)
 
     a, b = build(), build()
     rng = np.random.default_rng(7)

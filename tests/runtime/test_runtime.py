@@ -9,23 +9,23 @@ import numpy as np
 import pytest
 import serial
 
+from omniant.commands.robot import add_robot_parser
+from omniant.control.factory import build_controller
 from omniant.core.errors import ConfigError, OmniantError
 from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud, Scene
 from omniant.drivers.base import MotorBase
 from omniant.drivers.md25 import Md25, Md25TimeoutError
 from omniant.drivers.md25_emulator import Md25BaseEmulator
 from omniant.drivers.scip import ScipError
+from omniant.emulation.robot import run_emulated
 from omniant.robot.params import RobotParams
-from omniant.runtime.cli import add_robot_parser
 from omniant.runtime.devices import parse_md25
-from omniant.runtime.emulate import run_emulated
 from omniant.runtime.robot import RadarSource, Runtime, UrgStream
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.params import MotorParams, PlantParams
 from omniant.sim.plant import Plant
-from omniant.trials.config import TrialConfig, resolve_config
-from omniant.trials.runner import build_controller
+from omniant.trials.config import TrialConfig, control_config, resolve_config
 
 PERIOD = 0.1
 
@@ -96,7 +96,7 @@ class FakeMotors:
 
 def _runtime(motors: object, sensors: str = "lidar", **kw: object) -> tuple[Runtime, FakeClock]:
     clock = FakeClock()
-    ctl = build_controller(TrialConfig(), sensors, np.array([[4.0, 0.0]]), 0.1, np.zeros(3))
+    ctl = build_controller(control_config(TrialConfig()), sensors, np.array([[4.0, 0.0]]), np.zeros(3))
     rt = Runtime(ctl, motors, period_s=PERIOD, clock=clock, sleep=clock.sleep, **kw)  # type: ignore[arg-type]
     return rt, clock
 
@@ -214,7 +214,7 @@ def test_keyboard_interrupt_stops_motors_before_exit() -> None:
             raise KeyboardInterrupt
         clock.sleep(dt)
 
-    ctl = build_controller(TrialConfig(), "lidar", np.array([[4.0, 0.0]]), 0.1, np.zeros(3))
+    ctl = build_controller(control_config(TrialConfig()), "lidar", np.array([[4.0, 0.0]]), np.zeros(3))
     rt = Runtime(ctl, m, lidar=lidar, period_s=PERIOD, clock=clock, sleep=sleep)
     res = rt.run()
     assert res.reason == "interrupted" and not res.reached and res.cycles == 3

@@ -51,7 +51,7 @@ def test_scan_header_follows_the_datasheet() -> None:
     assert model.angles[beam(384)] == 0.0  # step 384 straight ahead
     assert scan.frame_id == "laser" and scan.stamp == 1.25
     assert scan.scan_time == pytest.approx(0.1) and scan.time_increment == pytest.approx(0.1 / 1024)
-    assert scan.range_min == 0.02 and scan.range_max == 4.0
+    assert scan.range_min == 0.02 and scan.range_max == 5.6  # DMIN / DMAX, as the device reports them
     np.testing.assert_array_equal(model.mount_pose, [0.08, 0.0, 0.0])
 
 
@@ -191,9 +191,8 @@ def test_too_close_reads_minus_inf() -> None:
 )
 def test_bad_parameters_name_the_field(field: str, value: float) -> None:
     overrides: dict[str, Any] = {field: value}
-    bad = dataclasses.replace(LidarParams(), **overrides)
-    with pytest.raises(ConfigError, match=field):
-        LidarModel(bad)
+    with pytest.raises(ConfigError, match=f"LidarParams.{field}"):
+        LidarModel(dataclasses.replace(LidarParams(), **overrides))  # refused when the params are built
 
 
 def test_cast_is_cast_rays_from_the_sensor_pose() -> None:

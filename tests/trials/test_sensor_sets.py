@@ -6,9 +6,9 @@ import json
 
 import pytest
 
+from omniant.core.sensors import SENSOR_SETS
 from omniant.sim.course import load_course
 from omniant.trials.metrics import SAFE_DISTANCE_M, TIMING_KEYS
-from omniant.trials.runner import SENSOR_SETS
 from omniant.trials.trial import run_trial
 
 

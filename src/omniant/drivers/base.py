@@ -23,7 +23,7 @@ import numpy as np
 from omniant.core.errors import ConfigError
 from omniant.core.types import FloatArray, IntArray
 from omniant.drivers.md25 import Md25, Md25ValueError
-from omniant.sim.params import MotorParams
+from omniant.robot.params import MotorParams
 
 __all__ = ["WIRING", "MotorBase", "code_to_omega", "speed_codes", "wrap_delta32"]
 

@@ -472,7 +472,7 @@ def plot_comparison(c: Comparison, path: Path) -> None:
 
 def add_compare_parser(subparsers: Any) -> None:
     """Add the ``compare`` subcommand to an ``argparse`` subparsers object."""
-    from omniant.trials.runner import SENSOR_SETS
+    from omniant.core.sensors import SENSOR_SETS
 
     p = subparsers.add_parser(
         "compare",

@@ -57,6 +57,7 @@ import numpy as np
 
 from omniant.avoidance.controller import Decision
 from omniant.control.pipeline import Controller, ControlOutput
+from omniant.core.devices import CloudSource, Motors, ScanSource
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 from omniant.nodes.goal import (
@@ -96,7 +97,6 @@ from omniant.nodes.transport import InProcessTransport, Transport
 from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
-from omniant.runtime.robot import CloudSource, Motors, ScanSource
 
 __all__ = [
     "GRAPH_TOPICS",

@@ -40,6 +40,7 @@ import numpy as np
 
 from omniant.core.config import apply_overrides, to_dict
 from omniant.core.errors import OmniantError
+from omniant.core.sensors import SensorSet
 from omniant.nodes.transport import Transport, open_transport
 
 __all__ = ["SUMMARY_PREFIX", "LaunchResult", "launch", "node_names", "run_node"]
@@ -56,12 +57,13 @@ class LaunchError(OmniantError):
     """The graph cannot be started or a node spec is wrong; the text names the node and the reason."""
 
 
-def node_names(sensors: str, emulate: bool) -> list[str]:
+def node_names(sensors: SensorSet | str, emulate: bool) -> list[str]:
     """The node processes of a launch, in start order."""
     names = ["emulator"] if emulate else []
-    if sensors in ("lidar", "fusion"):
+    sensor_set = SensorSet.parse(sensors, "--sensors")
+    if sensor_set.uses_lidar:
         names.append("lidar")
-    if sensors in ("radar", "fusion"):
+    if sensor_set.uses_radar:
         names.append("radar")
     return [*names, "base", "odometry", "perception", "planner"]
 
@@ -112,20 +114,20 @@ def _serve(period_s: float, tick: Any) -> int:
 
 
 def _controller(spec: Mapping[str, Any], config: Any) -> Any:
-    from omniant.trials.runner import build_controller
+    from omniant.control.factory import build_controller
+    from omniant.trials.config import control_config
 
     return build_controller(
-        config,
+        control_config(config),
         spec["sensors"],
         np.asarray(spec["waypoints"], dtype=np.float64),
-        float(spec["goal_tolerance_m"]),
         np.asarray(spec["start_pose"], dtype=np.float64),
     )
 
 
 def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) -> tuple[dict[str, Any], int]:
+    from omniant.emulation.robot import EmulatedRobot
     from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, ground_truth_to_msg
-    from omniant.runtime.emulate import EmulatedRobot
     from omniant.sim.course import load_course
 
     course = load_course(spec["course"])
@@ -172,10 +174,10 @@ def _build(
     from omniant.nodes import graph
     from omniant.nodes.goal import GoalLimits
     from omniant.runtime import devices
-    from omniant.trials.runner import control_period
+    from omniant.trials.config import control_config
 
     dev = spec.get("devices", {})
-    period = control_period(config, spec["sensors"])
+    period = control_config(config).control_period_s(spec["sensors"])
     if name == "lidar":
         stream, closers = devices.open_lidar(dev["lidar"])
         lidar = graph.LidarNode(transport, stream)
@@ -191,7 +193,7 @@ def _build(
         return radar, (0.01, radar.spin_once), closers
     if name == "base":
         md25 = dev["md25"]
-        motors, closers = devices.open_motors(md25 if isinstance(md25, int) else tuple(md25), config)
+        motors, closers = devices.open_motors(md25 if isinstance(md25, int) else tuple(md25), config.motor)
         base = graph.BaseNode(transport, motors, config.robot, cmd_timeout_s=1.5 * period)
         return base, (period, base.tick), [*closers, base.stop]
     if name == "odometry":

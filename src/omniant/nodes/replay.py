@@ -118,9 +118,9 @@ def _controller(
     run: Mapping[str, str], overrides: Mapping[str, Mapping[str, Any]] | None, where: str
 ) -> Controller:
     """The controller of the recorded run: its course, sensor set and configuration (+ overrides)."""
+    from omniant.control.factory import build_controller
     from omniant.sim.course import load_course
-    from omniant.trials.config import TrialConfig
-    from omniant.trials.runner import build_controller
+    from omniant.trials.config import TrialConfig, control_config
 
     missing = [k for k in ("course", "sensors", "config") if k not in run]
     if missing:
@@ -137,12 +137,11 @@ def _controller(
         try:
             wps = np.asarray(json.loads(run["waypoints"]), dtype=np.float64).reshape(-1, 2)
             start = np.asarray(json.loads(run.get("start_pose", "[0, 0, 0]")), dtype=np.float64).reshape(3)
-            tolerance = float(run.get("goal_tolerance_m", "0.1"))
         except (json.JSONDecodeError, ValueError) as exc:
             raise ReplayError(f"{where}: the recorded waypoints are unreadable ({exc})") from None
-        return build_controller(config, sensors, wps, tolerance, start)
+        return build_controller(control_config(config), sensors, wps, start)
     course = load_course(run["course"])
-    return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, course.start_pose)
+    return build_controller(control_config(config), sensors, course.waypoints, course.start_pose)
 
 
 def replay(

@@ -13,14 +13,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from omniant.core.errors import ConfigError
+from omniant.core.sensors import SensorSet
 from omniant.drivers.awr1642 import CLI_BAUD, DATA_BAUD, Awr1642Cli, Awr1642Data
 from omniant.drivers.awr1642 import open_serial as open_radar_serial
 from omniant.drivers.base import MotorBase
 from omniant.drivers.md25 import Md25
 from omniant.drivers.urg import Urg
 from omniant.drivers.urg import open_serial as open_urg_serial
+from omniant.robot.params import MotorParams
 from omniant.runtime.robot import RadarSource, UrgStream
-from omniant.trials.config import TrialConfig
 
 __all__ = [
     "I2C_ADDRESSES",
@@ -78,7 +79,7 @@ class Devices:
 
 
 def _open_motors(
-    spec: tuple[str, str] | int, config: TrialConfig, closers: list[Callable[[], None]]
+    spec: tuple[str, str] | int, motor: MotorParams, closers: list[Callable[[], None]]
 ) -> MotorBase:
     if isinstance(spec, int):
         a, b = (Md25.i2c(spec, addr) for addr in I2C_ADDRESSES)
@@ -94,17 +95,17 @@ def _open_motors(
             closers.append(port.close)
             ports.append(port)
         a, b = Md25.serial(ports[0]), Md25.serial(ports[1])
-    return MotorBase(a, b, config.motor)
+    return MotorBase(a, b, motor)
 
 
 def open_motors(
-    md25: tuple[str, str] | int, config: TrialConfig
+    md25: tuple[str, str] | int, motor: MotorParams
 ) -> tuple[MotorBase, list[Callable[[], None]]]:
     """The MD25 base on two UARTs or an I2C bus, and its closers, run last to first (the last
     appended stops the motors before the ports close)."""
     closers: list[Callable[[], None]] = []
     try:
-        motors = _open_motors(md25, config, closers)
+        motors = _open_motors(md25, motor, closers)
     except BaseException:
         _close_all(closers)
         raise
@@ -150,9 +151,9 @@ def open_radar(
 
 def open_devices(
     *,
-    sensors: str,
+    sensors: SensorSet | str,
     md25: tuple[str, str] | int,
-    config: TrialConfig,
+    motor: MotorParams,
     lidar_port: str | None = None,
     radar_cli: str | None = None,
     radar_data: str | None = None,
@@ -162,15 +163,16 @@ def open_devices(
     """Open the motors and the sensors ``sensors`` uses; configure the RADAR, start the LIDAR stream."""
     closers: list[Callable[[], None]] = []
     try:
-        motors, more = open_motors(md25, config)
+        motors, more = open_motors(md25, motor)
         closers += more
         dev = Devices(motors, closers=closers)
-        if sensors in ("lidar", "fusion"):
+        sensor_set = SensorSet.parse(sensors, "--sensors")
+        if sensor_set.uses_lidar:
             if not lidar_port:
                 raise ConfigError("--lidar", f"sensor set {sensors!r} needs the LIDAR port")
             dev.lidar, more = open_lidar(lidar_port)
             closers += more
-        if sensors in ("radar", "fusion"):
+        if sensor_set.uses_radar:
             if not (radar_cli and radar_data and radar_cfg is not None):
                 raise ConfigError(
                     "--radar-cli", f"sensor set {sensors!r} needs --radar-cli, --radar-data, --radar-cfg"

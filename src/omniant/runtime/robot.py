@@ -24,15 +24,16 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 import numpy as np
 
 from omniant.control.pipeline import Controller, ControlOutput
+from omniant.core.devices import CloudSource, Motors, ScanSource
 from omniant.core.errors import OmniantError
-from omniant.core.types import FloatArray, IntArray, LaserScan, RadarPointCloud
+from omniant.core.types import LaserScan, RadarPointCloud
 
 __all__ = [
     "CloudSource",
@@ -46,28 +47,6 @@ __all__ = [
 ]
 
 EndReason = Literal["goal", "timeout", "interrupted", "error"]
-
-
-class ScanSource(Protocol):
-    """Newest LIDAR scan: ``poll()`` returns a scan that arrived since the last call, or None."""
-
-    def poll(self) -> LaserScan | None: ...
-
-
-class CloudSource(Protocol):
-    """Newest RADAR frame: ``poll()`` returns a cloud that arrived since the last call, or None."""
-
-    def poll(self) -> RadarPointCloud | None: ...
-
-
-class Motors(Protocol):
-    """What the loop needs of ``drivers.base.MotorBase``."""
-
-    def read_counts(self) -> IntArray: ...
-
-    def set_wheel_speeds(self, omega: FloatArray | Sequence[float]) -> IntArray: ...
-
-    def stop(self) -> None: ...
 
 
 class UrgLike(Protocol):

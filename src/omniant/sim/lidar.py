@@ -16,7 +16,10 @@ Measurement model (per beam, true range ``r`` from exact ray casting, :mod:`omni
 - Quantisation to ``resolution_m`` (1 mm: SCIP reports whole millimetres), round to nearest.
 - Conventions (REP 117, as in :class:`omniant.core.types.LaserScan`): no surface within the usable
   range, or a noisy value above it, gives ``+inf``; a value below ``range_min_m`` (an object closer
-  than 20 mm, or the sensor inside an obstacle) gives ``-inf``. No beam is ever ``nan``.
+  than 20 mm, or the sensor inside an obstacle) gives ``-inf``. No beam is ever ``nan``. The
+  scan's ``range_min`` / ``range_max`` are ``range_min_m`` / ``range_max_m``, what the device
+  reports for itself (the URG's DMIN/DMAX of 20 / 5600 mm, as the driver's scans carry them), not
+  the usable range.
 - Assumption: the scan is taken at one instant (``stamp``) from one pose. The real head sweeps
   the 240 deg in about 67 ms (``time_increment`` per step); at the robot's speeds (< 0.5 m/s)
   the skew is a few centimetres and is not modelled.
@@ -165,6 +168,6 @@ class LidarModel:
             time_increment=scan_time / p.steps_per_rev,
             scan_time=scan_time,
             range_min=p.range_min_m,
-            range_max=p.usable_range_m,
+            range_max=p.range_max_m,
             ranges=measured,
         )

@@ -1,44 +1,17 @@
-"""Parameters of the simulated hardware: EMG30 motors, the (imperfect) plant, the URG-04LX LIDAR,
-and the stepping loop. Each constant cites its source; assumptions say so.
+"""Parameters of the simulated hardware: the (imperfect) plant, the URG-04LX LIDAR,
+and the stepping loop. Each constant cites its source; assumptions say so. The EMG30 motor and MD25
+constants (``MotorParams``) are robot configuration, shared with the MD25 driver: they live in
+``omniant.robot.params`` and are re-exported here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from omniant.core.config import check_fields, check_order
+from omniant.robot.params import MotorParams
 
-@dataclass(frozen=True, slots=True)
-class MotorParams:
-    """EMG30 state-space model (thesis eq. 8) and the MD25's input non-linearities.
-
-    State ``x = [i, omega]`` (armature current in A, shaft speed in rad/s), input armature voltage
-    (V), output ``omega``. ``A``, ``B`` are the thesis' identified eq. 8 matrices; ``C = [0 1]``,
-    ``D = 0``. The DC gain ``-C A^-1 B`` is eq. 9's 1.9158 rad/s per volt.
-    """
-
-    a11: float = -2088.5
-    a12: float = -149.7059
-    a21: float = 89.7707
-    a22: float = -0.1642
-    b1: float = 294.1176
-    supply_voltage_v: float = field(
-        default=12.0, metadata={"min": 0.1, "doc": "MD25 supply; the drive saturates at +-this (V)"}
-    )
-    speed_command_bits: int = field(
-        default=8,
-        metadata={"min": 1, "max": 16, "doc": "MD25 speed register width; voltage is quantised to it"},
-    )
-    dead_zone_v: float = field(
-        default=0.5,
-        metadata={
-            "min": 0.0,
-            "doc": "static-friction dead zone: |V| below this gives no torque (assumed, EMG30 gearbox)",
-        },
-    )
-    gain_rad_s_per_v: float = field(
-        default=1.9158,
-        metadata={"min": 1e-6, "doc": "eq. 9: wheel speed command (rad/s) -> voltage = omega / gain"},
-    )
+__all__ = ["LidarParams", "LoopParams", "MotorParams", "PlantParams"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,7 +31,10 @@ class PlantParams:
     Presets: ``ideal`` (all zero / one) and ``prototype`` (see ``sim.plant.PLANT_PRESETS``).
     """
 
-    wheel_angle_offsets_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wheel_angle_offsets_deg: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0),
+        metadata={"min": -30.0, "max": 30.0, "doc": "mounting error of each drive direction (deg)"},
+    )
     wheel_radius_scale: tuple[float, float, float] = field(
         default=(1.0, 1.0, 1.0), metadata={"min": 0.5, "max": 1.5}
     )
@@ -77,6 +53,9 @@ class PlantParams:
         default=False,
         metadata={"doc": "draw each wheel's starting phase inside its count (counters reset anywhere)"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,15 +86,26 @@ class LidarParams:
     mount_y_m: float = 0.0
     mount_yaw_rad: float = 0.0
 
+    def __post_init__(self) -> None:
+        check_fields(self)
+        check_order(self, "first_step", "last_step")
+        check_order(self, "last_step", "steps_per_rev", strict=True)
+        check_order(self, "front_step", "steps_per_rev", strict=True)
+        check_order(self, "range_min_m", "usable_range_m", strict=True)
+        check_order(self, "usable_range_m", "range_max_m")
+
 
 @dataclass(frozen=True, slots=True)
 class LoopParams:
     """The trial loop: control runs at the sensor rate, physics at a finer fixed step."""
 
     physics_dt_s: float = field(default=0.002, metadata={"min": 1e-5, "max": 0.1})
-    timeout_s: float = field(default=120.0, metadata={"min": 0.1})
+    timeout_s: float = field(
+        default=120.0, metadata={"min": 0.1, "max": 3600.0, "doc": "end the trial after this long (s)"}
+    )
     stuck_timeout_s: float = field(
-        default=10.0, metadata={"min": 0.1, "doc": "end the trial after this long with no feasible motion"}
+        default=10.0,
+        metadata={"min": 0.1, "max": 3600.0, "doc": "end the trial after this long with no feasible motion"},
     )
     heading_gain_per_s: float = field(
         default=1.0,
@@ -125,3 +115,6 @@ class LoopParams:
         },
     )
     max_turn_rate_rad_s: float = field(default=0.5, metadata={"min": 0.0, "doc": "heading-hold limit"})
+
+    def __post_init__(self) -> None:
+        check_fields(self)

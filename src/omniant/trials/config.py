@@ -1,32 +1,43 @@
 """The resolved configuration of one trial: every parameter object, in one frozen tree.
 
+The course's ``goal_tolerance_m`` is the default of ``avoidance.waypoint_tolerance_m`` (the one
+setting the controller reaches waypoints by), so ``--set avoidance.waypoint_tolerance_m=...``
+overrides it. :func:`control_config` gives the controller's part of a resolved configuration.
+
 Resolution order, each step validated (unknown names get a suggestion, bad values name where they
 came from): package defaults -> the course file's ``robot:``, ``plant:`` and ``sensors:`` sections
 -> the plant preset (``ideal`` / ``prototype``) under the course's plant overrides -> a parameter
 file (``--config``) -> command-line ``--set section.field=value`` overrides. The resolved tree is
-saved in every ``result.json``.
+saved in every ``result.json``. Parameter files are plain YAML (``core.files``: at most 1 MiB, no
+anchors or aliases); every section is checked when built (``core.config.check_fields``), and the
+tree as a whole checks the relations between sections (``TrialConfig.__post_init__``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from omniant.avoidance.params import AvoidanceParams
-from omniant.core.config import apply_overrides, suggest
+from omniant.control.factory import ControlConfig
+from omniant.control.pipeline import ControlParams
+from omniant.core.config import apply_overrides, check_fields, field_error, suggest
 from omniant.core.errors import ConfigError
+from omniant.core.files import load_yaml, read_text_capped
+from omniant.core.sensors import SensorFov
 from omniant.perception.fusion import FusionParams
 from omniant.perception.params import ClusteringParams, DetectionParams
 from omniant.perception.radar import RadarClusteringParams, RadarDetectionParams
-from omniant.robot.params import RobotParams
+from omniant.robot.params import SINGULAR_DRIVES, RobotParams, drive_determinant
+from omniant.robot.sensors import SensorLayout
 from omniant.sim.course import Course
+from omniant.sim.lidar import LidarModel
 from omniant.sim.params import LidarParams, LoopParams, MotorParams, PlantParams
 from omniant.sim.plant import plant_params
-from omniant.sim.radar import RadarParams
+from omniant.sim.radar import RadarModel, RadarParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +57,26 @@ class TrialConfig:
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     loop: LoopParams = field(default_factory=LoopParams)
 
+    def __post_init__(self) -> None:
+        check_fields(self)
+        period = 1.0 / self.lidar.rate_hz
+        if self.loop.physics_dt_s > period:
+            raise field_error(
+                self,
+                "loop.physics_dt_s",
+                f"{self.loop.physics_dt_s!r} s is longer than the control period 1 / lidar.rate_hz = "
+                f"{period:g} s",
+            )
+        nominal, offsets = self.robot.wheel_drive_angles_deg, self.plant.wheel_angle_offsets_deg
+        true_angles = [a + o for a, o in zip(nominal, offsets, strict=True)]
+        if abs(drive_determinant(true_angles)) < SINGULAR_DRIVES:
+            raise field_error(
+                self,
+                "plant.wheel_angle_offsets_deg",
+                f"{self.plant.wheel_angle_offsets_deg!r} added to robot.wheel_drive_angles_deg give the "
+                "simulated robot a singular wheel matrix (two wheels drive along one line)",
+            )
+
 
 def parse_set_options(items: Iterable[str]) -> dict[str, dict[str, Any]]:
     """Turn ``["avoidance.safety_factor=1.3", ...]`` into nested override mappings.
@@ -59,10 +90,7 @@ def parse_set_options(items: Iterable[str]) -> dict[str, dict[str, Any]]:
             raise ConfigError(where, "expected SECTION.FIELD=VALUE, e.g. avoidance.safety_factor=1.3")
         key, raw = item.split("=", 1)
         section, name = key.split(".", 1)
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError as e:
-            raise ConfigError(where, f"cannot parse value {raw!r}: {e}") from None
+        value = load_yaml(raw, where)
         out.setdefault(section.strip(), {})[name.strip()] = value
     return out
 
@@ -77,16 +105,7 @@ def load_config_file(path: str | Path) -> dict[str, dict[str, Any]]:
         loop: {timeout_s: 90}
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as e:
-        raise ConfigError(str(p), f"cannot read the parameter file: {e.strerror or e}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        line = f" (line {mark.line + 1})" if mark is not None else ""
-        raise ConfigError(str(p), f"not valid YAML{line}: {getattr(e, 'problem', e)}") from None
+    data = load_yaml(read_text_capped(p, "parameter file"), str(p))
     if data is None:
         return {}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
@@ -124,8 +143,14 @@ def resolve_config(
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> TrialConfig:
     """Resolve the configuration of a trial on ``course`` with the given plant preset."""
+    try:
+        avoidance = AvoidanceParams(waypoint_tolerance_m=course.goal_tolerance_m)
+    except ConfigError as e:  # named as the course file's key, not as the field it becomes
+        where = f"{course.source}: goal_tolerance_m"
+        raise ConfigError(where, f"{e.message} (it sets avoidance.waypoint_tolerance_m)") from None
     base = TrialConfig(
         robot=course.robot,
+        avoidance=avoidance,
         lidar=course.lidar,
         radar=apply_overrides(RadarParams(), course.radar_overrides, f"{course.source}: sensors.radar"),
         plant=plant_params(plant_preset, course.plant_overrides, f"{course.source}: plant"),
@@ -134,3 +159,38 @@ def resolve_config(
         return base
     _check_sections(overrides, "--set")
     return apply_overrides(base, overrides, "--set:")
+
+
+def sensor_layout(config: TrialConfig) -> SensorLayout:
+    """The robot's sensor layout from the sensor sections of ``config``: mounts, fields of view
+    (the LIDAR's span of steps ``first_step..last_step`` to ``usable_range_m``; the RADAR's ±
+    ``half_fov_deg`` to the range its chirp profile allows) and periods (the LIDAR's ``rate_hz``,
+    the RADAR's frame period)."""
+    lidar, radar = LidarModel(config.lidar), RadarModel(config.radar)
+    lp = config.lidar
+    lm, rm = lidar.mount_pose, radar.mount_pose
+    half = (lp.last_step - lp.first_step) * math.pi / lp.steps_per_rev
+    return SensorLayout(
+        lidar=SensorFov(float(lm[0]), float(lm[1]), float(lm[2]), half, lp.usable_range_m),
+        radar=SensorFov(float(rm[0]), float(rm[1]), float(rm[2]), radar.half_fov_rad, radar.max_range_m),
+        lidar_period_s=1.0 / lp.rate_hz,
+        radar_period_s=radar.frame_period_s,
+    )
+
+
+def control_config(config: TrialConfig) -> ControlConfig:
+    """The controller's configuration in a trial's: its parameter sections and the sensor layout."""
+    return ControlConfig(
+        ControlParams(
+            robot=config.robot,
+            detection=config.detection,
+            clustering=config.clustering,
+            radar_detection=config.radar_detection,
+            radar_clustering=config.radar_clustering,
+            fusion=config.fusion,
+            avoidance=config.avoidance,
+            heading_gain_per_s=config.loop.heading_gain_per_s,
+            max_turn_rate_rad_s=config.loop.max_turn_rate_rad_s,
+        ),
+        sensor_layout(config),
+    )

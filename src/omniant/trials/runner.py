@@ -17,7 +17,6 @@ the body radius is a collision and ends the trial.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,26 +24,21 @@ from typing import Any, Literal
 
 import numpy as np
 
-from omniant.avoidance.mdvo import SensorFov
-from omniant.control.pipeline import SENSOR_SETS, Controller, ControlOutput, ControlParams
-from omniant.core.errors import ConfigError
+from omniant.control.factory import build_controller
+from omniant.control.pipeline import Controller, ControlOutput
+from omniant.core.sensors import SensorSet
 from omniant.core.types import FloatArray, LaserScan, RadarPointCloud
 from omniant.sim.course import Course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
 from omniant.sim.radar import RadarModel
-from omniant.trials.config import TrialConfig
+from omniant.trials.config import TrialConfig, control_config
 
 __all__ = [
-    "SENSOR_SETS",
     "CycleRecord",
     "Drive",
     "Observer",
     "TrialTrace",
-    "build_controller",
-    "control_params",
-    "control_period",
-    "sensor_fovs",
     "simulate",
 ]
 
@@ -88,27 +82,6 @@ def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, 
     return np.random.default_rng(plant_ss), np.random.default_rng(lidar_ss), np.random.default_rng(radar_ss)
 
 
-def sensor_fovs(sensors: str, lidar: LidarModel, radar: RadarModel, config: TrialConfig) -> list[SensorFov]:
-    """The fields of view of the active sensors, in the robot frame, for the avoidance."""
-    fovs = []
-    if sensors in ("lidar", "fusion"):
-        m = lidar.mount_pose
-        half = 0.5 * (config.lidar.last_step - config.lidar.first_step) * 2.0 * math.pi
-        fovs.append(
-            SensorFov(
-                float(m[0]),
-                float(m[1]),
-                float(m[2]),
-                half / config.lidar.steps_per_rev,
-                config.lidar.usable_range_m,
-            )
-        )
-    if sensors in ("radar", "fusion"):
-        m = radar.mount_pose
-        fovs.append(SensorFov(float(m[0]), float(m[1]), float(m[2]), radar.half_fov_rad, radar.max_range_m))
-    return fovs
-
-
 @dataclass(frozen=True, slots=True)
 class CycleRecord:
     """What one control cycle saw and decided, for observers (recording, live views).
@@ -134,60 +107,13 @@ controller's ``step(counts, scan, cloud) -> ControlOutput`` (the plant applies t
 ``wheel_speeds``), ``done``, ``follower`` and ``avoidance``."""
 
 
-def control_params(config: TrialConfig) -> ControlParams:
-    """The controller's sections of a trial configuration."""
-    return ControlParams(
-        robot=config.robot,
-        detection=config.detection,
-        clustering=config.clustering,
-        radar_detection=config.radar_detection,
-        radar_clustering=config.radar_clustering,
-        fusion=config.fusion,
-        avoidance=config.avoidance,
-        heading_gain_per_s=config.loop.heading_gain_per_s,
-        max_turn_rate_rad_s=config.loop.max_turn_rate_rad_s,
-    )
-
-
-def control_period(config: TrialConfig, sensors: str) -> float:
-    """The control period: control runs at the rate of the sensor it waits for, the LIDAR when it
-    is used, else the RADAR."""
-    if sensors in ("lidar", "fusion"):
-        return 1.0 / config.lidar.rate_hz
-    return RadarModel(config.radar).frame_period_s
-
-
-def build_controller(
-    config: TrialConfig,
-    sensors: str,
-    waypoints: FloatArray,
-    goal_tolerance_m: float,
-    start_pose: FloatArray,
-) -> Controller:
-    """The controller for ``config`` and a sensor set: the same one for the simulator, the robot
-    runtime and replay (sensor mounts and fields of view from the sensor models, period from
-    ``control_period``)."""
-    lidar, radar = LidarModel(config.lidar), RadarModel(config.radar)
-    return Controller(
-        control_params(config),
-        sensors,
-        np.asarray(waypoints, dtype=np.float64).reshape(-1, 2),
-        goal_tolerance_m,
-        np.asarray(start_pose, dtype=np.float64),
-        lidar_mount=lidar.mount_pose,
-        radar_mount=radar.mount_pose,
-        fovs=sensor_fovs(sensors, lidar, radar, config),
-        period_s=control_period(config, sensors),
-    )
-
-
 def simulate(
     course: Course,
     config: TrialConfig,
     *,
     moving: bool,
     seed: int,
-    sensors: str = "lidar",
+    sensors: SensorSet | str = "lidar",
     observer: Observer | None = None,
     drive: Drive | None = None,
 ) -> TrialTrace:
@@ -198,21 +124,20 @@ def simulate(
     ``drive(build, period_s)`` with the factory of this trial's controller and returns what steps
     the plant instead of the controller (``omniant.nodes.graph.graph_drive``: the node graph over
     the in-process transport, the plant moving by the wheel speeds its base node applied)."""
-    if sensors not in SENSOR_SETS:
-        raise ConfigError("--sensors", f"unknown sensor set {sensors!r}; known: {', '.join(SENSOR_SETS)}")
+    sensor_set = SensorSet.parse(sensors, "--sensors")
     plant_rng, lidar_rng, radar_rng = _seed_streams(seed)
     world = course.world(moving)
     lidar = LidarModel(config.lidar)
     radar = RadarModel(config.radar)
-    use_lidar = sensors in ("lidar", "fusion")
-    use_radar = sensors in ("radar", "fusion")
-    period = control_period(config, sensors)
+    use_lidar, use_radar = sensor_set.uses_lidar, sensor_set.uses_radar
+    ctl_config = control_config(config)
+    period = ctl_config.control_period_s(sensor_set)
     loop = config.loop
     robot = config.robot
     start = np.asarray(course.start_pose, dtype=np.float64)
     plant = Plant(robot, config.plant, config.motor, start, plant_rng, loop.physics_dt_s)
     def build() -> Controller:
-        return build_controller(config, sensors, course.waypoints, course.goal_tolerance_m, start)
+        return build_controller(ctl_config, sensor_set, course.waypoints, start)
 
     controller: Any = build() if drive is None else drive(build, period)
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from omniant.core.errors import ConfigError
+from omniant.core.sensors import SENSOR_SETS, SensorSet
 from omniant.core.types import FloatArray
 
 __all__ = ["add_robot_parser", "run_robot"]
@@ -52,7 +53,7 @@ def add_device_args(p: Any) -> None:
     p.add_argument(
         "--goal-tolerance", type=float, default=0.1, help="metres (default 0.1; course's if emulated)"
     )
-    p.add_argument("--sensors", choices=("lidar", "radar", "fusion"), default="lidar", help="default: lidar")
+    p.add_argument("--sensors", choices=SENSOR_SETS, default="lidar", help="default: lidar")
     p.add_argument("--emulate", action="store_true", help="emulated robot: world, plant and device emulators")
     p.add_argument("--course", default="course1", help="course for --emulate (default: course1)")
     p.add_argument("--moving", action="store_true", help="--emulate: add the course's moving obstacles")
@@ -72,11 +73,12 @@ def real_devices(args: argparse.Namespace) -> dict[str, Any]:
 
     md25 = parse_md25(args.md25)
     dev: dict[str, Any] = {"md25": md25 if isinstance(md25, int) else list(md25)}
-    if args.sensors in ("lidar", "fusion"):
+    sensor_set = SensorSet.parse(args.sensors, "--sensors")
+    if sensor_set.uses_lidar:
         if not args.lidar:
             raise ConfigError("--lidar", f"sensor set {args.sensors!r} needs the LIDAR port")
         dev["lidar"] = args.lidar
-    if args.sensors in ("radar", "fusion"):
+    if sensor_set.uses_radar:
         if not (args.radar_cli and args.radar_data and args.radar_cfg):
             raise ConfigError(
                 "--radar-cli", f"sensor set {args.sensors!r} needs --radar-cli, --radar-data, --radar-cfg"
@@ -108,7 +110,7 @@ def add_robot_parser(subparsers: Any) -> None:
         default=None,
         help="publish /odom /cmd_vel /clusters /scan /radar/points each cycle and take goals on /goal_pose",
     )
-    from omniant.nodes.cli import add_transport_args
+    from omniant.commands.nodes import add_transport_args
 
     add_transport_args(p, with_transport=False)
 
@@ -117,7 +119,7 @@ class _Live:
     """The ``--publish`` session: a transport, its ``on_cycle`` publisher and the goal inbox."""
 
     def __init__(self, args: argparse.Namespace) -> None:
-        from omniant.nodes.cli import open_cli_transport
+        from omniant.commands.nodes import open_cli_transport
         from omniant.nodes.goal import GoalInbox, GoalLimits
         from omniant.nodes.live import runtime_publisher
 
@@ -145,7 +147,7 @@ class _Hooks:
         self.recorder: Any = None
         self.path = args.record
         if args.record:
-            from omniant.nodes.cli import route_metadata
+            from omniant.commands.nodes import route_metadata
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
             from omniant.trials.config import TrialConfig, resolve_config
 
@@ -226,7 +228,7 @@ def _waypoints(args: argparse.Namespace) -> FloatArray | None:
 
 
 def _run_emulated(args: argparse.Namespace) -> int:
-    from omniant.runtime.emulate import run_emulated
+    from omniant.emulation.robot import run_emulated
     from omniant.sim.course import load_course
     from omniant.trials.config import resolve_config
 
@@ -264,11 +266,12 @@ def _run_emulated(args: argparse.Namespace) -> int:
 
 
 def _run_real(args: argparse.Namespace) -> int:
+    from omniant.avoidance.params import AvoidanceParams
+    from omniant.control.factory import build_controller
     from omniant.drivers.awr1642 import read_cfg
     from omniant.runtime.devices import open_devices, parse_md25
     from omniant.runtime.robot import Runtime
-    from omniant.trials.config import TrialConfig
-    from omniant.trials.runner import build_controller, control_period
+    from omniant.trials.config import TrialConfig, control_config
 
     if not args.md25:
         raise ConfigError("--md25", "the robot needs the MD25 ports (PORT_A,PORT_B or i2c:BUS)")
@@ -276,7 +279,7 @@ def _run_real(args: argparse.Namespace) -> int:
     if wps is None:
         raise ConfigError("--waypoints", "give at least one waypoint X,Y (metres, from the start pose)")
     cfg_lines = None
-    if args.sensors in ("radar", "fusion"):
+    if SensorSet.parse(args.sensors, "--sensors").uses_radar:
         if not args.radar_cfg:
             raise ConfigError("--radar-cfg", f"sensor set {args.sensors!r} needs a mmWave demo .cfg file")
         try:
@@ -285,12 +288,13 @@ def _run_real(args: argparse.Namespace) -> int:
             raise ConfigError(
                 args.radar_cfg, f"cannot read the RADAR configuration: {e.strerror or e}"
             ) from None
-    config = TrialConfig()
-    period = control_period(config, args.sensors)
+    config = TrialConfig(avoidance=AvoidanceParams(waypoint_tolerance_m=args.goal_tolerance))
+    ctl_config = control_config(config)
+    period = ctl_config.control_period_s(args.sensors)
     dev = open_devices(
         sensors=args.sensors,
         md25=parse_md25(args.md25),
-        config=config,
+        motor=config.motor,
         lidar_port=args.lidar,
         radar_cli=args.radar_cli,
         radar_data=args.radar_data,
@@ -300,7 +304,7 @@ def _run_real(args: argparse.Namespace) -> int:
     live: _Hooks | None = None
     try:
         live = _Hooks(args, "robot")
-        controller = build_controller(config, args.sensors, wps, args.goal_tolerance, np.zeros(3))
+        controller = build_controller(ctl_config, args.sensors, wps, np.zeros(3))
         timeout = config.loop.timeout_s if args.timeout is None else args.timeout
         runtime = Runtime(
             controller,

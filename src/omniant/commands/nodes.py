@@ -142,7 +142,7 @@ def add_launch_parser(subparsers: Any) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    from omniant.runtime.cli import add_device_args
+    from omniant.commands.robot import add_device_args
 
     add_device_args(p)
     add_transport_args(p)
@@ -153,6 +153,7 @@ def run_launch(args: argparse.Namespace) -> int:
     """Run ``omniant launch``; returns the exit code (0: goal reached, no collision)."""
     import numpy as np
 
+    from omniant.avoidance.params import AvoidanceParams
     from omniant.nodes.launch import launch, make_spec
     from omniant.trials.config import TrialConfig, resolve_config
 
@@ -165,11 +166,12 @@ def run_launch(args: argparse.Namespace) -> int:
         tolerance, start, course_name = course.goal_tolerance_m, course.start_pose, args.course
         devices: dict[str, Any] = {"radar_cfg": args.radar_cfg} if args.radar_cfg else {}
     else:
-        from omniant.runtime.cli import real_devices
+        from omniant.commands.robot import real_devices
 
         if not args.waypoints:
             raise ConfigError("--waypoints", "give at least one waypoint X,Y (metres, from the start pose)")
-        config, devices = TrialConfig(), real_devices(args)
+        config = TrialConfig(avoidance=AvoidanceParams(waypoint_tolerance_m=args.goal_tolerance))
+        devices = real_devices(args)
         waypoints = np.asarray(args.waypoints, dtype=np.float64)
         tolerance, start, course_name = args.goal_tolerance, np.zeros(3), None
     timeout = config.loop.timeout_s if args.timeout is None else args.timeout

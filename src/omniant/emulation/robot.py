@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from omniant.control.factory import build_controller
 from omniant.control.pipeline import ControlOutput
 from omniant.core.types import FloatArray, RadarPointCloud
 from omniant.drivers.awr1642 import read_cfg
@@ -36,8 +37,7 @@ from omniant.sim.course import Course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
 from omniant.sim.radar import RadarModel
-from omniant.trials.config import TrialConfig
-from omniant.trials.runner import build_controller, control_period
+from omniant.trials.config import TrialConfig, control_config
 
 __all__ = ["EmulatedResult", "EmulatedRobot", "run_emulated"]
 
@@ -183,13 +183,14 @@ def run_emulated(
     goal received on ``/goal_pose`` replaces the course's).
     """
     wps = course.waypoints if waypoints is None else np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
-    period = control_period(config, sensors)
+    ctl_config = control_config(config)
+    period = ctl_config.control_period_s(sensors)
     timeout = config.loop.timeout_s if timeout_s is None else timeout_s
     with EmulatedRobot(course, config, moving=moving, seed=seed) as emu:
         dev = open_devices(
             sensors=sensors,
             md25=(emu.base.board_a.port, emu.base.board_b.port),
-            config=config,
+            motor=config.motor,
             lidar_port=emu.urg.port_name,
             radar_cli=emu.radar.cli_path,
             radar_data=emu.radar.data_path,
@@ -205,7 +206,7 @@ def run_emulated(
                 on_truth(pose, twist)
 
         try:
-            controller = build_controller(config, sensors, wps, course.goal_tolerance_m, course.start_pose)
+            controller = build_controller(ctl_config, sensors, wps, course.start_pose)
             runtime = Runtime(
                 controller,
                 dev.motors,

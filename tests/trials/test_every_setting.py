@@ -1,0 +1,284 @@
+"""Every setting is honoured: for each field of every section of a trial's configuration, changing it
+changes what the trial does or what it outputs.
+
+A probe runs a short seeded trial and fingerprints everything it produced: the true and estimated
+paths, the commands and modes, the physics-rate distances, the end, and every scan, RADAR frame and
+cluster set the controller saw. The default probe is course 1 with its movers, fusion, the prototype
+plant, 6 s. A field whose effect cannot show there is probed where it must (each says why):
+
+- ``radar_clustering.*`` and ``radar_detection.range_gate_m`` (which gates static RADAR points, and
+  fusion only takes the moving ones): the RADAR's own clusters exist only with ``--sensors radar``;
+- ``fusion.*``: moving RADAR detections to fuse come later on course 1: a 12 s probe;
+  ``fusion.unmatched_range_m`` decides only for an unmatched moving detection that recedes (one that
+  approaches is added whatever its range), which no shipped course produces: probed on ``fuse``
+  itself with one receding detection 0.5 m away;
+- ``avoidance.path_weight`` breaks near-ties between detours: the whole static course 1;
+- the RADAR's multipath ghosts (``ghost_reflectivity``, ``ghost_min_segment_m``): ghosts come off
+  flat faces at least ``ghost_min_segment_m`` long, and course 1's boxes are shorter than 1 m, so a
+  wall in front of the robot;
+- the goal approach (``waypoint_tolerance_m``, ``slowdown_distance_m``, ``min_speed_mps``): a 1 m
+  run to a goal in a free arena, to its end;
+- ``loop.stuck_timeout_s``: a robot boxed in from its start, which never has a feasible motion;
+- the reverse manoeuvre (``reverse_speed_mps``, ``reverse_min_steps``): a dead end the robot drives
+  into and must back out of;
+- ``plant.encoder_phase_counts``: the starting phase, used when ``random_encoder_phase`` is off (the
+  prototype preset draws the phase instead), so it is probed with the phase fixed.
+
+A new field is probed by the default probe unless it is listed, so it is checked the day it is added.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from omniant.sim.course import Course, load_course
+from omniant.trials.config import TrialConfig, resolve_config
+from omniant.trials.runner import CycleRecord, simulate
+
+FREE = """\
+format: 1
+name: free
+arena: {x_min: -1.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[1.0, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: circle, center: [0.6, 1.4], radius: 0.2}
+"""
+
+BOXED = """\
+format: 1
+name: boxed
+arena: {x_min: -2.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[2.0, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: rectangle, center: [0.45, 0.0], size: [0.1, 1.0]}
+  - {type: rectangle, center: [-0.45, 0.0], size: [0.1, 1.0]}
+  - {type: rectangle, center: [0.0, 0.45], size: [1.0, 0.1]}
+  - {type: rectangle, center: [0.0, -0.45], size: [1.0, 0.1]}
+"""
+
+WALL = """\
+format: 1
+name: wall
+arena: {x_min: -1.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[2.5, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: rectangle, center: [1.6, 0.4], size: [0.1, 2.4]}
+  - {type: circle, center: [0.9, -0.7], radius: 0.15}
+"""
+
+DEAD_END = """\
+format: 1
+name: dead_end
+arena: {x_min: -2.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[2.5, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: rectangle, center: [1.5, 0.0], size: [0.1, 1.4]}
+  - {type: rectangle, center: [0.9, 0.65], size: [1.3, 0.1]}
+  - {type: rectangle, center: [0.9, -0.65], size: [1.3, 0.1]}
+"""
+
+
+def _course(tmp: Path, text: str) -> Course:
+    name = text.split("name: ", 1)[1].split("\n", 1)[0]
+    path = tmp / f"{name}.yaml"
+    if not path.exists():
+        path.write_text(text)
+    return load_course(path)
+
+
+# (section, field) -> (probe, why), for the fields the default probe cannot show
+SPECIAL: dict[tuple[str, str], str] = {
+    **{("radar_clustering", f.name): "radar" for f in dataclasses.fields(TrialConfig().radar_clustering)},
+    ("avoidance", "waypoint_tolerance_m"): "goal",
+    ("avoidance", "slowdown_distance_m"): "goal",
+    ("avoidance", "min_speed_mps"): "goal",
+    ("loop", "stuck_timeout_s"): "boxed",
+    ("avoidance", "reverse_speed_mps"): "dead_end",
+    ("avoidance", "reverse_min_steps"): "dead_end",
+    ("plant", "encoder_phase_counts"): "fixed_phase",
+    ("radar_detection", "range_gate_m"): "radar",
+    **{("fusion", f.name): "movers" for f in dataclasses.fields(TrialConfig().fusion)},
+    ("avoidance", "path_weight"): "full_static",
+    ("fusion", "unmatched_range_m"): "fuse_receding",
+    ("radar", "ghost_reflectivity"): "wall",
+    ("radar", "ghost_min_segment_m"): "wall",
+}
+
+PROBES: dict[str, dict[str, Any]] = {
+    "default": {"course": "course1", "moving": True, "sensors": "fusion", "timeout": 6.0},
+    "fixed_phase": {
+        "course": "course1", "moving": True, "sensors": "fusion", "timeout": 6.0,
+        "set": {"plant": {"random_encoder_phase": False}},
+    },
+    "radar": {"course": "course1", "moving": True, "sensors": "radar", "timeout": 6.0},
+    "movers": {"course": "course1", "moving": True, "sensors": "fusion", "timeout": 12.0},
+    "full_static": {"course": "course1", "moving": False, "sensors": "fusion", "timeout": 60.0},
+    "fuse_receding": {},
+    "wall": {"course": WALL, "moving": False, "sensors": "fusion", "timeout": 6.0},
+    "goal": {"course": FREE, "moving": False, "sensors": "lidar", "timeout": 30.0},
+    "boxed": {"course": BOXED, "moving": False, "sensors": "lidar", "timeout": 15.0},
+    "dead_end": {"course": DEAD_END, "moving": False, "sensors": "lidar", "timeout": 25.0},
+}
+
+# values a perturbation would pick that break a relation with another field, or need a larger step
+PERTURB: dict[tuple[str, str], Any] = {
+    ("lidar", "first_step"): 128,
+    ("lidar", "last_step"): 640,
+    ("lidar", "front_step"): 380,
+    ("lidar", "steps_per_rev"): 1030,
+    ("lidar", "range_min_m"): 0.5,
+    ("lidar", "range_max_m"): 5.0,
+    ("lidar", "usable_range_m"): 1.5,
+    ("lidar", "resolution_m"): 0.01,
+    ("lidar", "mount_y_m"): 0.03,
+    ("lidar", "mount_yaw_rad"): 0.05,
+    ("radar", "max_points"): 8,
+    ("radar", "num_adc_samples"): 48,
+    ("radar", "adc_start_time_us"): 4.0,
+    ("radar", "usable_range_m"): 1.0,
+    ("radar", "z_noise_m"): 0.05,
+    ("radar", "mount_y_m"): 0.03,
+    ("radar", "mount_yaw_rad"): 0.05,
+    ("radar", "angle_fft_size"): 16,
+    ("radar", "num_tx"): 1,
+    ("radar", "num_rx"): 2,
+    ("plant", "wheel_angle_offsets_deg"): (1.0, 0.0, 0.0),
+    ("plant", "wheel_radius_scale"): (1.02, 1.0, 1.0),
+    ("plant", "encoder_miss_prob"): 0.05,
+    ("plant", "slip_std"): 0.05,
+    ("robot", "wheel_drive_angles_deg"): (0.0, 238.0, 120.0),
+    ("avoidance", "time_horizon_s"): 2.0,
+    ("avoidance", "path_weight"): 0.0,
+    ("fusion", "unmatched_range_m"): 0.3,
+    ("avoidance", "slowdown_distance_m"): 0.8,
+    ("avoidance", "min_speed_mps"): 0.12,
+    ("avoidance", "waypoint_tolerance_m"): 0.4,
+    ("avoidance", "reverse_speed_mps"): 0.05,
+    ("avoidance", "reverse_min_steps"): 15,
+    ("loop", "stuck_timeout_s"): 3.0,
+    ("loop", "timeout_s"): 5.0,
+    ("loop", "max_turn_rate_rad_s"): 0.002,
+    ("radar", "ghost_min_segment_m"): 3.0,
+    ("radar", "ghost_reflectivity"): 0.5,
+    ("motor", "dead_zone_v"): 1.5,
+    ("motor", "speed_command_bits"): 6,
+}
+
+
+def _perturbed(section: str, name: str, value: Any, meta: Any) -> Any:
+    if (section, name) in PERTURB:
+        return PERTURB[(section, name)]
+    if isinstance(value, bool):
+        return not value
+    lo, hi = meta.get("min"), meta.get("max")
+    if isinstance(value, int):
+        new = value + max(1, abs(value) // 4)
+        return new if hi is None or new <= hi else value - max(1, abs(value) // 4)
+    if isinstance(value, float):
+        new = value * 1.5 if value != 0.0 else 0.05
+        if hi is not None and new > hi:
+            new = value * 0.6 if value != 0.0 else (lo if lo is not None else -0.05)
+        if lo is not None and new < lo:
+            new = lo
+        return new
+    raise AssertionError(f"{section}.{name}: no perturbation for {value!r}; add one to PERTURB")
+
+
+def _fuse_receding(overrides: dict[str, dict[str, Any]]) -> str:
+    from omniant.core.config import apply_overrides
+    from omniant.core.types import Clusters
+    from omniant.perception.fusion import FusionParams, fuse
+    from omniant.perception.radar import RadarDetections
+
+    params = apply_overrides(FusionParams(), overrides.get("fusion", {}), "fusion")
+    p, vr = np.array([[0.5, 0.0]]), np.array([0.3])  # 0.5 m ahead, receding at 0.3 m/s
+    det = RadarDetections(p, vr, vr.copy(), np.array([[1.0, 0.0]]), np.array([True]), np.zeros(1))
+    out = fuse(Clusters(), det, params).clusters
+    return hashlib.sha256(repr((out.centroid.tolist(), out.radius.tolist())).encode()).hexdigest()
+
+
+def _fingerprint(tmp: Path, probe: str, overrides: dict[str, dict[str, Any]]) -> str:
+    if probe == "fuse_receding":
+        return _fuse_receding(overrides)
+    spec = PROBES[probe]
+    course = load_course(spec["course"]) if spec["course"] == "course1" else _course(tmp, spec["course"])
+    layers: dict[str, dict[str, Any]] = {"loop": {"timeout_s": spec["timeout"]}}
+    for section, fields in spec.get("set", {}).items():
+        layers.setdefault(section, {}).update(fields)
+    for section, fields in overrides.items():
+        layers.setdefault(section, {}).update(fields)
+    config = resolve_config(course, "prototype", layers)
+    h = hashlib.sha256()
+
+    def observe(rec: CycleRecord) -> None:
+        if rec.scan is not None:
+            h.update(repr((rec.scan.range_min, rec.scan.range_max)).encode())
+        for arr in (
+            None if rec.scan is None else rec.scan.ranges,
+            None if rec.cloud is None else rec.cloud.points,
+            None if rec.cloud is None else rec.cloud.doppler,
+            None if rec.cloud is None else rec.cloud.snr,
+            rec.output.clusters.centroid,
+            rec.output.clusters.radius,
+            rec.output.clusters.velocity,
+        ):
+            if arr is not None:
+                h.update(np.ascontiguousarray(arr).tobytes())
+
+    trace = simulate(
+        course, config, moving=spec["moving"], seed=0, sensors=spec["sensors"], observer=observe
+    )
+    for arr in (trace.pose_true, trace.pose_est, trace.cmd_velocity, trace.phys_distance, trace.n_clusters):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(repr((trace.mode, trace.end_reason, trace.end_time_s, trace.reverse_manoeuvres)).encode())
+    return h.hexdigest()
+
+
+def _all_fields() -> list[tuple[str, str]]:
+    config = TrialConfig()
+    return [
+        (s.name, f.name)
+        for s in dataclasses.fields(config)
+        for f in dataclasses.fields(getattr(config, s.name))
+    ]
+
+
+_BASELINES: dict[str, str] = {}
+
+
+@pytest.mark.parametrize(("section", "name"), _all_fields(), ids=lambda v: str(v))
+def test_changing_the_setting_changes_the_trial(tmp_path_factory: Any, section: str, name: str) -> None:
+    tmp = tmp_path_factory.getbasetemp()
+    probe = SPECIAL.get((section, name), "default")
+    if section == "loop" and name == "timeout_s":  # the probe's own length: 5 s instead of 6 s
+        probe = "default"
+    if probe not in _BASELINES:
+        _BASELINES[probe] = _fingerprint(tmp, probe, {})
+    sec = getattr(TrialConfig(), section)
+    meta = {f.name: f.metadata for f in dataclasses.fields(sec)}[name]
+    default = getattr(resolve_config(load_course("course1"), "prototype"), section)
+    value = _perturbed(section, name, getattr(default, name), meta)
+    assert value != getattr(default, name)
+    changed = _fingerprint(tmp, probe, {section: {name: value}})
+    assert changed != _BASELINES[probe], f"{section}.{name}={value!r} changed nothing in probe {probe!r}"
+
+
+def test_the_probe_sees_a_change_and_only_a_change(tmp_path: Path) -> None:
+    """The fingerprint is deterministic (same settings, same fingerprint) and sees a one-ulp change."""
+    a = _fingerprint(tmp_path, "goal", {})
+    assert a == _fingerprint(tmp_path, "goal", {})
+    assert a != _fingerprint(tmp_path, "goal", {"avoidance": {"cruise_speed_mps": 0.2 + 2**-52 * 0.2}})
