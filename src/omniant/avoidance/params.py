@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from omniant.core.config import check_fields
+
 
 @dataclass(frozen=True, slots=True)
 class AvoidanceParams:
@@ -86,3 +88,6 @@ class AvoidanceParams:
         default=0.05,
         metadata={"min": 0.0, "max": 5.0, "doc": "floor of the ramped speed, above the EMG30 dead zone"},
     )
+
+    def __post_init__(self) -> None:
+        check_fields(self)
