@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from omniant.core.errors import ConfigError
 from omniant.robot.kinematics import (
     forward_kinematics,
     forward_rows,
@@ -126,9 +127,8 @@ def test_general_geometry_round_trip(offsets: tuple[float, float, float], big_l:
 
 
 def test_singular_geometry_and_bad_shapes_are_rejected() -> None:
-    p = dataclasses.replace(P, wheel_drive_angles_deg=(0.0, 0.0, 120.0))
-    with pytest.raises(ValueError, match="singular"):
-        forward_kinematics(np.zeros(3), p)
+    with pytest.raises(ConfigError, match=r"RobotParams\.wheel_drive_angles_deg.*singular"):
+        dataclasses.replace(P, wheel_drive_angles_deg=(0.0, 0.0, 120.0))  # refused when built
     with pytest.raises(ValueError, match=r"\(3,\) or \(N, 3\)"):
         inverse_kinematics(np.zeros(2), P)
     with pytest.raises(ValueError, match=r"\(3,\) or \(N, 3\)"):

@@ -86,3 +86,90 @@ def test_trials_command_writes_every_output(tmp_path: Path, capsys: pytest.Captu
 def test_trials_rejects_zero_seeds(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     assert main(["trials", "--seeds", "0", "--out", str(tmp_path)]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------- exit codes and whole outputs
+
+
+def _fake_job(job: Any) -> dict[str, Any]:
+    """A row as ``_run_job`` returns it, without simulating: seed 1 of every cell fails."""
+    row = _row(job.cell.name, job.seed, job.seed != 1, 0.3 if job.seed != 1 else 0.1, 1.0)
+    return {**row, "end_reason": "goal" if job.seed != 1 else "collision", "sensors": job.cell.sensors}
+
+
+def test_a_finished_matrix_exits_0_though_trials_failed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("omniant.trials.matrix._run_job", _fake_job)
+    out = tmp_path / "m"
+    code = main(["trials", "--seeds", "2", "--sensors", "lidar", "--jobs", "1", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "8 trials (4 cells x 2 seeds)" in captured.out
+    assert "4 reached the waypoint, 4 failed" in captured.out
+    assert "FAIL (collision)" in captured.err  # the progress line of each failed trial
+    assert (out / "summary.md").read_text().count("| 50% |") >= 4  # the failures are in the table
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # no staging folder left
+
+
+def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import os
+
+    out = tmp_path / "m"
+    out.mkdir()
+    (out / "results.json").write_text("[]\n")
+
+    def die(*args: object, **kwargs: object) -> None:
+        os._exit(3)  # a worker killed mid-trial (out of memory, a segfault)
+
+    monkeypatch.setattr("omniant.trials.matrix.run_trial", die)  # inherited by the forked workers
+    code = main(["trials", "--seeds", "1", "--sensors", "lidar", "--jobs", "2", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "omniant trials: stopped: a worker process died" in err and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["results.json"]
+    assert (out / "results.json").read_text() == "[]\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["--seeds", "10001"], "--seeds: expected 1 to 10000 seeds per cell, got 10001"),
+        (["--jobs", "0"], "--jobs: expected at least 1, got 0"),
+        (["--out", "FILE"], "exists and is not a folder"),
+    ],
+)
+def test_bad_trials_input_is_exit_2_before_any_trial(
+    argv: list[str], fragment: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    def refuse(job: Any) -> None:
+        raise AssertionError("a trial was started")
+
+    monkeypatch.setattr("omniant.trials.matrix._run_job", refuse)
+    (tmp_path / "FILE").write_text("x")
+    argv = [str(tmp_path / a) if a == "FILE" else a for a in argv]
+    assert main(["trials", "--out", str(tmp_path / "m"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_results_are_strict_json_and_csv_with_nothing_to_be_near(tmp_path: Path) -> None:
+    import math
+
+    from omniant.trials.report import write_rows
+
+    rows = [{**_row("a", 0, True, math.inf, 0.0), "min_clearance_m": math.inf, "nominal_gap_m": math.nan}]
+    csv_path, json_path = write_rows(rows, tmp_path)
+
+    def refuse(name: str) -> None:
+        raise ValueError(f"{name} is not JSON")
+
+    back = json.loads(json_path.read_text(), parse_constant=refuse)
+    assert back[0]["min_distance_m"] is None and back[0]["nominal_gap_m"] is None
+    assert back[0]["smoothness"] == 0.0 and back[0]["success"] is True
+    with csv_path.open() as f:
+        (line,) = list(csv.DictReader(f))
+    assert line["min_distance_m"] == "" and line["min_clearance_m"] == "" and line["time_s"] == "20.0"
