@@ -252,8 +252,9 @@ def test_motor_base_over_i2c_wiring_and_wrap() -> None:
 
 def test_missing_smbus2_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "smbus2", None)
-    with pytest.raises(Md25DependencyError, match=r"pip install 'omniant\[i2c\]'"):
+    with pytest.raises(Md25DependencyError) as e:
         open_i2c_bus(1)
+    assert str(e.value) == "MD25 over I2C needs smbus2: pip install 'omniant[i2c]'"
 
 
 # -- emulator state machine -----------------------------------------------------------------------------

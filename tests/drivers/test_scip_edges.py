@@ -287,3 +287,12 @@ def test_a_reply_to_another_command_is_an_echo_error() -> None:
         e = error_of(scip.parse_scan, scan_reply(echo, [1, 2, 3], status=b"99"), md)
         assert type(e) is ScipEchoError, echo
     assert scip.parse_scan(scan_reply(b"MD0044004601002", [1, 2, 3], status=b"99"), md).remaining == 2
+
+
+def test_gd_builder_names_the_field() -> None:
+    assert scip.cmd_gd(44, 725) == b"GD0044072501\n"  # cluster 1 by default
+    assert scip.cmd_md(44, 725) == b"MD0044072501000\n"  # cluster 1, interval 0, endless
+    for args, what in [((-1, 0), "start -1 does not fit in 4 decimal digits"),
+                       ((0, 10000), "end 10000 does not fit in 4 decimal digits"),
+                       ((0, 1, -1), "cluster -1 does not fit in 2 decimal digits")]:
+        assert error_of(scip.cmd_gd, *args).what == what

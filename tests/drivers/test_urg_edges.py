@@ -240,3 +240,71 @@ def test_from_device_and_open_serial(monkeypatch: pytest.MonkeyPatch) -> None:
     with Urg.from_device("/dev/ttyACM7", timeout_s=0.05, clock=Clock()) as u:
         assert u.params["AMIN"] == "44"
     assert calls == [("/dev/ttyACM3", 19200, 0.2), ("/dev/ttyACM7", 19200, 0.05)]
+
+
+def test_documented_defaults(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[tuple[str, int, float]] = []
+
+    def fake_serial(device: str, baudrate: int, timeout: float) -> object:
+        calls.append((device, baudrate, timeout))
+        return Sensor()
+
+    monkeypatch.setitem(sys.modules, "serial", types.SimpleNamespace(Serial=fake_serial))
+    urg.open_serial()
+    with Urg.from_device(clock=Clock()) as u:  # /dev/ttyACM0 at the customary 19200
+        assert u.params["AFRT"] == "384"
+    assert calls == [("/dev/ttyACM0", 19200, 0.05)] * 2
+    u = Urg(lambda: Sensor())
+    assert (u.frame_id, u.timeout_s, u.reopen_attempts, u.backoff_s, u.max_backoff_s) == (
+        "laser", 1.0, 5, 0.05, 1.0)
+
+
+def test_every_command_skips_replies_to_other_commands() -> None:
+    """A stale reply (another command's echo) is skipped, and the command's own reply is the answer."""
+    vv = info(b"VV", {"PROT": "SCIP 2.0"})
+    ii = info(b"II", {"TIME": "00002A"})
+    s = Sensor({b"PP": [info(b"PP", PP_UG01), vv + info(b"PP", {**PP_UG01, "AMAX": "45"})],
+                b"II": [vv + ii], b"VV": [ii + vv], b"BM": [b"QT\n00P\n\n" + b"BM\n02R\n\n"],
+                b"RS": [b"BM\n00P\n\n" + b"RS\n00P\n\n"]})
+    u = driver(s)
+    assert u.parameters()["AMAX"] == "45" and u.params["AMAX"] == "45"
+    assert u.status() == {"TIME": "00002A"}
+    assert u.version() == {"PROT": "SCIP 2.0"}
+    u.laser_on()  # 02: already on, fine
+    u.reset()
+    assert u.skipped_replies == 5 and u.bad_replies == 0
+
+
+def test_status_errors_of_bm_and_rs_are_raised() -> None:
+    for cmd, status, what in [(b"BM", "01", "laser malfunction"), (b"RS", "0B", "buffer shortage")]:
+        u = driver(Sensor({cmd: [cmd + b"\n" + scip.status_line(status) + b"\n"]}))
+        with pytest.raises(ScipStatusError, match=what):
+            u.laser_on() if cmd == b"BM" else u.reset()
+
+
+def test_reset_turns_the_laser_off_and_reopens_are_counted() -> None:
+    cmd = b"GD0044004601"
+    s = Sensor({cmd: [block(cmd, [20] * 3, 1), block(cmd, [20] * 3, 2)]})
+    u = driver(s)
+    u.laser_on()
+    u.reset()
+    u.scan()  # RS switched the laser off: GD needs BM again
+    assert s.written[-3:] == [b"RS\n", b"BM\n", cmd + b"\n"]
+    sensors = [Sensor(), Sensor(), Sensor()]
+    ports = iter(sensors)
+    u = Urg(lambda: next(ports), timeout_s=0.05, clock=Clock(), sleep=lambda t: None).open()
+    for k in (0, 1):
+        sensors[k].fail_writes = True
+        u.laser_on()
+    assert u.reopens == 2
+
+
+@pytest.mark.parametrize(("count", "scans"), [(99, b"99"), (100, b"00")])
+def test_iter_scans_streams_endlessly_from_100(count: int, scans: bytes) -> None:
+    md = b"MD00440046010" + scans  # steps 44..46, cluster 01, interval 0
+    remaining = [b"%02d" % (count - 1 - k) if scans != b"00" else b"00" for k in range(count)]
+    blocks = b"".join(block(b"MD00440046010" + r, [20] * 3, k, "99") for k, r in enumerate(remaining))
+    s = Sensor({md: [md + b"\n00P\n\n" + blocks]})
+    u = driver(s)
+    assert len(list(u.iter_scans(count))) == count
+    assert s.written[-1] == (b"QT\n" if scans == b"00" else md + b"\n")
