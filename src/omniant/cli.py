@@ -52,8 +52,8 @@ EXIT_CODES: dict[str, str] = {
     "launch": "0 the planner reached the last waypoint without a collision; 1 the run failed (a node "
     "exited, collision, timeout, Ctrl-C or SIGTERM); 2 bad input",
     "echo": "0 --count messages printed; 1 fewer arrived within --timeout; 2 bad input or no transport",
-    "send-waypoint": "0 sent; 1 no subscriber on the topic within --timeout, nothing sent; 2 bad input "
-    "or no transport",
+    "send-waypoint": "0 sent; 1 fewer than --subscribers (default 1) subscribers on the topic within "
+    "--timeout, nothing sent; 2 bad input or no transport",
     "graph": "0 nodes or topics listed; 1 nothing seen within --wait; 2 bad input or eclipse-zenoh "
     "missing",
     "node": "(a process of `omniant launch`) 0 stopped; the emulator exits 1 on an emulator error and 3 "
@@ -242,6 +242,14 @@ def _parser() -> argparse.ArgumentParser:
         metavar="S",
         help="wait at most S s for a subscriber to the goal's topic; none: exit 1 (default 5)",
     )
+    send.add_argument(
+        "--subscribers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="wait for N subscribers (as ros2 topic pub -w N): a recording launch's recorder is one,"
+        " its planner another (default 1)",
+    )
 
     from omniant.commands.robot import add_robot_parser
 
@@ -368,6 +376,8 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
         raise OmniantError(f"--repeat: expected at least 1, got {args.repeat}")
     if not (math.isfinite(args.timeout) and args.timeout > 0.0):
         raise OmniantError(f"send-waypoint --timeout: expected positive seconds, got {args.timeout}")
+    if args.subscribers < 1:
+        raise OmniantError(f"send-waypoint --subscribers: expected at least 1, got {args.subscribers}")
     if not (math.isfinite(args.x) and math.isfinite(args.y)):
         raise OmniantError(f"send-waypoint: X and Y must be finite metres, got {args.x}, {args.y}")
     stamp_s = time.time()
@@ -387,10 +397,13 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         transport, where, _ = open_cli_transport(args, "peer")
         stack.callback(transport.close)
-        receivers = wait_for_subscribers(transport, topic, msgtype, args.timeout)
-        if not receivers:
+        receivers = wait_for_subscribers(transport, topic, msgtype, args.timeout, count=args.subscribers)
+        if len(receivers) < args.subscribers:
+            n, want = len(receivers), args.subscribers
+            found = f"only {n} of {want} subscribers" if receivers else "no subscriber"
+            seen = f": {', '.join(receivers)}" if receivers else ""
             print(
-                f"omniant send-waypoint: no subscriber on {topic} within {args.timeout:g} s ({where}); "
+                f"omniant send-waypoint: {found} on {topic} within {args.timeout:g} s ({where}{seen}); "
                 "nothing sent",
                 file=sys.stderr,
             )

@@ -86,7 +86,11 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
         timeout=60,
     )
     sent = subprocess.run(
-        _omniant("send-waypoint", "0.0", "-0.5", *echo_opts), capture_output=True, text=True, timeout=60
+        # two subscribers to /goal_pose: the launch's recorder and its planner (which may start last)
+        _omniant("send-waypoint", "0.0", "-0.5", "--subscribers", "2", *echo_opts),
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert sent.returncode == 0, sent.stderr
     out, err = launch.communicate(timeout=90)

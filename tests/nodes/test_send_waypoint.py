@@ -67,6 +67,19 @@ def test_wait_for_subscribers_returns_as_soon_as_one_matches() -> None:
     assert wait_for_subscribers(bus, GOAL_TOPIC, POSE_STAMPED, 0.0, clock=clock, sleep=clock.sleep) == ()
 
 
+def test_wait_for_subscribers_can_wait_for_several() -> None:
+    bus, clock = InProcessTransport(), _Clock()
+    bus.subscribe(GOAL_TOPIC, POSE_STAMPED, lambda _d, _s: None)
+    one = wait_for_subscribers(bus, GOAL_TOPIC, POSE_STAMPED, 0.4, count=2, clock=clock, sleep=clock.sleep)
+    assert one == ("in-process subscription 1",) and clock.t == pytest.approx(0.4)  # waited it out
+    bus.subscribe(GOAL_TOPIC, POSE_STAMPED, lambda _d, _s: None)
+    clock.t = 0.0
+    two = wait_for_subscribers(bus, GOAL_TOPIC, POSE_STAMPED, 9.0, count=2, clock=clock, sleep=clock.sleep)
+    assert len(two) == 2 and clock.t == 0.0
+    with pytest.raises(TransportError, match="subscriber count 0"):
+        wait_for_subscribers(bus, GOAL_TOPIC, POSE_STAMPED, 1.0, count=0)
+
+
 def test_wait_for_subscribers_refuses_what_it_cannot_answer() -> None:
     class _Deaf:
         def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None: ...
@@ -135,6 +148,30 @@ def test_zenoh_a_subscriber_receives_the_goal_and_is_named(
     _settle(inbox, 1)
     assert inbox.accepted == 1 and inbox.duplicates == 1
     np.testing.assert_array_equal(inbox.take(), [[1.0, 0.5]])
+
+
+def test_zenoh_waits_for_as_many_subscribers_as_asked(
+    zenoh_listener: tuple[str, GoalInbox], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A recording launch's recorder subscribes to goals too: --subscribers 2 waits for the planner."""
+    from omniant.nodes.zenoh_transport import ZenohTransport
+
+    endpoint, inbox = zenoh_listener
+    argv = ["send-waypoint", "1.0", "0.5", "--connect", endpoint, "--subscribers", "2", "--repeat", "1"]
+    assert main([*argv, "--timeout", "1"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "only 1 of 2 subscribers on /goal_pose within 1 s" in err
+    assert "/goal_listener); nothing sent" in err and inbox.accepted == 0
+    with ZenohTransport(mode="peer", connect=[endpoint], node_name="planner") as planner:
+        second = GoalInbox().subscribe(planner)
+        assert main([*argv, "--timeout", "10"]) == 0
+        assert "1 times to /goal_listener, /planner" in capsys.readouterr().out
+        _settle(second, 1)
+        assert second.accepted == 1
+        second.close()
+    with pytest.raises(SystemExit):
+        main(["send-waypoint", "1", "0", "--subscribers", "x"])
+    assert main(["send-waypoint", "1", "0", "--subscribers", "0"]) == 2
 
 
 def test_zenoh_a_route_needs_a_subscriber_on_waypoints(

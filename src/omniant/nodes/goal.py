@@ -127,29 +127,33 @@ def wait_for_subscribers(
     msgtype: str,
     timeout_s: float,
     *,
+    count: int = 1,
     poll_s: float = 0.05,
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
 ) -> tuple[str, ...]:
-    """Who would receive ``msgtype`` on ``topic`` from ``transport``, waiting at most ``timeout_s``
-    for at least one (polled every ``poll_s``): their descriptions
-    (:meth:`~omniant.nodes.transport.MatchingTransport.matched_subscribers`), or ``()`` if none came.
+    """Who would receive ``msgtype`` on ``topic`` from ``transport``: their descriptions
+    (:meth:`~omniant.nodes.transport.MatchingTransport.matched_subscribers`) as soon as there are at
+    least ``count``, polled every ``poll_s``; after ``timeout_s``, those there are (maybe fewer, maybe
+    none).
 
     What ``omniant send-waypoint`` asks before it sends: a goal published with no one listening is
-    lost without a trace. Raises :class:`TransportError` for a transport that cannot tell, or a
-    ``timeout_s`` that is not a finite number >= 0."""
+    lost without a trace. ``count`` is ``ros2 topic pub --wait-matching-subscriptions``: a launch
+    that records subscribes to goals too, so its planner is the second subscriber. Raises
+    :class:`TransportError` for a transport that cannot tell, a ``timeout_s`` that is not a finite
+    number >= 0 or a ``count`` below 1."""
     if not (isinstance(timeout_s, int | float) and math.isfinite(timeout_s) and timeout_s >= 0.0):
         raise TransportError(f"timeout {timeout_s!r}: need a finite number of seconds >= 0")
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise TransportError(f"subscriber count {count!r}: need an integer >= 1")
     if not isinstance(transport, MatchingTransport):
         raise TransportError(f"{type(transport).__name__}: cannot tell whether anyone subscribes to {topic}")
     deadline = clock() + float(timeout_s)
     while True:
         found = transport.matched_subscribers(topic, msgtype)
-        if found:
-            return found
         left = deadline - clock()
-        if left <= 0.0:
-            return ()
+        if len(found) >= count or left <= 0.0:
+            return found
         sleep(min(poll_s, left))
 
 
