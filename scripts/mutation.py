@@ -30,11 +30,14 @@ finished (whatever the score), 1 mutmut failed, 2 bad input (one line on stderr)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
+import importlib.util
 import io
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tarfile
@@ -337,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
         env.setdefault("MPLBACKEND", "Agg")
         cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", str(args.jobs)]
         print(f"mutation: omniant.{package} in {dest.relative_to(REPO)} ({' '.join(cmd[1:])})", flush=True)
-        status = subprocess.run(cmd, cwd=dest, env=env, check=False).returncode
+        status = run_group(cmd, dest, env)
         if status != 0:
             print(f"mutation: mutmut run exited with {status}; see its output above", file=sys.stderr)
             return 1
@@ -381,6 +384,24 @@ def run(args: argparse.Namespace) -> int:
         lockfile.unlink(missing_ok=True)
 
 
+def run_group(cmd: list[str], cwd: Path, env: dict[str, str]) -> int:
+    """Run ``cmd`` in a process group of its own and wait; if this process is interrupted (Ctrl-C,
+    SIGTERM), end the whole group (mutmut and the workers it forked) before leaving."""
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, start_new_session=True)
+    try:
+        return proc.wait()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        with contextlib.suppress(ProcessLookupError):  # workers that outlived mutmut itself
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
 def argv_of(args: argparse.Namespace) -> list[str]:
     """The arguments that select what was measured (not --jobs or --keep)."""
     return [args.package] + (["--ref", args.ref] if args.ref else [])
@@ -392,13 +413,16 @@ def _mutmut_version() -> str:
     return version("mutmut")
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM: leave through ``finally`` (lock released, staging removed), exit status 143."""
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = parse_args(sys.argv[1:] if argv is None else argv)
-        try:
-            import mutmut  # noqa: F401
-        except ImportError:
-            raise UsageError("mutmut is not installed: .venv/bin/pip install -e '.[dev]'") from None
+        if importlib.util.find_spec("mutmut") is None:  # found, not imported: mutmut runs in a child
+            raise UsageError("mutmut is not installed: .venv/bin/pip install -e '.[dev]'")
         return run(args)
     except UsageError as exc:
         print(f"mutation: {exc}", file=sys.stderr)
@@ -406,4 +430,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _terminate)
     sys.exit(main())

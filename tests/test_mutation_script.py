@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import subprocess
 import sys
+import time
 import tomllib
 from pathlib import Path
 from types import ModuleType
@@ -164,3 +166,69 @@ def test_equivalents_file_entries_are_complete() -> None:
     for e in mutation.load_equivalents():
         assert e.function.startswith("omniant.") and e.reason
         assert e.removed or e.added
+
+
+def test_sigterm_ends_mutmut_and_its_workers_and_releases_the_lock(tmp_path: Path) -> None:
+    # a one-function fake project whose test sleeps, so that the run is caught inside mutmut
+    repo = tmp_path / "repo"
+    files = {
+        "scripts/mutation.py": SCRIPT.read_text(),
+        "src/omniant/__init__.py": "",
+        "src/omniant/core/__init__.py": "",
+        "src/omniant/core/x.py": "def f(a):\n    return a + 1\n",
+        "tests/core/test_x.py": "import os, pathlib, time\nfrom omniant.core.x import f\n\n\ndef test_f():\n"
+        "    pathlib.Path(os.environ['MARK']).touch()\n    time.sleep(60)\n    assert f(1) == 2\n",
+        "pyproject.toml": '[tool.pytest.ini_options]\naddopts = "-q --import-mode=importlib"\n',
+    }
+    for rel, text in files.items():
+        (repo / rel).parent.mkdir(parents=True, exist_ok=True)
+        (repo / rel).write_text(text)
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}
+    env["GIT_COMMITTER_EMAIL"] = "t@t"
+    for cmd in (["init", "-q"], ["add", "."], ["commit", "-q", "-m", "one"]):
+        subprocess.run(["git", *cmd], cwd=repo, check=True, env=env)
+    mark = tmp_path / "test_f_is_running"
+    proc = subprocess.Popen(
+        [sys.executable, str(repo / "scripts/mutation.py"), "core"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        env={**os.environ, "MARK": str(mark)},
+    )
+    lock, staged = repo / "mutants" / ".core.lock", repo / "mutants" / "core"
+    try:
+        deadline = time.monotonic() + 60
+        while not mark.exists() and time.monotonic() < deadline:  # mutmut's stats run is in test_f
+            time.sleep(0.1)
+        assert lock.read_text() == str(proc.pid)
+        group = mutmut_processes(staged)
+        assert group  # mutmut is running
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert not lock.exists() and not staged.exists()
+    time.sleep(0.5)
+    assert mutmut_processes(staged) == [] and not any(pid_alive(pid) for pid in group)
+
+
+def mutmut_processes(cwd: Path) -> list[int]:
+    """Pids of live processes whose working directory is ``cwd`` (the staged run's mutmut)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if Path(os.readlink(entry / "cwd")).is_relative_to(cwd):
+                    out.append(int(entry.name))
+            except OSError:
+                continue
+    return out
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"  # zombies are dead
