@@ -27,7 +27,9 @@ def test_drive_determinant_is_det_w_over_l() -> None:
 def test_a_base_that_cannot_be_steered_is_refused_naming_the_field() -> None:
     for angles in ((0.0, 0.0, 120.0), (30.0, -330.0, 100.0), (45.0, 45.0, 45.0)):
         with pytest.raises(
-            ConfigError, match=r"^RobotParams\.wheel_drive_angles_deg: .* give a singular wheel"
+            ConfigError,
+            match=r"^RobotParams\.wheel_drive_angles_deg: \(.*\) give a singular wheel matrix "
+            r"\(two wheels drive along the same line\)$",
         ):
             RobotParams(wheel_drive_angles_deg=angles)
     # just steerable: |det W / L| a little over the bound is accepted (1 deg apart: sin(1 deg) = 0.017)
@@ -66,3 +68,13 @@ def test_an_inconsistent_motor_model_is_refused(kwargs: dict[str, float], messag
 def test_a_motor_model_at_the_edges_is_accepted() -> None:
     assert MotorParams(dead_zone_v=11.99).dead_zone_v == 11.99  # below the supply: some voltage moves
     assert MotorParams(a11=-0.1642 + 1e-3).a11 < 0  # trace still negative
+    # a stable A with a small determinant (0.5): eigenvalues -1 and -0.5
+    assert MotorParams(a11=-1.0, a12=0.0, a22=-0.5).a22 == -0.5
+
+
+def test_a_marginally_stable_motor_model_is_refused() -> None:
+    # trace exactly 0 (an undamped oscillator) and det exactly 0 (an integrator) are not stable
+    with pytest.raises(ConfigError, match=r"got trace 0, det 1"):
+        MotorParams(a11=0.1642, a22=-0.1642)
+    with pytest.raises(ConfigError, match=r"got trace -1, det -?0$"):
+        MotorParams(a11=-1.0, a12=0.0, a22=0.0)
