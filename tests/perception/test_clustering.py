@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from omniant.perception.clustering import (
     ARC_HALF_WINDOW,
+    FILL,
     ORDERED_FILL,
     cluster_labels,
     cluster_points,
@@ -513,3 +514,107 @@ def test_fast_ordered_path_matches_the_loop_reference(seed: int) -> None:
     pts = scan_scene(rng, noise=float(rng.choice([0.0, 0.005, 0.015, 0.03])))
     params = random_params(rng)
     np.testing.assert_array_equal(cluster_labels(pts, params, ordered=True), slow_ordered_labels(pts, params))
+
+
+# --- the general method (slabs, then bisection) against a loop-by-loop reference -----------------
+
+
+def slow_general_partition(
+    points: np.ndarray, params: ClusteringParams, ordered: bool
+) -> set[frozenset[int]]:
+    """``_cluster`` as its docstring states it: single-linkage groups (dropping those under
+    ``min_points``); a group within the radius bound stays whole; any other is cut into ``n =
+    max(1, ceil(extent / (2 FILL max_r)))`` equal slabs across its principal axis (the major axis of
+    its scatter matrix about its centroid), ``extent`` its span along that axis; a slab still over
+    the bound is bisected at the middle of its own principal extent (``t < mid`` on the low side),
+    recursively."""
+    max_r = params.max_cluster_radius_m
+
+    def radius(idx: list[int]) -> float:
+        m = points[idx]
+        return float(np.hypot(*(m - m.mean(axis=0)).T).max())
+
+    def axis_coord(idx: list[int]) -> np.ndarray:
+        d = points[idx] - points[idx].mean(axis=0)
+        sxx, sxy, syy = float(d[:, 0] @ d[:, 0]), float(d[:, 0] @ d[:, 1]), float(d[:, 1] @ d[:, 1])
+        ang = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+        return d[:, 0] * math.cos(ang) + d[:, 1] * math.sin(ang)
+
+    if ordered:  # chains break at gaps over the link distance
+        gaps = [math.dist(points[i - 1], points[i]) > params.link_distance_m for i in range(1, len(points))]
+        labels = np.cumsum([0, *gaps])
+    else:
+        labels = slow_single_linkage(points, params.link_distance_m)
+    groups: dict[int, list[int]] = {}
+    for i, lab in enumerate(labels.tolist()):
+        groups.setdefault(int(lab), []).append(i)
+    out: set[frozenset[int]] = set()
+    for members in groups.values():
+        if len(members) < params.min_points:
+            continue
+        if radius(members) <= max_r:
+            out.add(frozenset(members))
+            continue
+        t = axis_coord(members)
+        extent = float(t.max() - t.min())
+        n = max(1, math.ceil(extent / (2.0 * FILL * max_r)))
+        width = extent / n if extent > 0 else 1.0
+        slabs: dict[int, list[int]] = {}
+        for i, ti in zip(members, t.tolist(), strict=True):
+            slabs.setdefault(min(int((ti - float(t.min())) / width), n - 1), []).append(i)
+        stack = list(slabs.values())
+        while stack:
+            part = stack.pop()
+            if len(part) < 2 or radius(part) <= max_r:
+                out.add(frozenset(part))
+                continue
+            tp = axis_coord(part)
+            mid = 0.5 * (float(tp.min()) + float(tp.max()))
+            stack.append([i for i, v in zip(part, tp.tolist(), strict=True) if v < mid])
+            stack.append([i for i, v in zip(part, tp.tolist(), strict=True) if v >= mid])
+    return out
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_general_method_matches_the_loop_reference(seed: int) -> None:
+    rng = np.random.default_rng(4000 + seed)
+    if seed % 2:
+        pts = scan_scene(rng, noise=float(rng.choice([0.0, 0.015])))
+    else:  # bent and compact groups, where slabs alone leave parts over the bound
+        legs = []
+        for _ in range(int(rng.integers(1, 4))):
+            corner = rng.uniform(-1.0, 1.0, 2)
+            a, b = rng.uniform(0.05, 0.4, 2)
+            phi = rng.uniform(0.0, math.pi)
+            u, v = np.array([math.cos(phi), math.sin(phi)]), np.array([-math.sin(phi), math.cos(phi)])
+            s = np.linspace(0.0, 1.0, int(rng.integers(8, 40)))[:, None]
+            legs += [corner + s * a * u, corner + s[1:] * b * v]
+        pts = np.concatenate(legs) + 0.003 * rng.standard_normal((sum(len(x) for x in legs), 2))
+    params = random_params(rng)
+    ordered = bool(seed % 2)
+    got = partition(slab_cluster_labels(pts, params, ordered))
+    assert got == slow_general_partition(pts, params, ordered)
+    if not ordered:
+        assert partition(cluster_labels(pts, params)) == got  # cluster_labels' default: unordered
+
+
+def test_slab_labels_default_to_unordered_linking() -> None:
+    # out of beam order: consecutive points far apart, the same points close in space
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.05, 0.0], [1.05, 0.0]])
+    params = ClusteringParams()
+    assert partition(slab_cluster_labels(pts, params)) == {frozenset({0, 2}), frozenset({1, 3})}
+    assert len(partition(slab_cluster_labels(pts, params, ordered=True))) == 4
+
+
+def test_clusters_from_labels_edge_cases() -> None:
+    pts = np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0], [2.0, 0.0]])
+    cl = clusters_from_labels(pts, np.array([0, -1, 2, 0]))  # label 1 has no member, -1 is ignored
+    assert len(cl) == 3
+    np.testing.assert_array_equal(cl.centroid, [[1.0, 0.0], [0.0, 0.0], [3.0, 3.0]])
+    np.testing.assert_array_equal(cl.radius, [1.0, 0.0, 0.0])
+    assert cl.velocity.shape == (3, 2) and not cl.velocity.any()
+    assert cl.has_velocity.dtype == np.bool_ and cl.has_velocity.shape == (3,) and not cl.has_velocity.any()
+    empty = clusters_from_labels(np.zeros((0, 2)), np.zeros(0, dtype=np.int64))
+    assert len(empty) == 0 and empty.velocity.shape == (0, 2) and empty.has_velocity.shape == (0,)
+    listed = clusters_from_labels([[0, 0], [2, 0]], [0, 0])  # plain lists of integers
+    assert listed.centroid.tolist() == [[1.0, 0.0]] and listed.radius.tolist() == [1.0]

@@ -88,3 +88,49 @@ def test_detect_lidar_custom_gate_and_empty() -> None:
     assert detect_lidar(scan, np.zeros(3), DetectionParams(range_gate_m=2.0)).shape == (2, 2)
     assert detect_lidar(make_scan([math.inf, math.nan]), np.zeros(3), DetectionParams()).shape == (0, 2)
     assert detect_lidar(make_scan([]), np.zeros(3), DetectionParams()).shape == (0, 2)
+
+
+def per_beam_reference(scan: LaserScan, mount: np.ndarray, gate: float) -> np.ndarray:
+    """Robot-frame points of the gated valid beams, one beam at a time: R(yaw) r [cos a, sin a] + t."""
+    x, y, yaw = (float(v) for v in mount)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([(c * px - s * py + x, s * px + c * py + y) for px, py in slow_points(scan, gate)])
+
+
+@pytest.mark.parametrize(
+    "mount",
+    [
+        (0.08, 0.05, 0.0),  # offset sideways: the fused shift must add y too
+        (1.0, 1.0, 0.0),  # offsets of exactly 1 m
+        (0.0, -0.04, 0.0),
+        (0.05, 0.02, 1.0),  # a yaw of exactly 1 rad
+        (-0.1, 0.03, 0.3),
+        (0.0, 0.0, -2.5),
+    ],
+)
+def test_detect_lidar_on_any_mount_matches_the_per_beam_reference(mount: tuple[float, float, float]) -> None:
+    rng = np.random.default_rng(9)
+    ranges = rng.uniform(0.0, 2.0, 683)
+    ranges[rng.random(683) < 0.1] = math.inf
+    scan = make_scan(ranges)
+    m = np.array(mount)
+    pts = detect_lidar(scan, m, DetectionParams())
+    ref = per_beam_reference(scan, m, 1.0)
+    assert pts.shape == ref.shape and pts.shape[0] > 200
+    np.testing.assert_allclose(pts, ref, rtol=0, atol=1e-12)
+    # the same points as the sensor-frame points mapped by to_robot_frame
+    np.testing.assert_allclose(to_robot_frame(np.array(slow_points(scan, 1.0)), m), ref, rtol=0, atol=1e-12)
+
+
+def test_to_robot_frame_takes_integer_points_and_a_yaw_of_one_radian() -> None:
+    out = to_robot_frame([[1, 0], [0, 2]], np.array([0.5, -0.5, 1.0]))
+    c, s = math.cos(1.0), math.sin(1.0)
+    np.testing.assert_allclose(out, [[c + 0.5, s - 0.5], [-2 * s + 0.5, 2 * c - 0.5]], rtol=0, atol=1e-15)
+    assert out.dtype == np.float64
+    np.testing.assert_array_equal(to_robot_frame([[1, 0]], np.array([0.5, 0.25, 0.0])), [[1.5, 0.25]])
+
+
+def test_with_no_upper_bound_the_lower_bound_still_applies() -> None:
+    # range_max = inf and no gate (scan_points): inf and nan drop out, and so does a beam under range_min
+    scan = make_scan([0.01, 1.0, math.inf, math.nan, 3.0], range_max=math.inf)
+    np.testing.assert_allclose(np.hypot(*scan_points(scan).T), [1.0, 3.0])

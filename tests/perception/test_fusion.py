@@ -119,7 +119,9 @@ def test_unmatched_moving_detections_near_or_approaching_are_added() -> None:
 
 def test_unmatched_clusters_keep_their_input_velocity() -> None:
     lidar = Clusters(
-        np.array([[0.8, 0.0], [0.2, 0.7]]), np.array([0.1, 0.1]), np.array([[0.0, 0.0], [0.1, 0.2]]),
+        np.array([[0.8, 0.0], [0.2, 0.7]]),
+        np.array([0.1, 0.1]),
+        np.array([[0.0, 0.0], [0.1, 0.2]]),
         np.array([False, True]),
     )
     res = fuse(lidar, dets([[0.7, 0.0]], [-0.2], [True]), FusionParams())
@@ -132,8 +134,9 @@ def test_empty_inputs() -> None:
     det = dets([[0.3, 0.1]], [-0.3], [True])
     res = fuse(none, det, FusionParams())
     assert res.matched.shape == (0,) and len(res.clusters) == 1
-    empty_det = RadarDetections(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)),
-                                np.zeros(0, dtype=bool), np.zeros(0))
+    empty_det = RadarDetections(
+        np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros(0, dtype=bool), np.zeros(0)
+    )
     lidar = lidar_clusters([[0.8, 0.0]], [0.1])
     res2 = fuse(lidar, empty_det, FusionParams())
     assert res2.clusters is lidar and not res2.matched.any()
@@ -188,3 +191,41 @@ def test_end_to_end_along_and_across_the_beam(target_vel: tuple[float, float], e
     else:
         assert res.matched[0]
         np.testing.assert_allclose(res.clusters.velocity[0], expect, atol=0.01)
+
+
+def test_the_match_and_add_bounds_are_inclusive() -> None:
+    # binary-exact values: the detection's gap to the disk is exactly match_distance_m (0.375 - 0.125)
+    lidar = lidar_clusters([[1.0, 0.0]], [0.125])
+    on_edge = fuse(lidar, dets([[1.375, 0.0]], [0.5], [True]), FusionParams(match_distance_m=0.25))
+    assert on_edge.matched.tolist() == [True] and on_edge.unmatched_moving.shape == (0, 2)
+    # an unmatched, receding detection exactly unmatched_range_m from the robot (|p| - r = 0.75 - 0.25)
+    p = FusionParams(unmatched_range_m=0.5, unmatched_radius_m=0.25)
+    res = fuse(lidar_clusters([], []), dets([[0.0, 0.75]], [0.5], [True]), p)
+    assert res.added.tolist() == [True] and len(res.clusters) == 1
+    beyond = fuse(lidar_clusters([], []), dets([[0.0, 0.875]], [0.5], [True]), p)
+    assert beyond.added.tolist() == [False] and len(beyond.clusters) == 0
+
+
+def test_result_arrays_are_typed_whatever_the_branch() -> None:
+    lidar = lidar_clusters([[0.8, 0.0]], [0.1])
+    cases = [
+        fuse(lidar, dets([[0.5, 0.5]], [0.0], [False]), FusionParams()),  # nothing moving
+        fuse(lidar_clusters([], []), dets([[0.3, 0.1]], [-0.3], [True]), FusionParams()),  # no LIDAR cluster
+        fuse(lidar, dets([[0.3, 0.4]], [0.3], [True]), FusionParams()),  # one added
+        fuse(lidar, dets([[3.0, 0.4]], [0.3], [True]), FusionParams()),  # far, receding: not added
+        fuse(lidar, dets([[0.75, 0.0]], [0.3], [True]), FusionParams()),  # matched
+    ]
+    for res, k in zip(cases, (1, 0, 1, 1, 1), strict=True):
+        assert res.matched.dtype == np.bool_ and res.added.dtype == np.bool_
+        assert res.clusters.has_velocity.dtype == np.bool_
+        assert res.matched.shape == (k,)
+    assert cases[2].clusters.has_velocity.tolist() == [False, True]
+
+
+def test_a_matched_cluster_keeps_its_geometry() -> None:
+    lidar = lidar_clusters([[0.8, 0.0], [0.2, -0.6]], [0.1, 0.07])
+    res = fuse(lidar, dets([[0.75, 0.0]], [-0.3], [True]), FusionParams())
+    assert res.matched.tolist() == [True, False]
+    np.testing.assert_array_equal(res.clusters.centroid, lidar.centroid)
+    np.testing.assert_array_equal(res.clusters.radius, [0.1, 0.07])
+    np.testing.assert_allclose(res.clusters.velocity[0], [-0.3, 0.0])

@@ -15,7 +15,9 @@ from omniant.perception.radar import (
     RadarDetections,
     cluster_radar,
     detect_radar,
+    empty_detections,
     radar_labels,
+    subset,
 )
 
 DT = 1e-6
@@ -306,3 +308,151 @@ def test_split_refines_linking_and_bounds_every_radius() -> None:
         off = p - cl.centroid[lab]
         assert (np.hypot(off[:, 0], off[:, 1]) <= params.max_cluster_radius_m + 1e-12).all()
         assert (cl.radius <= params.max_cluster_radius_m + 1e-12).all()
+
+
+# ---------------------------------------------------------------- edges and exact bounds
+
+
+def test_empty_detections_and_their_clusters_are_typed_and_empty() -> None:
+    e = empty_detections()
+    assert len(e) == 0 and e.points.shape == (0, 2) and e.los.shape == (0, 2)
+    assert e.moving.dtype == np.bool_ and e.doppler.shape == e.radial_velocity.shape == e.snr.shape == (0,)
+    lab = radar_labels(e, RadarClusteringParams())
+    assert lab.shape == (0,) and lab.dtype == np.int64
+    cl = cluster_radar(e, RadarClusteringParams())
+    assert len(cl) == 0 and cl.centroid.shape == (0, 2)
+    empty_cloud = RadarPointCloud(0.0, "radar")
+    assert len(detect_radar(empty_cloud, np.zeros(3), np.zeros(3), RadarDetectionParams())) == 0
+
+
+def test_subset_selects_every_field() -> None:
+    det = RadarDetections(
+        np.array([[1.0, 0.0], [0.0, 2.0], [3.0, 3.0]]),
+        np.array([0.1, 0.2, 0.3]),
+        np.array([1.1, 1.2, 1.3]),
+        np.array([[1.0, 0.0], [0.0, 1.0], [0.6, 0.8]]),
+        np.array([True, False, True]),
+        np.array([10.0, 20.0, 30.0]),
+    )
+    for sel in (np.array([True, False, True]), np.array([2, 0])):
+        s = subset(det, sel)
+        idx = np.flatnonzero(sel) if sel.dtype == np.bool_ else sel
+        for name in ("points", "doppler", "radial_velocity", "los", "moving", "snr"):
+            np.testing.assert_array_equal(getattr(s, name), getattr(det, name)[idx], err_msg=name)
+
+
+def cloud(points: list[list[float]], doppler: list[float]) -> RadarPointCloud:
+    q = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return RadarPointCloud(0.0, "radar", q, np.asarray(doppler, dtype=np.float64), np.full(q.shape[0], 15.0))
+
+
+def test_a_single_point_and_a_point_exactly_on_the_gate_are_kept() -> None:
+    p = RadarDetectionParams(range_gate_m=1.0)
+    one = detect_radar(cloud([[0.5, 0.0, 0.0]], [0.0]), np.zeros(3), np.zeros(3), p)
+    assert len(one) == 1 and one.points.tolist() == [[0.5, 0.0]]
+    edge = detect_radar(
+        cloud([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [1.0, 1e-7, 0.0]], [0.0, 0.0, 0.0]),
+        np.zeros(3),
+        np.zeros(3),
+        p,
+    )
+    assert edge.points.tolist() == [[1.0, 0.0], [0.0, -1.0]]  # rho == 1.0 kept, rho > 1.0 dropped
+
+
+def test_degenerate_points_are_dropped_without_floating_point_errors() -> None:
+    # a point at the sensor origin (0 / 0 line of sight), nan and inf coordinates, a nan Doppler
+    c = cloud(
+        [[0.0, 0.0, 0.0], [math.nan, 0.2, 0.0], [0.3, math.inf, 0.0], [0.4, 0.1, 0.0], [0.2, 0.2, 0.0]],
+        [0.0, 0.0, 0.0, math.nan, 0.05],
+    )
+    with np.errstate(all="raise"):  # the detector keeps its 0 / 0 to itself
+        det = detect_radar(c, np.array([0.1, 0.0, 0.2]), np.array([0.1, 0.0, 0.3]), RadarDetectionParams())
+    assert len(det) == 1 and np.isfinite(det.points).all() and det.snr.tolist() == [15.0]
+
+
+def test_links_and_the_radius_bound_are_inclusive() -> None:
+    # 0.25 m apart exactly (binary-exact): linked; the three points' radius is exactly 0.25: not split
+    pts = np.array([[1.0, 0.0], [1.25, 0.0], [1.5, 0.0]])
+    det = make_det(pts, np.zeros(3), np.zeros(3, bool))
+    p = RadarClusteringParams(link_distance_m=0.25, max_cluster_radius_m=0.25)
+    assert radar_labels(det, p).tolist() == [0, 0, 0]
+    cl = cluster_radar(det, p)
+    assert cl.radius.tolist() == [0.25] and cl.centroid.tolist() == [[1.25, 0.0]]
+    # a hair wider: split into grid cells (side 0.25 / sqrt 2), each within the bound
+    wider = make_det(pts * np.array([1.0001, 1.0]), np.zeros(3), np.zeros(3, bool))
+    assert len(set(radar_labels(wider, p).tolist())) > 1
+
+
+def slow_grid_partition(
+    p: np.ndarray, moving: np.ndarray, params: RadarClusteringParams
+) -> set[frozenset[int]]:
+    """``radar_labels`` as documented: linked groups (moving and static apart); a group whose radius
+    exceeds the bound is split into the cells ``floor(p sqrt(2) / max_r)`` of a square grid."""
+    max_r = params.max_cluster_radius_m
+    out: set[frozenset[int]] = set()
+    for group in slow_partition(p, moving, params.link_distance_m):
+        m = p[list(group)]
+        if np.hypot(*(m - m.mean(axis=0)).T).max() <= max_r:
+            out.add(frozenset(group))
+            continue
+        cells: dict[tuple[int, int], set[int]] = {}
+        for i in group:
+            key = (math.floor(p[i, 0] * math.sqrt(2.0) / max_r), math.floor(p[i, 1] * math.sqrt(2.0) / max_r))
+            cells.setdefault(key, set()).add(i)
+        out |= {frozenset(c) for c in cells.values()}
+    return out
+
+
+@pytest.mark.parametrize("dense_limit", [256, 0])
+def test_wide_groups_split_into_the_documented_grid_cells(
+    monkeypatch: pytest.MonkeyPatch, dense_limit: int
+) -> None:
+    monkeypatch.setattr(radar, "DENSE_LINK_MAX_POINTS", dense_limit)
+    rng = np.random.default_rng(31)
+    for trial in range(30):
+        walls = []
+        for _ in range(
+            int(rng.integers(1, 4))
+        ):  # walls in any direction, anywhere (negative coordinates too)
+            start = rng.uniform(-2.5, 2.5, 2)
+            phi = rng.uniform(0.0, 2.0 * math.pi)
+            steps = np.arange(int(rng.integers(2, 14)))[:, None] * rng.uniform(0.05, 0.2)
+            walls.append(start + steps * np.array([math.cos(phi), math.sin(phi)]))
+        p = np.concatenate(walls) + 0.01 * rng.standard_normal((sum(len(w) for w in walls), 2))
+        mov = rng.random(p.shape[0]) < 0.2
+        params = RadarClusteringParams(max_cluster_radius_m=float(rng.uniform(0.1, 0.4)))
+        lab = radar_labels(make_det(p, np.where(mov, 0.5, 0.0), mov), params)
+        got = {frozenset(np.flatnonzero(lab == k).tolist()) for k in range(lab.max() + 1)}
+        assert got == slow_grid_partition(p, mov, params), trial
+
+
+def test_the_k_d_tree_linker_labels_without_empty_groups() -> None:
+    # more than DENSE_LINK_MAX_POINTS points: the k-d tree path; no label may be left empty (a zero count
+    # would make a 0 / 0 centroid)
+    rng = np.random.default_rng(2)
+    p = rng.uniform(-3.0, 3.0, (300, 2)) + np.array([4.0, 0.0])
+    mov = rng.random(300) < 0.3
+    det = make_det(p, np.where(mov, 0.5, 0.0), mov)
+    params = RadarClusteringParams(max_cluster_radius_m=10.0)
+    with np.errstate(all="raise"):
+        lab = radar_labels(det, params)
+        cl = cluster_radar(det, params)
+    assert set(lab.tolist()) == set(range(len(cl)))
+    assert {frozenset(np.flatnonzero(lab == k).tolist()) for k in range(len(cl))} == {
+        frozenset(g) for g in slow_partition(p, mov, params.link_distance_m)
+    }
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="radar_labels' docstring promises labels in order of first appearance; past "
+    "DENSE_LINK_MAX_POINTS the k-d tree path numbers the moving groups first, then the static ones",
+)
+def test_labels_are_in_order_of_first_appearance_on_the_k_d_tree_path_too() -> None:
+    static = np.column_stack([np.linspace(1.0, 1.15, 150), np.zeros(150)])
+    moving = np.column_stack([np.linspace(4.0, 4.15, 150), np.zeros(150)])
+    mov = np.r_[np.zeros(150, bool), np.ones(150, bool)]
+    lab = radar_labels(
+        make_det(np.vstack([static, moving]), np.where(mov, 0.5, 0.0), mov), RadarClusteringParams()
+    )
+    assert lab[0] == 0 and lab[-1] == 1
