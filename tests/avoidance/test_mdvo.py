@@ -15,6 +15,8 @@ from omniant.avoidance.mdvo import (
     candidate_velocities,
     choose_velocity,
     considered_mask,
+    decide,
+    fov_table,
     in_fov,
     infeasible_candidates,
     widened_radius,
@@ -405,3 +407,75 @@ def test_nothing_considered_when_every_obstacle_is_far_or_unseen() -> None:
     res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), far_or_unseen, BODY, [RADAR_LIKE], P)
     assert (res.index, res.n_obstacles_considered) == (0, 0) and not res.infeasible.any()
     np.testing.assert_array_equal(res.velocity, [0.2, 0.0])
+
+
+def kernel_constants(params: AvoidanceParams) -> tuple[np.ndarray, ...]:
+    off = candidate_offsets(params.n_candidates)
+    return off, np.abs(off), np.cos(off), np.sin(off)
+
+
+def call_decide(
+    pref: list[float],
+    current: tuple[float, float],
+    cl: Clusters,
+    fovs: list[SensorFov],
+    params: AvoidanceParams,
+) -> tuple[int, int, np.ndarray | None]:
+    off, abs_off, cos_k, sin_k = kernel_constants(params)
+    rows = fov_table(fovs).tolist()
+    out = decide(pref[0], pref[1], current, cl, BODY, rows, off, abs_off, cos_k, sin_k, params)
+    # decide returns (index, n_considered, velocity); a Choice with those fields (and remembered
+    # obstacles and coverage) is on its way in: read both, so this holds while that change lands
+    if isinstance(out, tuple):
+        return out
+    return out.index, out.n_considered, out.velocity
+
+
+def test_decide_on_the_static_scene() -> None:
+    idx, n_cons, vel = call_decide([0.2, 0.0], (0.0, 0.0), static_scene(), [RADAR_LIKE], P)
+    assert (idx, n_cons) == (8, 1)
+    assert vel is not None
+    np.testing.assert_allclose(vel, [0.2 * math.cos(math.radians(40)), 0.2 * math.sin(math.radians(40))])
+    # moving right already: the 40 deg right candidate now costs 40 + 0.25 * 0 < 40 + 0.25 * 80
+    idx, _, vel = call_decide([0.2, 0.0], (0.15, -0.13), static_scene(), [RADAR_LIKE], P)
+    assert idx == 64 and vel is not None and vel[1] < 0.0
+    # the preferred velocity is kept exactly when clear (speed below cruise: not rescaled)
+    idx, n_cons, vel = call_decide([0.05, 0.12], (0.0, 0.0), static_scene([1]), [RADAR_LIKE], P)
+    assert (idx, n_cons) == (0, 0) and vel is not None and vel.tolist() == [0.05, 0.12]
+    # faster than cruise: capped at the cruise speed, same direction
+    idx, _, vel = call_decide([3.0, 4.0], (0.0, 0.0), Clusters(), [RADAR_LIKE], P)
+    assert idx == 0 and vel is not None
+    np.testing.assert_allclose(vel, [0.12, 0.16], rtol=1e-15)
+
+
+def test_decide_when_blocked_and_at_zero_cruise() -> None:
+    ring = [polar(0.35, a) for a in range(0, 360, 30)]
+    idx, n_cons, vel = call_decide([0.2, 0.0], (0.0, 0.0), clusters(ring, [0.05] * 12), [EVERYWHERE], P)
+    assert (idx, n_cons, vel) == (-1, 12, None)
+    # zero cruise speed: feasible but not moving, nothing evaluated
+    still = AvoidanceParams(cruise_speed_mps=0.0)
+    idx, n_cons, vel = call_decide([0.2, 0.0], (0.0, 0.0), static_scene(), [RADAR_LIKE], still)
+    assert (idx, n_cons) == (-1, 0) and vel is not None and vel.tolist() == [0.0, 0.0]
+    # no sensor: nothing is considered, the preferred velocity goes through
+    idx, n_cons, vel = call_decide([0.2, 0.0], (0.0, 0.0), static_scene(), [], P)
+    assert (idx, n_cons) == (0, 0) and vel is not None and vel.tolist() == [0.2, 0.0]
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_decide_is_choose_bit_for_bit(seed: int) -> None:
+    cen, rad, vel, pref = random_scene(seed)
+    rng = np.random.default_rng(500 + seed)
+    current = rng.uniform(-0.2, 0.2, size=2) * (rng.uniform() < 0.7)
+    if seed % 3 == 0:
+        vel = np.zeros_like(vel)  # all static: the inf-masking branch
+    params = AvoidanceParams(path_weight=float(rng.choice([0.0, 0.25, 0.9])), n_candidates=36)
+    fovs = [LIDAR] if seed % 2 else [RADAR_LIKE, SensorFov(-0.05, 0.0, math.pi, math.radians(60.0), 1.0)]
+    cl = Clusters(cen, rad, vel, np.zeros(len(rad), dtype=bool))
+    res = choose_velocity(pref, current, cl, BODY, fovs, params)
+    idx, n_cons, v = call_decide(pref.tolist(), (float(current[0]), float(current[1])), cl, fovs, params)
+    assert (idx, n_cons) == (res.index, res.n_obstacles_considered)
+    if res.feasible:
+        assert v is not None and v.tolist() == res.velocity.tolist()
+    else:
+        assert v is None
+    assert n_cons == int(np.count_nonzero(considered_mask(cen, rad, fovs, params)))
