@@ -142,6 +142,15 @@ def test_encoder_details() -> None:
     assert str(e.value) == "encode_frame writes SDK 3.x frames only, got version 0x02010004"
 
 
+def test_encoder_defaults() -> None:
+    c = RadarPointCloud(stamp=0.0, frame_id="radar", points=np.array([[1.0, 0.0, 0.0]]), doppler=np.zeros(1),
+                        snr=np.array([12.0]), frame_number=5)
+    f = decode_frame(encode_frame(c, 5))
+    h = f.header
+    assert (h.version, h.platform, h.time_cpu_cycles, h.sub_frame_number) == (SDK3, XWR16, 0, 0)
+    np.testing.assert_allclose(f.noise_db, [60.0])  # the assumed constant noise
+
+
 def test_encoder_clips_snr_and_noise_to_int16() -> None:
     pts = np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
     c = RadarPointCloud(stamp=0.0, frame_id="radar", points=pts, doppler=np.zeros(2),

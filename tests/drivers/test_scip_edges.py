@@ -296,3 +296,62 @@ def test_gd_builder_names_the_field() -> None:
                        ((0, 10000), "end 10000 does not fit in 4 decimal digits"),
                        ((0, 1, -1), "cluster -1 does not fit in 2 decimal digits")]:
         assert error_of(scip.cmd_gd, *args).what == what
+
+
+def test_every_error_names_its_line_and_byte() -> None:
+    """(class, what, line, offset) of each error path, on small replies whose offsets are easy to count."""
+    cases: list[tuple[object, tuple[object, ...], type[ScipError], str, int | None, int | None]] = [
+        (scip.parse_simple, (b"BM\n00P\nxx\n\n", scip.CMD_BM), ScipFramingError, "unexpected data lines",
+         2, 7),
+        (scip.parse_simple, (b"BM\n00P\n\n", scip.CMD_QT), ScipEchoError,
+         "echo b'BM' is not the command b'QT'", 0, 0),
+        (scip.parse_info, (b"PP\n0B" + bytes([scip.checksum(b"0B")]) + b"\n\n", scip.CMD_PP), ScipStatusError,
+         "PP answered status '0B': buffer shortage or command repeated", 1, 3),
+        (scip.parse_info, (b"VV\n00P\n" + sum_of(b"A:b")[:-1] + b";" + sum_of(b"A:b")[-1:] + b"\nAB;x\n\n",
+                           scip.CMD_VV), ScipFramingError,
+         "line b'AB;x' is not KEY:value;sum", 3, 13),
+        (scip.parse_info, (b"VV\n00P\nA:b;x\n\n", scip.CMD_VV), ScipChecksumError,
+         "line b'A:b;x' has a bad sum", 2, 7),
+        (scip.parse_info, (b"VV\n00P\nA:\xff;" + bytes([scip.checksum(b"A:\xff")]) + b"\n\n", scip.CMD_VV),
+         ScipFramingError, "line b'A:\\xff;j' is not ASCII", 2, 7),
+        (scip.parse_scan, (b"GD0045004401\n00P\nm2@0?\n00D?\n\n",), ScipFramingError,
+         "echo b'GD0045004401' has end < start", 0, 0),
+        (scip.parse_scan, (GD_REPLY.replace(b"m2@0?", b"m2@0@"),), ScipChecksumError,
+         "time-stamp line b'm2@0@' has a bad sum", 2, 17),
+        (scip.parse_scan, (GD_REPLY.replace(b"000A", b"000B"),), ScipChecksumError, "data line has a bad sum",
+         3, 23),
+        (scip.parse_scan, (b"GD00440046x1\n00P\n\n",), ScipFramingError,
+         "echo b'GD00440046x1' is not a GD/GS/MD/MS command", 0, 0),
+        (scip.parse_simple, (b"MD0044072501000\n0A" + bytes([scip.checksum(b"0A")]) + b"\n\n",
+                             b"MD0044072501000\n"), ScipStatusError,
+         "MD answered status '0A': cannot create reply internally", 1, 16),
+    ]
+    for fn, args, cls, what, line, offset in cases:
+        e = error_of(fn, *args)
+        assert (type(e), e.what, e.line, e.offset) == (cls, what, line, offset), what
+
+
+def test_info_value_may_hold_a_colon() -> None:
+    ln = b"STAT:Error: 12"
+    data = b"II\n00P\n" + ln + b";" + bytes([scip.checksum(ln)]) + b"\n\n"
+    assert scip.parse_info(data, scip.CMD_II) == {"STAT": "Error: 12"}
+
+
+def test_four_digit_steps_and_two_digit_clusters() -> None:
+    echo = b"GD1000107910"  # steps 1000..1079 (a 1080-step sensor), cluster 10: 8 values
+    r = scip.parse_scan(scan_reply(echo, list(range(8))), echo + b"\n")
+    assert (r.start, r.end, r.cluster, r.values.size) == (1000, 1079, 10, 8)
+
+
+def test_last_data_line_limits() -> None:
+    values = list(range(43))  # 129 characters: lines of 64, 64 and 1 (a 2-byte last line)
+    echo = b"GD0044008601"
+    r = scip.parse_scan(scan_reply(echo, values))
+    assert r.values.tolist() == values
+    payload = scip.encode_array(np.array(values[:22]), 3)  # 66 characters
+    one = reply(b"GD0044006501", b"00", scip.encode(7, 4), payload[:65])  # last line of 65 chars + sum
+    assert error_of(scip.parse_scan, one).what == "data line of 66 bytes"
+
+
+def test_encode_array_flattens() -> None:
+    assert scip.encode_array(np.array([[1, 2], [3, 4]]), 2) == scip.encode_array(np.array([1, 2, 3, 4]), 2)
