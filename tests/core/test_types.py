@@ -106,6 +106,14 @@ def test_wrap_angle_to_minus_pi_inclusive_pi_exclusive() -> None:
     np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-12)
     np.testing.assert_allclose(np.sin(w), np.sin(a), atol=1e-12)
     assert wrap_angle(np.array([1, 2])).dtype == np.float64  # integers are angles too
+    assert wrap_angle(np.array([1.0, 4.0], dtype=np.float32)).dtype == np.float64  # computed in float64
+
+
+def test_wrap_angle_is_the_scalar_formula_bit_for_bit() -> None:
+    # one angle wrap in the project: (a + pi) mod 2 pi - pi, the same floats as Python's scalar %
+    a = np.random.default_rng(4).uniform(-20.0, 20.0, 5000)
+    scalar = [(x + math.pi) % (2.0 * math.pi) - math.pi for x in a.tolist()]
+    assert wrap_angle(a).tolist() == scalar
 
 
 def test_config_error_carries_where_and_message() -> None:
