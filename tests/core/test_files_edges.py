@@ -49,6 +49,14 @@ def test_the_size_limit_is_exact_and_said_in_the_largest_whole_unit(
     )
 
 
+def test_an_endless_device_costs_only_the_limit() -> None:
+    # the limit is on what is read, not on a size asked beforehand: /dev/zero has none and never ends
+    with pytest.raises(
+        ConfigError, match=r"^/dev/zero: the course is larger than the limit of 1 KiB; refused$"
+    ):
+        read_text_capped("/dev/zero", "course", 1024)
+
+
 def test_read_errors_name_the_file(tmp_path: Path) -> None:
     missing = tmp_path / "nope.yaml"
     with pytest.raises(ConfigError) as e:
