@@ -42,6 +42,7 @@ import subprocess
 import sys
 import tarfile
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -144,8 +145,9 @@ def load_equivalents(path: Path = EQUIVALENTS) -> list[Equivalent]:
     return out
 
 
-def pyproject_for(package: str, root: Path = REPO) -> str:
-    """The staged pyproject.toml: the project's pytest options and a [tool.mutmut] scoped to PACKAGE."""
+def pyproject_for(package: str, root: Path = REPO, deselect: Sequence[str] = ()) -> str:
+    """The staged pyproject.toml: the project's pytest options and a [tool.mutmut] scoped to PACKAGE;
+    ``deselect`` lists test ids every mutmut pytest run leaves out."""
     project = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
     pytest_opts = project.get("tool", {}).get("pytest", {}).get("ini_options", {})
     addopts = str(pytest_opts.get("addopts", ""))
@@ -158,6 +160,7 @@ def pyproject_for(package: str, root: Path = REPO) -> str:
         'source_paths = ["src"]\n'
         f'only_mutate = ["src/omniant/{package}/*"]\n'
         f'pytest_add_cli_args_test_selection = ["tests/{package}"]\n'
+        f"pytest_add_cli_args = {json.dumps([a for t in deselect for a in ('--deselect', t)])}\n"
         # The staging folder is not a git checkout: nothing to compare against.
         "use_git_change_detection = false\n"
     )
@@ -181,7 +184,9 @@ def source_of(ref: str | None, root: Path = REPO) -> str:
     return f"work tree at {head}" + (" (+ uncommitted changes in src/omniant)" if dirty else "")
 
 
-def stage(package: str, dest: Path, root: Path = REPO, ref: str | None = None) -> None:
+def stage(
+    package: str, dest: Path, root: Path = REPO, ref: str | None = None, deselect: Sequence[str] = ()
+) -> None:
     """Write the snapshot mutmut runs in (see the module docstring), replacing any earlier one:
     the work tree's files, or those of commit ``ref``."""
     if dest.exists():
@@ -204,7 +209,7 @@ def stage(package: str, dest: Path, root: Path = REPO, ref: str | None = None) -
             raise UsageError(f"git archive {ref}: {first}")
         with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
             tar.extractall(dest, filter="data")
-    (dest / "pyproject.toml").write_text(pyproject_for(package, root), encoding="utf-8")
+    (dest / "pyproject.toml").write_text(pyproject_for(package, root, deselect), encoding="utf-8")
 
 
 def lock(dest: Path) -> Path:
@@ -288,6 +293,8 @@ def markdown(package: str, result: dict[str, Any]) -> str:
         "",
         f"Verdicts: {', '.join(f'{k} {v}' for k, v in sorted(result['counts'].items()))}.",
     ]
+    if result.get("deselected"):
+        lines += ["", "Left out of every run: " + ", ".join(f"`{t}`" for t in result["deselected"]) + "."]
     if result["survivors"]:
         lines += ["", "## Survivors", ""]
         for row in result["survivors"]:
@@ -315,11 +322,21 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--ref", metavar="COMMIT", help="mutate this commit's files instead of the work tree's (e.g. HEAD)"
     )
     parser.add_argument(
+        "--deselect",
+        metavar="TEST_ID",
+        action="append",
+        default=[],
+        help="leave this test out of every run (repeatable); for a test that fails on the snapshot itself",
+    )
+    parser.add_argument(
         "--keep", action="store_true", help="keep mutants/PACKAGE/ after the run (to `mutmut show` a mutant)"
     )
     args = parser.parse_args(argv)
     if args.package not in packages():
         raise UsageError(f"package {args.package!r} unknown; choose one of: {', '.join(packages())}")
+    for t in args.deselect:
+        if not t.startswith(f"tests/{args.package}/"):
+            raise UsageError(f"--deselect {t!r}: not a test of tests/{args.package}/ (use its pytest id)")
     if args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: must be at least 1")
     return args
@@ -333,7 +350,7 @@ def run(args: argparse.Namespace) -> int:
     source = source_of(args.ref)
     lockfile = lock(dest)
     try:
-        stage(package, dest, ref=args.ref)
+        stage(package, dest, ref=args.ref, deselect=args.deselect)
         env = dict(os.environ)
         # Tests that find shared data relative to the repository would look next to the staged copy.
         env.setdefault("OMNIANT_SHARED_DATA", str(REPO.parent / "shared" / "data"))
@@ -361,6 +378,7 @@ def run(args: argparse.Namespace) -> int:
         result["package"] = package
         result["date"] = datetime.date.today().isoformat()
         result["source"] = source
+        result["deselected"] = list(args.deselect)
         result["command"] = "python scripts/mutation.py " + " ".join(argv_of(args))
         result["mutmut"] = _mutmut_version()
         (out / f"{package}.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
@@ -404,7 +422,8 @@ def run_group(cmd: list[str], cwd: Path, env: dict[str, str]) -> int:
 
 def argv_of(args: argparse.Namespace) -> list[str]:
     """The arguments that select what was measured (not --jobs or --keep)."""
-    return [args.package] + (["--ref", args.ref] if args.ref else [])
+    out = [args.package] + (["--ref", args.ref] if args.ref else [])
+    return out + [a for t in args.deselect for a in ("--deselect", t)]
 
 
 def _mutmut_version() -> str:

@@ -111,6 +111,21 @@ def test_unknown_ref_is_one_line_and_exit_2() -> None:
     assert lock.exists() == locked_before  # refused before taking the lock
 
 
+def test_deselected_tests_reach_every_mutmut_run_and_must_be_the_packages() -> None:
+    conf = tomllib.loads(mutation.pyproject_for("avoidance", deselect=["tests/avoidance/test_x.py::test_a"]))
+    assert conf["tool"]["mutmut"]["pytest_add_cli_args"] == [
+        "--deselect",
+        "tests/avoidance/test_x.py::test_a",
+    ]
+    assert tomllib.loads(mutation.pyproject_for("core"))["tool"]["mutmut"]["pytest_add_cli_args"] == []
+    args = mutation.parse_args(["avoidance", "--deselect", "tests/avoidance/test_x.py::test_a"])
+    assert mutation.argv_of(args) == ["avoidance", "--deselect", "tests/avoidance/test_x.py::test_a"]
+    with pytest.raises(
+        mutation.UsageError, match=r"^--deselect 'tests/core/test_x.py': not a test of tests/avoidance/"
+    ):
+        mutation.parse_args(["avoidance", "--deselect", "tests/core/test_x.py"])
+
+
 def test_second_run_of_a_package_is_refused(tmp_path: Path) -> None:
     dest = tmp_path / "core"
     lock = mutation.lock(dest)
