@@ -479,3 +479,42 @@ def test_decide_is_choose_bit_for_bit(seed: int) -> None:
     else:
         assert v is None
     assert n_cons == int(np.count_nonzero(considered_mask(cen, rad, fovs, params)))
+
+
+def test_in_fov_takes_a_prepared_table_or_the_fields_of_view() -> None:
+    rng = np.random.default_rng(12)
+    cen, rad = rng.uniform(-1.5, 1.5, (40, 2)), rng.uniform(0.0, 0.2, 40)
+    fovs = [LIDAR, RADAR_LIKE, SensorFov(-0.05, 0.02, 2.5, 0.4, 0.8)]
+    np.testing.assert_array_equal(in_fov(cen, rad, fov_table(fovs)), in_fov(cen, rad, fovs))
+    assert fov_table([]).shape == (0, 5) and not in_fov(cen, rad, fov_table([])).any()
+
+
+def test_the_warning_zone_bound_is_inclusive() -> None:
+    # binary-exact: surface |c| - r = 0.75 - 0.125 = 0.625 = the zone
+    zone = AvoidanceParams(warning_zone_m=0.625)
+    c, r = np.array([[0.75, 0.0]]), np.array([0.125])
+    assert considered_mask(c, r, [EVERYWHERE], zone).tolist() == [True]
+    assert considered_mask(c * 1.0001, r, [EVERYWHERE], zone).tolist() == [False]
+
+
+def test_every_result_field_in_each_outcome() -> None:
+    params = AvoidanceParams(n_candidates=36)
+    # zero preferred velocity: feasible, nothing considered, no candidate blocked
+    res = choose_velocity(np.zeros(2), np.zeros(2), static_scene(), BODY, [EVERYWHERE], params)
+    assert (res.feasible, res.index, res.n_obstacles_considered) == (True, -1, 0)
+    assert res.velocity.shape == (2,) and not res.velocity.any()
+    assert res.infeasible.shape == (36,) and res.infeasible.dtype == np.bool_ and not res.infeasible.any()
+    assert res.candidates.shape == (0, 2)
+    # boxed in: infeasible, the candidates and the obstacles it considered are still reported
+    ring = [polar(0.35, a) for a in range(0, 360, 30)]
+    res = choose_velocity(
+        np.array([0.2, 0.0]), np.zeros(2), clusters(ring, [0.05] * 12), BODY, [EVERYWHERE], params
+    )
+    assert res.feasible is False and res.index == -1 and res.n_obstacles_considered == 12
+    assert res.velocity.shape == (2,) and not res.velocity.any() and res.infeasible.all()
+    np.testing.assert_array_equal(res.candidates, candidate_velocities(np.array([0.2, 0.0]), 36, 0.2))
+    # a choice: its candidate row, and the rows it chose among
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene(), BODY, [RADAR_LIKE], params)
+    assert res.feasible is True and res.index == 4  # 10 deg steps now: 40 deg left
+    np.testing.assert_array_equal(res.candidates, candidate_velocities(np.array([0.2, 0.0]), 36, 0.2))
+    np.testing.assert_array_equal(res.velocity, res.candidates[4])

@@ -93,3 +93,73 @@ def test_no_waypoints_is_done_and_bad_arguments_are_reported() -> None:
 def test_zero_slowdown_distance_means_no_ramp() -> None:
     f = WaypointFollower(np.array([[1.0, 0.0]]), 0.05, 0.2, 0.0)
     assert math.hypot(*f.update(np.array([0.9, 0.0, 0.0]))) == pytest.approx(0.2)
+
+
+def test_bad_arguments_are_reported_in_full_naming_the_field() -> None:
+    cases = [
+        (
+            (np.zeros((3, 3)), 0.1, 0.2, 0.3),
+            "WaypointFollower.waypoints",
+            "expected finite (W, 2) points, got shape (3, 3)",
+        ),
+        (
+            (np.array([[0.0, math.inf]]), 0.1, 0.2, 0.3),
+            "WaypointFollower.waypoints",
+            "expected finite (W, 2) points, got shape (1, 2)",
+        ),
+        (
+            (np.zeros((1, 2)), 0.0, 0.2, 0.3),
+            "WaypointFollower.tolerance_m",
+            "must be a positive number, got 0.0",
+        ),
+        (
+            (np.zeros((1, 2)), 0.1, -0.2, 0.3),
+            "WaypointFollower.cruise_speed_mps",
+            "must be a non-negative number, got -0.2",
+        ),
+        (
+            (np.zeros((1, 2)), 0.1, 0.2, math.inf),
+            "WaypointFollower.slowdown_distance_m",
+            "must be a non-negative number, got inf",
+        ),
+        (
+            (np.zeros((1, 2)), 0.1, 0.2, 0.3, -0.01),
+            "WaypointFollower.min_speed_mps",
+            "must be a non-negative number, got -0.01",
+        ),
+    ]
+    for args, where, message in cases:
+        with pytest.raises(ConfigError) as e:
+            WaypointFollower(*args)  # type: ignore[arg-type]
+        assert (e.value.where, e.value.message) == (where, message)
+
+
+def test_zero_speeds_are_allowed_and_the_floor_defaults_to_the_dead_zone_margin() -> None:
+    f = WaypointFollower([[1, 0]], 0.1, 0.2, 0.3)  # integer waypoints are points too
+    assert f.min_speed_mps == 0.05 and f.waypoints.dtype == np.float64
+    still = WaypointFollower(np.array([[1.0, 0.0]]), 0.1, 0.0, 0.3, min_speed_mps=0.0)
+    np.testing.assert_array_equal(still.update(np.zeros(3)), [0.0, 0.0])  # cruise 0: no motion, no error
+    assert WaypointFollower(np.array([[1.0, 0.0]]), 0.1, 0.2, 0.3, min_speed_mps=0.0).min_speed_mps == 0.0
+    # the floor never exceeds the cruise speed
+    assert WaypointFollower(np.array([[1.0, 0.0]]), 0.1, 0.04, 0.3).min_speed_mps == 0.04
+
+
+def test_from_params_takes_every_setting() -> None:
+    p = AvoidanceParams(
+        waypoint_tolerance_m=0.07, cruise_speed_mps=0.15, slowdown_distance_m=0.4, min_speed_mps=0.03
+    )
+    f = WaypointFollower.from_params(np.array([[1.0, 0.0]]), p)
+    assert (f.tolerance_m, f.cruise_speed_mps, f.slowdown_distance_m, f.min_speed_mps) == (
+        0.07,
+        0.15,
+        0.4,
+        0.03,
+    )
+
+
+def test_a_waypoint_exactly_at_the_tolerance_is_reached() -> None:
+    f = WaypointFollower(np.array([[0.25, 0.0], [1.0, 0.0]]), 0.25, 0.2, 0.3)  # binary-exact distances
+    f.update(np.array([0.0, 0.0, 0.0]))
+    assert f.active_index == 1
+    f.update(np.array([0.75, 0.0, 0.0]))
+    assert f.done
