@@ -329,6 +329,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="leave this test out of every run (repeatable); for a test that fails on the snapshot itself",
     )
     parser.add_argument(
+        "--retest",
+        action="store_true",
+        help="re-check only the survivors of the kept run (--keep, its src) against the new tests",
+    )
+    parser.add_argument(
         "--keep", action="store_true", help="keep mutants/PACKAGE/ after the run (to `mutmut show` a mutant)"
     )
     args = parser.parse_args(argv)
@@ -349,15 +354,21 @@ def run(args: argparse.Namespace) -> int:
     equivalents = load_equivalents()
     source = source_of(args.ref)
     lockfile = lock(dest)
+    names: list[str] = []
     try:
-        stage(package, dest, ref=args.ref, deselect=args.deselect)
+        if args.retest:
+            previous, names = restage_tests(package, dest, args.ref, args.deselect)
+            source = f"src of {previous}, tests of {source} (survivors retested)"
+        else:
+            stage(package, dest, ref=args.ref, deselect=args.deselect)
         env = dict(os.environ)
         # Tests that find shared data relative to the repository would look next to the staged copy.
         env.setdefault("OMNIANT_SHARED_DATA", str(REPO.parent / "shared" / "data"))
         env.setdefault("MPLBACKEND", "Agg")
         cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", str(args.jobs)]
-        print(f"mutation: omniant.{package} in {dest.relative_to(REPO)} ({' '.join(cmd[1:])})", flush=True)
-        status = run_group(cmd, dest, env)
+        shown = " ".join(cmd[1:]) + (f" + {len(names)} survivors" if args.retest else "")
+        print(f"mutation: omniant.{package} in {dest.relative_to(REPO)} ({shown})", flush=True)
+        status = run_group(cmd + names, dest, env) if names or not args.retest else 0
         if status != 0:
             print(f"mutation: mutmut run exited with {status}; see its output above", file=sys.stderr)
             return 1
@@ -402,6 +413,28 @@ def run(args: argparse.Namespace) -> int:
         lockfile.unlink(missing_ok=True)
 
 
+def restage_tests(
+    package: str, dest: Path, ref: str | None, deselect: Sequence[str]
+) -> tuple[str, list[str]]:
+    """For ``--retest``: put the tests of ``ref`` (or of the work tree) into the kept run at ``dest``,
+    which keeps its own ``src`` (the source its verdicts are of; if the new tests need newer source,
+    mutmut's clean run fails and says so). Returns the kept run's source and its survivors' names."""
+    summary = dest.parent / f"{package}.json"
+    if not (dest / "mutants").is_dir() or not summary.is_file():
+        raise UsageError(f"--retest: no kept run of {package} (run it in full with --keep first)")
+    previous = json.loads(summary.read_text(encoding="utf-8"))
+    fresh = dest.parent / f".{package}.retest"
+    try:
+        stage(package, fresh, ref=ref, deselect=deselect)
+        for old in (dest / "tests", dest / "mutants" / "tests"):
+            shutil.rmtree(old, ignore_errors=True)  # mutmut copies tests/ afresh into mutants/
+        shutil.copytree(fresh / "tests", dest / "tests")
+        shutil.copy2(fresh / "pyproject.toml", dest / "pyproject.toml")
+    finally:
+        shutil.rmtree(fresh, ignore_errors=True)
+    return str(previous.get("source", "unknown")), [str(r["name"]) for r in previous.get("survivors", [])]
+
+
 def run_group(cmd: list[str], cwd: Path, env: dict[str, str]) -> int:
     """Run ``cmd`` in a process group of its own and wait; if this process is interrupted (Ctrl-C,
     SIGTERM), end the whole group (mutmut and the workers it forked) before leaving."""
@@ -422,7 +455,7 @@ def run_group(cmd: list[str], cwd: Path, env: dict[str, str]) -> int:
 
 def argv_of(args: argparse.Namespace) -> list[str]:
     """The arguments that select what was measured (not --jobs or --keep)."""
-    out = [args.package] + (["--ref", args.ref] if args.ref else [])
+    out = [args.package] + (["--ref", args.ref] if args.ref else []) + (["--retest"] if args.retest else [])
     return out + [a for t in args.deselect for a in ("--deselect", t)]
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import signal
 import subprocess
@@ -124,6 +125,28 @@ def test_deselected_tests_reach_every_mutmut_run_and_must_be_the_packages() -> N
         mutation.UsageError, match=r"^--deselect 'tests/core/test_x.py': not a test of tests/avoidance/"
     ):
         mutation.parse_args(["avoidance", "--deselect", "tests/core/test_x.py"])
+
+
+def test_retest_swaps_the_tests_of_a_kept_run_and_keeps_its_source(tmp_path: Path) -> None:
+    dest = tmp_path / "robot"
+    with pytest.raises(
+        mutation.UsageError, match=r"^--retest: no kept run of robot \(run it in full with --keep"
+    ):
+        mutation.restage_tests("robot", dest, None, [])
+    mutation.stage("robot", dest)  # what a kept run leaves: the snapshot, mutmut's copy, the summary
+    (dest / "mutants" / "tests").mkdir(parents=True)
+    (tmp_path / "robot.json").write_text(
+        json.dumps({"source": "commit abc", "survivors": [{"name": "m__mutmut_1"}]})
+    )
+    (dest / "tests" / "robot" / "test_old.py").write_text("")  # a test file since removed
+    kinematics = dest / "src" / "omniant" / "robot" / "kinematics.py"
+    kinematics.write_text("# the kept run's source\n")
+    assert mutation.restage_tests("robot", dest, None, []) == ("commit abc", ["m__mutmut_1"])
+    assert not (dest / "tests" / "robot" / "test_old.py").exists()  # the tests are the new ones
+    assert (dest / "tests" / "robot" / "test_odometry.py").is_file()
+    assert not (dest / "mutants" / "tests").exists()  # mutmut copies them afresh
+    assert kinematics.read_text() == "# the kept run's source\n"
+    assert not (tmp_path / ".robot.retest").exists()
 
 
 def test_second_run_of_a_package_is_refused(tmp_path: Path) -> None:
