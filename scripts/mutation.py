@@ -366,9 +366,11 @@ def run(args: argparse.Namespace) -> int:
         env.setdefault("OMNIANT_SHARED_DATA", str(REPO.parent / "shared" / "data"))
         env.setdefault("MPLBACKEND", "Agg")
         cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", str(args.jobs)]
-        shown = " ".join(cmd[1:]) + (f" + {len(names)} survivors" if args.retest else "")
+        shown = " ".join(cmd[1:]) + (f"; {len(names)} survivors before" if args.retest else "")
         print(f"mutation: omniant.{package} in {dest.relative_to(REPO)} ({shown})", flush=True)
-        status = run_group(cmd + names, dest, env) if names or not args.retest else 0
+        # On a kept run mutmut is incremental: it re-runs every mutant of a function whose tests
+        # changed and the survivors of functions new tests cover, and keeps the other verdicts.
+        status = run_group(cmd, dest, env)
         if status != 0:
             print(f"mutation: mutmut run exited with {status}; see its output above", file=sys.stderr)
             return 1
@@ -418,7 +420,8 @@ def restage_tests(
 ) -> tuple[str, list[str]]:
     """For ``--retest``: put the tests of ``ref`` (or of the work tree) into the kept run at ``dest``,
     which keeps its own ``src`` (the source its verdicts are of; if the new tests need newer source,
-    mutmut's clean run fails and says so). Returns the kept run's source and its survivors' names."""
+    mutmut's clean run fails and says so), and mutmut's state, so that it re-runs only what the new
+    tests may change. Returns the kept run's source and its survivors' names."""
     summary = dest.parent / f"{package}.json"
     if not (dest / "mutants").is_dir() or not summary.is_file():
         raise UsageError(f"--retest: no kept run of {package} (run it in full with --keep first)")
