@@ -355,3 +355,16 @@ def test_last_data_line_limits() -> None:
 
 def test_encode_array_flattens() -> None:
     assert scip.encode_array(np.array([[1, 2], [3, 4]]), 2) == scip.encode_array(np.array([1, 2, 3, 4]), 2)
+
+
+def test_split_reply_errors_name_the_byte() -> None:
+    for data, cls, what, line, offset in [
+        (b"BM\n00P\n", ScipFramingError, "reply truncated: it does not end with LF LF", None, 7),
+        (b"BM\n\n00P\n\n", ScipFramingError, "empty line inside a reply", 1, 3),
+        (b"BM\n\n", ScipFramingError, "reply has no status line", 1, 2),
+        (b"BM\n00Q\n\n", ScipChecksumError, "status line b'00Q' has a bad sum", 1, 3),
+        (b"BM\n00\n\n", ScipFramingError, "status line b'00' is not 2 characters and a sum", 1, 3),
+    ]:
+        e = error_of(scip.split_reply, data)
+        assert (type(e), e.what, e.line, e.offset) == (cls, what, line, offset), what
+    assert error_of(scip.cmd_md, 10000, 10001).what == "start 10000 does not fit in 4 decimal digits"
