@@ -8,9 +8,18 @@ import typing
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
 import pytest
 
-from omniant.core.config import apply_overrides, check_order, field_error, suggest
+from omniant.core.config import (
+    apply_overrides,
+    check_fields,
+    check_order,
+    check_value,
+    field_error,
+    quote,
+    suggest,
+)
 from omniant.core.errors import ConfigError
 
 
@@ -111,3 +120,108 @@ def test_relation_errors_are_renamed_to_where_they_came_from() -> None:
         apply_overrides(Outer(), {"ratio": 3.0})
     assert (e.value.where, e.value.message) == ("the ratio rule", "ratio 3.0 over 2")
     assert dataclasses.replace(Outer(), ratio=2.0).ratio == 2.0
+
+
+def test_quote_keeps_short_values_whole_and_shortens_long_ones() -> None:
+    assert quote("x" * 58) == "'" + "x" * 58 + "'"  # 60 characters with the quotes: the limit, kept
+    long = quote("x" * 59)
+    assert long == "'" + "x" * 39 + "..." + "x" * 11 + "' (61 characters)"
+    assert quote(10**5000) == "<an integer of about 5000 digits>"  # too long for repr: its size instead
+    assert quote(-(10**400)).endswith("(402 characters)")  # 401 digits and the sign
+
+
+def test_a_class_seen_for_the_first_time_is_checked_like_any_other() -> None:
+    # built here, at run time, so that its fields are looked up afresh (they are cached per class)
+    @dataclass(frozen=True, slots=True)
+    class Fresh:
+        rate: float = field(default=1.0, metadata={"max": 5.0})
+
+        def __post_init__(self) -> None:
+            check_fields(self)
+
+    assert Fresh(rate=2).rate == 2.0 and type(Fresh(rate=2).rate) is float
+    with pytest.raises(ConfigError, match=r"^Fresh\.rate: 6\.0 is above the maximum 5\.0$"):
+        Fresh(rate=6.0)
+    assert apply_overrides(Fresh(), {"rate": 3}, "f.yaml: fresh").rate == 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class Shapes:
+    gains: tuple[float, ...] = (1.0,)
+    pair: tuple[float, float] = (0.0, 0.0)
+    flag: bool = False
+    name: str = "a"
+    first: float | None = None  # None listed first: the other member must still be tried
+    tag: Literal["1", "2"] = "1"
+    count: int = 0
+    capped: float = field(default=0.0, metadata={"max": 5.0})
+
+
+@pytest.mark.parametrize(
+    ("override", "where", "message"),
+    [
+        ({"gains": "abc"}, "s.gains", "expected a list, got 'abc'"),
+        ({"gains": [1, "x", 3]}, "s.gains[1]", "expected a number, got 'x'"),
+        ({"pair": [1.0, 2.0, 3.0]}, "s.pair", "expected a list of 2 values, got 3"),
+        ({"pair": [1.0, "y"]}, "s.pair[1]", "expected a number, got 'y'"),
+        ({"flag": 1}, "s.flag", "expected true or false, got 1"),
+        ({"name": 3}, "s.name", "expected a string, got 3"),
+        ({"first": float("inf")}, "s.first", "expected a finite number, got inf"),
+        ({"tag": 1}, "s.tag", "1 is not one of '1', '2'"),  # a number: no suggestion, even a close one
+        ({"tag": "3"}, "s.tag", "'3' is not one of '1', '2'"),
+        ({"count": 2**63}, "s.count", "9223372036854775808 is out of range (a signed 64-bit integer)"),
+        ({"capped": 6}, "s.capped", "6.0 is above the maximum 5.0"),
+    ],
+)
+def test_every_kind_of_bad_value_in_its_own_words(
+    override: dict[str, object], where: str, message: str
+) -> None:
+    with pytest.raises(ConfigError) as e:
+        apply_overrides(Shapes(), override, "s")
+    assert (e.value.where, e.value.message) == (where, message)
+
+
+def test_every_kind_of_good_value_in_canonical_form() -> None:
+    s = apply_overrides(
+        Shapes(), {"gains": [1, 2.5, 3], "pair": (1, 2), "first": 2, "count": -(2**63), "capped": 5}, "s"
+    )
+    assert s.gains == (1.0, 2.5, 3.0) and all(type(g) is float for g in s.gains)
+    assert s.pair == (1.0, 2.0) and s.first == 2.0 and type(s.first) is float
+    assert s.count == -(2**63)  # the lowest signed 64-bit integer is in range
+    assert s.capped == 5.0
+    assert apply_overrides(Shapes(), {"first": None}, "s").first is None
+    assert apply_overrides(Shapes(), {"count": np.int64(-(2**63))}, "s").count == -(2**63)
+
+
+def test_a_literal_suggestion_comes_from_the_value_given() -> None:
+    with pytest.raises(ConfigError) as e:
+        apply_overrides(Knobs(), {"mode": "lopp"}, "k")
+    assert e.value.message == "'lopp' is not one of 'loop', 'bounce' (did you mean 'loop'?)"
+
+
+def test_a_type_the_checker_does_not_know_is_reported_not_guessed() -> None:
+    with pytest.raises(ConfigError) as e:
+        check_value([1, 2], list, {}, "Odd.items")
+    assert (e.value.where, e.value.message) == ("Odd.items", "unsupported parameter type <class 'list'>")
+    with pytest.raises(ConfigError) as e:
+        check_value(3, Inner, {}, "Outer.inner")
+    assert (e.value.where, e.value.message) == ("Outer.inner", "expected a Inner, got 3")
+    assert check_value(Inner(), Inner, {}, "Outer.inner") == Inner()
+
+
+def test_apply_overrides_refuses_what_is_not_an_instance_or_not_a_mapping() -> None:
+    for base in (Knobs, object()):
+        with pytest.raises(TypeError, match=r"^apply_overrides needs a dataclass instance$"):
+            apply_overrides(base, {})  # type: ignore[type-var]
+    with pytest.raises(ConfigError) as e:
+        apply_overrides(Knobs(), [("limit", 1.0)], "run.yaml: knobs")  # type: ignore[arg-type]
+    assert (e.value.where, e.value.message) == (
+        "run.yaml: knobs",
+        "expected a mapping of parameter names to values, got [('limit', 1.0)]",
+    )
+    with pytest.raises(ConfigError) as e:
+        apply_overrides(Knobs(), {"limt": 1.0}, "run.yaml: knobs")
+    assert (e.value.where, e.value.message) == (
+        "run.yaml: knobs.limt",
+        "unknown parameter 'limt' (did you mean 'limit'?); known: cap, key, limit, mode",
+    )

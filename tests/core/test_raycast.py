@@ -405,7 +405,8 @@ def test_a_wall_a_few_micrometres_away_at_that_range_is_kept_by_the_cull() -> No
 def test_casting_raises_no_floating_point_errors_whatever_the_caller_set() -> None:
     # parallel beams divide by zero and miss circles take sqrt of negatives: the caster keeps those
     # to itself even when the caller turns every floating-point error into an exception
-    scene = make_scene([[1.0, 0.0, 3.0, 0.0], [2.0, -1.0, 2.0, 1.0]], [[0.0, 3.0, 0.5]])
+    # (the segment at y = 1 is parallel to the beam at 0 rad and off its line: a non-zero over zero)
+    scene = make_scene([[1.0, 0.0, 3.0, 0.0], [2.0, -1.0, 2.0, 1.0], [1.0, 1.0, 3.0, 1.0]], [[0.0, 3.0, 0.5]])
     angles = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2, 0.3])
     fan = RayFan(angles)
     with np.errstate(all="raise"):
