@@ -516,3 +516,36 @@ def test_any_chunking_gives_the_same_result(seed: int, sizes: list[int]) -> None
         k += 1
     assert summary(p, key(got)) == ref
     assert p.stats.bytes_in == p.stats.frame_bytes + p.stats.bytes_discarded + p.pending
+
+
+def test_counters_add_up_over_several_events() -> None:
+    p = FrameParser()
+    p.feed(numbered([1, 3, 6]))  # gaps of 1 and 2
+    assert p.stats.frame_gaps == 3
+    bad = bytearray(GOOD)
+    bad[12:16] = struct.pack("<I", 100)  # totalPacketLen not a multiple of 32
+    cut = numbered([7])[:50]  # cut short by the next magic word
+    p = FrameParser()
+    got = p.feed(bytes(bad) + bytes(bad) + cut + cut + GOOD)
+    assert len(got) == 1 and (p.stats.inconsistent, p.stats.truncated) == (2, 2)
+
+
+def test_parser_passes_its_packet_limit_to_the_decoder() -> None:
+    big = big_frame(300_000)  # above the default 256 KiB limit
+    p = FrameParser()
+    assert p.feed(big) == [] and p.stats.inconsistent == 1
+    got = FrameParser(max_packet_len=1 << 19).feed(big)  # the decoder must get the raised limit too
+    assert len(got) == 1 and got[0].tlvs == ((5, 300_000),)
+
+
+def test_short_buffer_at_an_offset() -> None:
+    with pytest.raises(MmwaveTruncatedError) as t:
+        decode_frame(b"junk" + GOOD[:11], offset=4)
+    assert (t.value.what, t.value.offset) == ("frame header needs 16 bytes, 11 left", 4)
+
+
+def test_sdk3_frames_have_no_sdk2_fields() -> None:
+    f = decode_frame(GOOD)
+    assert f.xyz_q_format is None and f.sdk2 is None
+    f = decode_frame(frame(b"", version=SDK2))  # SDK 2 without TLV 1: none either
+    assert f.xyz_q_format is None and f.sdk2 is None
