@@ -368,3 +368,10 @@ def test_split_reply_errors_name_the_byte() -> None:
         e = error_of(scip.split_reply, data)
         assert (type(e), e.what, e.line, e.offset) == (cls, what, line, offset), what
     assert error_of(scip.cmd_md, 10000, 10001).what == "start 10000 does not fit in 4 decimal digits"
+
+
+def test_first_digit_of_the_echo_and_first_stamp_character_are_checked() -> None:
+    e = error_of(scip.parse_scan, scan_reply(b"GDx044004601", [5]))  # 12 characters, x at 2
+    assert (type(e), e.line) == (ScipFramingError, 0)
+    e = error_of(scip.parse_scan, GD_REPLY.replace(b"m2@0?", b"-2@0?"), GD_CMD)  # '-' is 0x2D: below '0'
+    assert (e.what, e.line, e.offset) == ("byte 0x2d at position 0 is not a SCIP character", 2, 17)
