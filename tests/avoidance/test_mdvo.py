@@ -518,3 +518,140 @@ def test_every_result_field_in_each_outcome() -> None:
     assert res.feasible is True and res.index == 4  # 10 deg steps now: 40 deg left
     np.testing.assert_array_equal(res.candidates, candidate_velocities(np.array([0.2, 0.0]), 36, 0.2))
     np.testing.assert_array_equal(res.velocity, res.candidates[4])
+
+
+def test_candidate_offsets_wrap_to_minus_pi_inclusive() -> None:
+    np.testing.assert_allclose(np.degrees(candidate_offsets(4)), [0.0, 90.0, -180.0, -90.0], atol=1e-12)
+    np.testing.assert_allclose(
+        np.degrees(candidate_offsets(5)), [0.0, 72.0, 144.0, -144.0, -72.0], atol=1e-12
+    )
+    assert candidate_offsets(72)[36] == -math.pi  # the opposite direction is -pi, not +pi
+
+
+def test_the_safety_factor_widens_the_disk_on_every_path() -> None:
+    params = AvoidanceParams(safety_factor=1.5)
+    np.testing.assert_allclose(widened_radius(np.array([0.05]), BODY, params), [(0.05 + BODY) * 1.5 + 0.1])
+    rng = np.random.default_rng(77)
+    for _ in range(10):
+        cen, rad, vel, pref = random_scene(int(rng.integers(0, 2**31)))
+        if math.hypot(*pref) < 1e-6:
+            continue
+        cl = Clusters(cen, rad, vel * 0.0, np.zeros(len(rad), dtype=bool))
+        res = choose_velocity(pref, np.zeros(2), cl, BODY, [EVERYWHERE], params)
+        cons = considered_mask(cen, rad, [EVERYWHERE], params)
+        ref, margin = slow_infeasible(res.candidates, cen[cons], rad[cons], vel[cons] * 0.0, BODY, params)
+        clear = margin > 1e-9
+        np.testing.assert_array_equal(res.infeasible[clear], ref[clear])
+
+
+def test_the_time_horizon_applies_on_the_controller_path_too() -> None:
+    # choose (the controller's path, _evaluate) against infeasible_candidates (the reference path)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for horizon in (0.5, 2.0, 6.0):
+        params = AvoidanceParams(time_horizon_s=horizon, warning_zone_m=5.0)
+        for _ in range(6):
+            cen = rng.uniform(-2.0, 2.0, (5, 2))
+            rad = rng.uniform(0.0, 0.2, 5)
+            vel = rng.uniform(-0.15, 0.15, (5, 2)) * (rng.uniform(size=(5, 1)) < 0.5)
+            cl = Clusters(cen, rad, vel, np.zeros(5, dtype=bool))
+            res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), cl, BODY, [EVERYWHERE], params)
+            ref = infeasible_candidates(res.candidates, cen, rad, vel, BODY, params)
+            np.testing.assert_array_equal(res.infeasible, ref)
+            untruncated = infeasible_candidates(res.candidates, cen, rad, vel, BODY, AvoidanceParams())
+            checked += int(np.count_nonzero(untruncated & ~ref))  # freed by the horizon
+    assert checked > 0
+
+
+def test_tangent_rays_are_feasible_and_an_entry_exactly_at_the_horizon_counts() -> None:
+    # binary-exact: R = (0.0625 + 0.125) * 1 + 0.0625 = 0.25; the ray along x at unit speed grazes
+    # the disk at (0.5, 0.25) (s^2 = |w|^2 (|c|^2 - R^2) = 0.25 exactly)
+    exact = dict(safety_margin_m=0.0625, warning_zone_m=5.0)
+    for horizon in (0.0, 10.0):
+        p = AvoidanceParams(time_horizon_s=horizon, **exact)  # type: ignore[arg-type]
+        got = infeasible_candidates(
+            np.array([[1.0, 0.0]]), np.array([[0.5, 0.25]]), np.array([0.0625]), np.zeros((1, 2)), 0.125, p
+        )
+        assert got.tolist() == [False], horizon
+    # a disk of R = 0.5 at 1.5 m dead ahead is entered at t = 1.0 s: blocked with a 1.0 s horizon
+    p = AvoidanceParams(time_horizon_s=1.0, safety_margin_m=0.125, warning_zone_m=5.0)
+    got = infeasible_candidates(
+        np.array([[1.0, 0.0]]), np.array([[1.5, 0.0]]), np.array([0.25]), np.zeros((1, 2)), 0.125, p
+    )
+    assert got.tolist() == [True]
+    p = AvoidanceParams(time_horizon_s=0.75, safety_margin_m=0.125, warning_zone_m=5.0)
+    got = infeasible_candidates(
+        np.array([[1.0, 0.0]]), np.array([[1.5, 0.0]]), np.array([0.25]), np.zeros((1, 2)), 0.125, p
+    )
+    assert got.tolist() == [False]  # a horizon under 1 s: not yet
+    empty = infeasible_candidates(
+        np.array([[1.0, 0.0]]), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), 0.125, p
+    )
+    assert empty.tolist() == [False] and empty.dtype == np.bool_
+
+
+def test_the_kernels_raise_no_floating_point_errors() -> None:
+    # a sensor inside a disk wider than 1 m (r / d > 1), rays missing disks (negative discriminants)
+    # with a horizon: the kernels keep their invalid values to themselves
+    big = np.array([[0.2, 0.0], [2.0, 1.5]])
+    with np.errstate(all="raise"):
+        assert in_fov(big, np.array([1.5, 0.1]), [LIDAR]).tolist() == [True, False]
+        p = AvoidanceParams(time_horizon_s=3.0, warning_zone_m=5.0)
+        infeasible_candidates(
+            candidate_velocities(np.array([0.2, 0.0]), 72, 0.2),
+            big,
+            np.array([0.05, 0.05]),
+            np.zeros((2, 2)),
+            BODY,
+            p,
+        )
+
+
+def test_fov_edges_are_inclusive_and_a_sensor_offset_or_yaw_of_exactly_one_counts() -> None:
+    quarter = [SensorFov(0.0, 0.0, 0.0, math.pi / 4, 1.0)]
+    # bearing exactly pi/4 (atan2(1, 1)), zero radius: on the edge, seen; the near surface exactly at range
+    assert in_fov(np.array([[0.5, 0.5]]), np.zeros(1), quarter).tolist() == [True]
+    assert in_fov(np.array([[1.25, 0.0]]), np.array([0.25]), quarter).tolist() == [True]
+    # a sensor at (1, 1) with yaw 1 rad: offsets and yaw are applied whatever their value
+    odd = [SensorFov(1.0, 1.0, 1.0, 0.2, 0.5)]
+    ahead = np.array([[1.0 + 0.3 * math.cos(1.0), 1.0 + 0.3 * math.sin(1.0)]])
+    assert in_fov(ahead, np.zeros(1), odd).tolist() == [True]
+    assert in_fov(np.array([[1.3, 1.0]]), np.zeros(1), odd).tolist() == [False]  # 57 deg off its axis
+    assert in_fov(np.array([[0.3 * math.cos(1.0), 0.3 * math.sin(1.0)]]), np.zeros(1), odd).tolist() == [
+        False
+    ]
+    # the bearing test is widened by asin(r / d), not by r / d: asin(0.5) = 30 deg, 0.5 rad = 28.6 deg
+    narrow = [SensorFov(0.0, 0.0, 0.0, math.radians(30.0), 2.0)]
+    c = 0.5 * np.array([[math.cos(math.radians(59.0)), math.sin(math.radians(59.0))]])
+    assert in_fov(c, np.array([0.25]), narrow).tolist() == [True]
+
+
+def test_the_path_weight_uses_the_whole_current_direction() -> None:
+    # an obstacle dead ahead: the candidates 40 deg left and right tie on deviation; the current
+    # motion breaks the tie towards its own side, whichever of its components are 0 or 1
+    cases = [
+        ((0.0, 0.2), (0.2, 0.0), "right"),  # preferred north, moving east
+        ((0.0, 0.2), (1.0, 0.0), "right"),
+        ((0.0, 0.2), (-0.2, 0.0), "left"),
+        ((-0.2, 0.0), (0.0, 1.0), "right"),  # preferred west, moving north
+        ((-0.2, 0.0), (0.0, -0.2), "left"),
+    ]
+    for pref, current, side in cases:
+        p = np.array(pref)
+        ahead = clusters([(2.5 * p).tolist()], [0.05])
+        res = choose_velocity(p, np.array(current), ahead, BODY, [EVERYWHERE], P)
+        assert res.feasible and res.index != 0
+        turn = p[0] * res.velocity[1] - p[1] * res.velocity[0]  # > 0: counter-clockwise, left
+        assert (turn > 0) == (side == "left"), (pref, current)
+    # preferred north-east, moving along x: the path term sees the current direction relative to the preferred
+    ne = clusters([[0.35, 0.35]], [0.05])
+    res = choose_velocity(np.array([0.2, 0.2]), np.array([0.2, 0.0]), ne, BODY, [EVERYWHERE], P)
+    ref = brute_force_choice(np.array([0.2, 0.2]), np.array([0.2, 0.0]), ne, BODY, [EVERYWHERE], P)
+    assert res.index == ref and res.velocity[1] < res.velocity[0]  # the side nearer the current motion
+
+
+def test_the_controller_path_keeps_the_warning_zone_bound_inclusive() -> None:
+    zone = AvoidanceParams(warning_zone_m=0.625)
+    ahead = clusters([[0.75, 0.0]], [0.125])  # surface exactly 0.625 m away
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), ahead, BODY, [EVERYWHERE], zone)
+    assert res.n_obstacles_considered == 1 and res.index != 0

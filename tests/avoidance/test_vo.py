@@ -92,3 +92,23 @@ def test_centroid_at_the_robot_centre_gives_an_empty_vo() -> None:
         cand, np.zeros((1, 2)), np.array([0.1]), np.zeros((1, 2)), BODY, P
     ).any()
     assert not infeasible_candidates(cand, np.zeros((1, 2)), np.array([0.1]), np.zeros((1, 2)), BODY, P).any()
+
+
+def test_at_the_robot_centre_both_boundaries_are_the_same_unit_vector() -> None:
+    apex, left, right = velocity_obstacles(
+        np.zeros((1, 2)), np.array([0.1]), np.array([[0.1, -0.2]]), BODY, P
+    )
+    np.testing.assert_array_equal(left, [[1.0, 0.0]])
+    np.testing.assert_array_equal(right, left)  # coincident: no direction leads in
+    np.testing.assert_array_equal(apex, [[0.1, -0.2]])
+
+
+def test_a_velocity_exactly_on_a_boundary_is_outside_the_open_cone() -> None:
+    apex, left, right = velocity_obstacles(
+        np.array([[1.0, 0.3]]), np.array([0.05]), np.zeros((1, 2)), BODY, P
+    )
+    # twice a boundary direction (a power of two: every product exact): the cross product is exactly 0
+    on_edges = np.concatenate([2.0 * right, 2.0 * left])
+    assert vo_membership(on_edges, apex, left, right)[:, 0].tolist() == [False, False]
+    inside = 2.0 * (left + right)  # between the two: strictly inside
+    assert vo_membership(inside, apex, left, right)[:, 0].tolist() == [True]
