@@ -208,3 +208,9 @@ def test_open_serial_passes_device_rate_and_timeout(monkeypatch: pytest.MonkeyPa
     awr1642.open_serial("/dev/ttyACM1", awr1642.DATA_BAUD)
     awr1642.open_serial("/dev/ttyACM0", awr1642.CLI_BAUD, timeout_s=0.2)
     assert calls == [("/dev/ttyACM1", 921600, 0.05), ("/dev/ttyACM0", 115200, 0.2)]
+
+
+def test_cli_error_fields() -> None:
+    e = MmwaveCliError("lowPower 0 1", "lowPower 0 1\nError -1\n")
+    assert str(e) == "AWR1642 CLI rejected 'lowPower 0 1': 'lowPower 0 1\\nError -1'"
+    assert (e.command, e.reply) == ("lowPower 0 1", "lowPower 0 1\nError -1\n")

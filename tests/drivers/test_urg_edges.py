@@ -238,7 +238,7 @@ def test_from_device_and_open_serial(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "serial", types.SimpleNamespace(Serial=fake_serial))
     urg.open_serial("/dev/ttyACM3", timeout_s=0.2)
     with Urg.from_device("/dev/ttyACM7", timeout_s=0.05, clock=Clock()) as u:
-        assert u.params["AMIN"] == "44"
+        assert u.params["AMIN"] == "44" and u.timeout_s == 0.05  # the keywords reach the driver
     assert calls == [("/dev/ttyACM3", 19200, 0.2), ("/dev/ttyACM7", 19200, 0.05)]
 
 
@@ -268,11 +268,13 @@ def test_every_command_skips_replies_to_other_commands() -> None:
                 b"RS": [b"BM\n00P\n\n" + b"RS\n00P\n\n"]})
     u = driver(s)
     assert u.parameters()["AMAX"] == "45" and u.params["AMAX"] == "45"
-    assert u.status() == {"TIME": "00002A"}
-    assert u.version() == {"PROT": "SCIP 2.0"}
+    assert u.skipped_replies == 1
+    assert u.status() == {"TIME": "00002A"} and u.skipped_replies == 2
+    assert u.version() == {"PROT": "SCIP 2.0"} and u.skipped_replies == 3
     u.laser_on()  # 02: already on, fine
+    assert u.skipped_replies == 4 and s.inbox == b""
     u.reset()
-    assert u.skipped_replies == 5 and u.bad_replies == 0
+    assert u.skipped_replies == 5 and u.bad_replies == 0 and s.inbox == b""
 
 
 def test_status_errors_of_bm_and_rs_are_raised() -> None:
@@ -308,3 +310,29 @@ def test_iter_scans_streams_endlessly_from_100(count: int, scans: bytes) -> None
     u = driver(s)
     assert len(list(u.iter_scans(count))) == count
     assert s.written[-1] == (b"QT\n" if scans == b"00" else md + b"\n")
+
+
+def test_streaming_commands_check_their_echo_and_status() -> None:
+    md = b"MD0044004601000"
+    other = b"MD0044004501000"  # a block of another stream (steps 44..45)
+    s = Sensor({md: [b"BM\n00P\n\n" + md + b"\n00P\n\n" + block(other, [1, 2], 1, "99")
+                     + block(md, [20, 30, 40], 2, "99")]})
+    u = driver(s)
+    s.script[b"QT"] = [block(md, [20] * 3, 3, "99") + b"QT\n00P\n\n"]  # after the handshake's own QT
+    u.start_streaming()  # scans 0: endless
+    assert s.written[-1] == md + b"\n" and u.skipped_replies == 1  # a stale BM reply skipped
+    assert u.read_scan().stamp == 0.002 and u.skipped_replies == 2  # the other stream's block skipped
+    u.stop()
+    assert u.skipped_replies == 3 and s.inbox == b""  # a block still in flight, then the QT reply
+    s.script[b"QT"] = [b"QT\n0B" + bytes([scip.checksum(b"0B")]) + b"\n\n"]
+    with pytest.raises(ScipStatusError, match="buffer shortage"):
+        u.stop()
+
+
+def test_read_scan_timeout_names_the_stream() -> None:
+    md = b"MD0044004601000"
+    u = driver(Sensor({md: [md + b"\n00P\n\n"]}))
+    u.start_streaming()
+    with pytest.raises(UrgTimeoutError) as e:
+        u.read_scan()
+    assert str(e.value) == "SCIP: no valid reply to b'MD0044004601000\\n' within 0.05 s"
