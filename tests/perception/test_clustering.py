@@ -618,3 +618,72 @@ def test_clusters_from_labels_edge_cases() -> None:
     assert len(empty) == 0 and empty.velocity.shape == (0, 2) and empty.has_velocity.shape == (0,)
     listed = clusters_from_labels([[0, 0], [2, 0]], [0, 0])  # plain lists of integers
     assert listed.centroid.tolist() == [[1.0, 0.0]] and listed.radius.tolist() == [1.0]
+
+
+# --- exact bounds, empty and all-dropped inputs, output types ---------------------------------------
+
+
+def test_the_link_and_radius_bounds_are_inclusive_on_both_paths() -> None:
+    # binary-exact: neighbours exactly the link distance apart are linked, and the three points'
+    # radius is exactly the bound (0.25): one cluster, on the ordered and on the general path
+    pts = np.array([[1.0, 0.0], [1.25, 0.0], [1.5, 0.0]])
+    params = ClusteringParams(link_distance_m=0.25, max_cluster_radius_m=0.25)
+    for ordered in (True, False):
+        assert cluster_labels(pts, params, ordered).tolist() == [0, 0, 0], ordered
+        cl = cluster_points(pts, params, ordered)
+        assert cl.radius.tolist() == [0.25] and cl.centroid.tolist() == [[1.25, 0.0]]
+        g, k = link_groups(pts, 0.25, ordered)
+        assert (g.tolist(), k) == ([0, 0, 0], 1)
+    # a hair apart more: two groups
+    apart = pts * np.array([[1.0], [1.0], [1.0001]])
+    g, k = link_groups(apart, 0.25, ordered=True)
+    assert (g.tolist(), k) == ([0, 0, 1], 2)
+
+
+def test_empty_and_all_dropped_inputs_keep_their_types() -> None:
+    for ordered in (True, False):
+        g, k = link_groups(np.zeros((0, 2)), 0.1, ordered)
+        assert (g.shape, g.dtype, k) == ((0,), np.int64, 0)
+        lab = cluster_labels(np.zeros((0, 2)), ClusteringParams(), ordered)
+        assert lab.dtype == np.int64
+    lone = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])  # three isolated points
+    params = ClusteringParams(min_points=2)
+    for ordered in (True, False):
+        lab = cluster_labels(lone, params, ordered)
+        assert lab.tolist() == [-1, -1, -1] and lab.dtype == np.int64
+        cl = cluster_points(lone, params, ordered)
+        assert len(cl) == 0 and cl.centroid.shape == (0, 2) and cl.radius.shape == (0,)
+    # some dropped, some kept: -1 and int64 labels
+    mixed = np.array([[0.0, 0.0], [0.05, 0.0], [1.0, 0.0]])
+    for ordered in (True, False):
+        lab = cluster_labels(mixed, params, ordered)
+        assert lab.tolist() == [0, 0, -1] and lab.dtype == np.int64
+
+
+def test_linking_defaults_to_unordered_and_labels_are_int64() -> None:
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.05, 0.0], [1.05, 0.0]])  # close pairs, not consecutive
+    g, k = link_groups(pts, 0.1)
+    assert (g.tolist(), k, g.dtype) == ([0, 1, 0, 1], 2, np.int64)
+    assert len(cluster_points(pts, ClusteringParams())) == 2  # cluster_points' default: unordered
+    assert len(cluster_points(pts, ClusteringParams(), ordered=True)) == 4
+
+
+def test_clusters_carry_no_velocity_in_the_documented_shapes() -> None:
+    pts = np.array([[0.5, 0.0], [0.55, 0.0], [1.5, 0.2]])
+    for ordered in (True, False):
+        cl = cluster_points(pts, ClusteringParams(), ordered)
+        assert cl.velocity.shape == (2, 2) and cl.velocity.dtype == np.float64 and not cl.velocity.any()
+        assert (
+            cl.has_velocity.shape == (2,) and cl.has_velocity.dtype == np.bool_ and not cl.has_velocity.any()
+        )
+
+
+def test_a_chain_of_coincident_points_beside_a_long_wall_stays_one_cluster_without_fp_errors() -> None:
+    # a zero-length chain (one spot seen by several beams) next to a chain that needs cutting: the
+    # run width of the zero-length chain is 0 / n, which must not turn into 0 / 0
+    wall = np.column_stack([np.linspace(0.0, 1.0, 101), np.full(101, 0.5)])
+    spot = np.repeat(np.array([[2.0, 0.5]]), 4, axis=0)
+    pts = np.concatenate([wall, spot])
+    with np.errstate(all="raise"):
+        lab = cluster_labels(pts, ClusteringParams(), ordered=True)
+    assert len(set(lab[101:].tolist())) == 1 and len(set(lab[:101].tolist())) == 7  # ceil(1 / 0.16)

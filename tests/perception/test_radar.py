@@ -456,3 +456,40 @@ def test_labels_are_in_order_of_first_appearance_on_the_k_d_tree_path_too() -> N
         make_det(np.vstack([static, moving]), np.where(mov, 0.5, 0.0), mov), RadarClusteringParams()
     )
     assert lab[0] == 0 and lab[-1] == 1
+
+
+def test_grid_cells_of_two_wide_groups_never_merge() -> None:
+    # a walker (moving points) along a wall (static points) at the same height: two groups that
+    # never link, both wide, whose cells share grid rows; each part must stay inside its own group
+    xs = np.arange(0.0, 2.0, 0.1)
+    wall = np.column_stack([xs + 0.5, np.full(xs.shape, 0.05)])
+    walker = np.column_stack([xs + 0.5, np.full(xs.shape, 0.06)])
+    p = np.vstack([wall, walker])
+    mov = np.r_[np.zeros(len(xs), bool), np.ones(len(xs), bool)]
+    params = RadarClusteringParams()
+    lab = radar_labels(make_det(p, np.where(mov, 0.5, 0.0), mov), params)
+    for k in range(lab.max() + 1):
+        assert len(set(mov[lab == k].tolist())) == 1, k  # no part mixes the walker and the wall
+    assert {
+        frozenset(np.flatnonzero(lab == k).tolist()) for k in range(lab.max() + 1)
+    } == slow_grid_partition(p, mov, params)
+
+
+def test_at_exactly_the_dense_limit_labels_are_in_order_of_first_appearance() -> None:
+    n = radar.DENSE_LINK_MAX_POINTS  # 256 points: still the dense linker
+    static = np.column_stack([np.linspace(1.0, 1.1, n // 2), np.zeros(n // 2)])
+    moving = np.column_stack([np.linspace(4.0, 4.1, n // 2), np.zeros(n // 2)])
+    mov = np.r_[np.zeros(n // 2, bool), np.ones(n // 2, bool)]
+    lab = radar_labels(
+        make_det(np.vstack([static, moving]), np.where(mov, 0.5, 0.0), mov), RadarClusteringParams()
+    )
+    assert lab[0] == 0 and lab[-1] == 1
+
+
+def test_lines_of_sight_that_cancel_give_a_zero_velocity() -> None:
+    # two moving detections either side of the sensor, linked: their lines of sight sum to zero
+    det = make_det(np.array([[0.1, 0.0], [-0.1, 0.0]]), np.array([0.5, 0.5]), np.array([True, True]))
+    with np.errstate(all="raise"):
+        cl = cluster_radar(det, RadarClusteringParams())
+    assert len(cl) == 1 and cl.has_velocity.tolist() == [True]
+    assert cl.velocity.tolist() == [[0.0, 0.0]]
