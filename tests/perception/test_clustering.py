@@ -687,3 +687,11 @@ def test_a_chain_of_coincident_points_beside_a_long_wall_stays_one_cluster_witho
     with np.errstate(all="raise"):
         lab = cluster_labels(pts, ClusteringParams(), ordered=True)
     assert len(set(lab[101:].tolist())) == 1 and len(set(lab[:101].tolist())) == 7  # ceil(1 / 0.16)
+
+
+def test_integer_points_are_points_on_both_paths() -> None:
+    pts = [[0, 0], [0, 1], [5, 5], [5, 6]]  # plain lists of integers
+    params = ClusteringParams(link_distance_m=1.0, max_cluster_radius_m=1.0)
+    for ordered in (True, False):
+        cl = cluster_points(pts, params, ordered)  # type: ignore[arg-type]
+        assert cl.centroid.tolist() == [[0.0, 0.5], [5.0, 5.5]] and cl.radius.tolist() == [0.5, 0.5]
