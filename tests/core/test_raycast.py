@@ -459,3 +459,27 @@ def test_ray_fan_errors_quote_the_bad_value() -> None:
         ValueError, match=r"^cast_rays: origin must be \(2,\) and angles \(N,\), got \(3,\) and \(11,\)$"
     ):
         fan.cast(np.zeros(3), 0.0, scene, 1.0)
+
+
+def test_beam_layouts_the_interval_search_must_sort_or_reduce() -> None:
+    rng = np.random.default_rng(23)
+    scene = random_scene(rng, 4, 4, 3)
+    origin = np.array([0.1, -0.2])
+    # two beams out of order; sorted beams spanning one and a half turns; a single beam
+    for angles in (np.array([1.0, 0.0]), np.linspace(-1.0, 3.0 * np.pi, 300), np.array([0.4])):
+        r_ref, i_ref = ref_cast(origin, angles, scene, 6.0)
+        r, i = cast_rays(origin, angles, scene, 6.0, method="interval")
+        np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(i, i_ref)
+        r2, i2 = RayFan(angles).cast(origin, 0.0, scene, 6.0, method="interval")
+        np.testing.assert_array_equal(r2, r)
+        np.testing.assert_array_equal(i2, i)
+
+
+def test_a_zero_range_reads_only_what_touches_the_origin() -> None:
+    scene = make_scene([[-1.0, 0.0, 1.0, 0.0], [0.5, 0.5, 0.5, 1.0]])
+    for meth in METHODS:
+        r, i = cast_rays(np.zeros(2), np.array([0.3, 2.0, -1.0]), scene, 0.0, method=meth)
+        assert r.tolist() == [0.0, 0.0, 0.0] and i.tolist() == [0, 0, 0]
+        r, i = cast_rays(np.array([0.0, 0.2]), np.array([0.3]), scene, 0.0, method=meth)
+        assert r.tolist() == [INF] and i.tolist() == [-1]

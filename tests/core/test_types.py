@@ -36,6 +36,8 @@ def test_scene_from_primitives_marks_walls_and_numbers_circles() -> None:
     assert not sc.segment_velocity.any() and not sc.circle_velocity.any()
     flat = Scene.from_primitives([0, 0, 1, 1, 2, 2, 3, 3])  # any array-like, reshaped to (M, 4)
     assert flat.segments.tolist() == [[0.0, 0.0, 1.0, 1.0], [2.0, 2.0, 3.0, 3.0]]
+    ints = Scene.from_primitives([[0, 0, 1, 1]], [[2, 2, 1]])  # integers are coordinates too
+    assert ints.segments.dtype == ints.circles.dtype == np.float64
     empty = Scene.from_primitives()
     assert empty.segments.shape == (0, 4) and empty.circles.shape == (0, 3)
     assert Scene().segment_obstacle.shape == (0,) and Scene().circle_velocity.shape == (0, 2)
