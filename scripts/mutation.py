@@ -25,6 +25,9 @@ What it does:
 
 Score = detected / (total - equivalent); detected = killed + timeout. Exit status: 0 the run
 finished (whatever the score), 1 mutmut failed, 2 bad input (one line on stderr).
+
+Over 400 lines because staging (work tree or commit), the retest of a kept run, the process-group
+handling and the scoring against the equivalent list belong to one command and are tested together.
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""MDVO: candidates, the ray/cone test against a slow twin, filtering, and the least-deviation choice."""
+"""MDVO: candidates, the ray/cone test against a slow twin, filtering, and the least-deviation choice.
+
+Over 400 lines because MDVO has two paths to one answer (``choose_velocity`` / ``infeasible_candidates``
+and the controller's ``decide``), and each behaviour is checked on both against the same slow twins.
+"""
 
 from __future__ import annotations
 

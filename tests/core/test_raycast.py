@@ -1,5 +1,8 @@
 """cast_rays against a slow, obviously right reference: one ray, one primitive at a time.
 
+Over 400 lines because the caster's hard cases (grazing, parallel, collinear, on the range limit,
+beam layouts, degenerate floats) each need their own scene; they share the one reference below.
+
 The reference uses the textbook formulas in plain Python floats (Cramer's rule for segments, the
 quadratic's near root for circles) in coordinates relative to the ray origin, as the caster does
 (so hit/miss decisions on u = 0, u = 1 and disc = 0 agree bit for bit), the same unit directions as the caster

@@ -1,4 +1,9 @@
-"""Clustering: linking, bounded-radius splitting of walls, passages kept open, fast vs slow twins."""
+"""Clustering: linking, bounded-radius splitting of walls, passages kept open, fast vs slow twins.
+
+Over 400 lines because it holds the slow twins of both splitting methods (the loop references of
+the ordered chain splitter and of the general slab method) beside the cases they are checked on;
+splitting them from the module they mirror would only scatter one module's tests.
+"""
 
 from __future__ import annotations
 

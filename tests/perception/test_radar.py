@@ -1,4 +1,8 @@
-"""RADAR detection (ego-motion compensation, gating) and RADAR-only clustering, against slow twins."""
+"""RADAR detection (ego-motion compensation, gating) and RADAR-only clustering, against slow twins.
+
+Over 400 lines because detection and clustering each have a slow twin (a per-point Doppler reference,
+union-find linking, the documented grid cells) and their exact-bound cases live beside them.
+"""
 
 from __future__ import annotations
 
