@@ -214,3 +214,28 @@ def test_cli_error_fields() -> None:
     e = MmwaveCliError("lowPower 0 1", "lowPower 0 1\nError -1\n")
     assert str(e) == "AWR1642 CLI rejected 'lowPower 0 1': 'lowPower 0 1\\nError -1'"
     assert (e.command, e.reply) == ("lowPower 0 1", "lowPower 0 1\nError -1\n")
+
+
+def test_not_recognized_wins_over_done() -> None:
+    with pytest.raises(MmwaveCliError):
+        reply_ok("x", "'x' is not recognized as a CLI command\nDone\n")
+
+
+def test_cli_details() -> None:
+    assert Awr1642Cli(Cli([])).timeout_s == 2.0
+    port = Cli([b"a" * 100 + b"b" * 200])  # no prompt: the message shows the last 200 bytes
+    with pytest.raises(MmwaveTimeoutError) as e:
+        Awr1642Cli(port, timeout_s=1.0, clock=Clock(0.5)).command("x")
+    assert str(e.value).endswith("after 'x'; got b'" + "b" * 200 + "'")
+    assert len(port.sizes) == 2  # reads at t = 1.0 and 1.5 (not past the 1.5 s deadline), gives up at 2.0
+    port = Cli([done("a") + done("b")])  # both replies in one read: the first prompt ends the first
+    cli = Awr1642Cli(port)
+    assert cli.command("a") == "a\nDone\n" and cli.command("b") == "b\nDone\n"
+    port = Cli([b"a\n\xc3\xa9\xff Done\n" + PROMPT.encode()])  # not ASCII: replaced byte by byte
+    assert Awr1642Cli(port).command("a") == "a\n\ufffd\ufffd\ufffd Done\n"
+    port = Cli([b"bad\nError -1\n" + PROMPT.encode()])
+    with pytest.raises(MmwaveCliError) as err:
+        Awr1642Cli(port).command("bad")
+    assert str(err.value) == "AWR1642 CLI rejected 'bad': 'bad\\nError -1'"  # no where: no prefix
+    with pytest.raises(MmwaveTimeoutError, match=r"after '\(empty line\)'"):
+        Awr1642Cli(Cli([]), timeout_s=0.5, clock=Clock(0.25)).sync()

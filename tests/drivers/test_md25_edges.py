@@ -305,3 +305,14 @@ def test_i2c_bus_by_number(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(Md25IoError) as e:
         open_i2c_bus(9)
     assert str(e.value) == "MD25: cannot open I2C bus 9: [Errno 2] No such file or directory"
+
+
+def test_encoder_parsers_name_short_input() -> None:
+    from omniant.drivers.md25 import parse_encoder, parse_encoders
+
+    with pytest.raises(Md25ReplyError) as e:
+        parse_encoder(b"\x01\x02")
+    assert str(e.value) == "MD25 encoder: need 4 bytes, got 2 (01 02)"
+    with pytest.raises(Md25ReplyError) as e:
+        parse_encoders(b"\x01\x02\x03")
+    assert str(e.value) == "MD25 GET_ENCODERS: need 8 bytes, got 3 (01 02 03)"
