@@ -554,10 +554,12 @@ def test_the_time_horizon_applies_on_the_controller_path_too() -> None:
     checked = 0
     for horizon in (0.5, 2.0, 6.0):
         params = AvoidanceParams(time_horizon_s=horizon, warning_zone_m=5.0)
-        for _ in range(6):
+        for trial in range(6):
             cen = rng.uniform(-2.0, 2.0, (5, 2))
             rad = rng.uniform(0.0, 0.2, 5)
             vel = rng.uniform(-0.15, 0.15, (5, 2)) * (rng.uniform(size=(5, 1)) < 0.5)
+            if trial % 2:
+                vel[:] = 0.0  # all static: the controller path's static branch
             cl = Clusters(cen, rad, vel, np.zeros(5, dtype=bool))
             res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), cl, BODY, [EVERYWHERE], params)
             ref = infeasible_candidates(res.candidates, cen, rad, vel, BODY, params)
@@ -659,3 +661,25 @@ def test_the_controller_path_keeps_the_warning_zone_bound_inclusive() -> None:
     ahead = clusters([[0.75, 0.0]], [0.125])  # surface exactly 0.625 m away
     res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), ahead, BODY, [EVERYWHERE], zone)
     assert res.n_obstacles_considered == 1 and res.index != 0
+
+
+def test_the_preferred_velocity_is_kept_only_when_it_is_itself_feasible() -> None:
+    # 8 candidates (45 deg apart): the obstacle ahead blocks candidate 0 (36.9 deg each side) only
+    params = AvoidanceParams(n_candidates=8)
+    res = choose_velocity(np.array([0.2, 0.0]), np.zeros(2), static_scene([0]), BODY, [EVERYWHERE], params)
+    assert res.infeasible.tolist() == [True, False, False, False, False, False, False, False]
+    assert res.index == 1
+    idx, _, _ = call_decide([0.2, 0.0], (0.0, 0.0), static_scene([0]), [EVERYWHERE], params)
+    assert idx == 1
+
+
+@pytest.mark.parametrize("current", [(0.05, -0.2), (-0.1, 0.15), (0.12, 0.09)])
+def test_the_tie_break_measures_the_current_direction_from_the_preferred_one(
+    current: tuple[float, float],
+) -> None:
+    pref = np.array([0.2, 0.1])
+    ahead = clusters([(2.5 * pref).tolist()], [0.05])
+    for weight in (0.25, 0.9):
+        params = AvoidanceParams(path_weight=weight)
+        res = choose_velocity(pref, np.array(current), ahead, BODY, [EVERYWHERE], params)
+        assert res.index == brute_force_choice(pref, np.array(current), ahead, BODY, [EVERYWHERE], params)
