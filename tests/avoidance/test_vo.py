@@ -95,9 +95,10 @@ def test_centroid_at_the_robot_centre_gives_an_empty_vo() -> None:
 
 
 def test_at_the_robot_centre_both_boundaries_are_the_same_unit_vector() -> None:
-    apex, left, right = velocity_obstacles(
-        np.zeros((1, 2)), np.array([0.1]), np.array([[0.1, -0.2]]), BODY, P
-    )
+    with np.errstate(all="raise"):  # and without a 0 / 0 on the way
+        apex, left, right = velocity_obstacles(
+            np.zeros((1, 2)), np.array([0.1]), np.array([[0.1, -0.2]]), BODY, P
+        )
     np.testing.assert_array_equal(left, [[1.0, 0.0]])
     np.testing.assert_array_equal(right, left)  # coincident: no direction leads in
     np.testing.assert_array_equal(apex, [[0.1, -0.2]])
