@@ -18,9 +18,11 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   wall in front of the robot;
 - the goal approach (``waypoint_tolerance_m``, ``slowdown_distance_m``, ``min_speed_mps``): a 1 m
   run to a goal in a free arena, to its end;
-- ``loop.stuck_timeout_s``: a robot boxed in from its start, which never has a feasible motion;
-- the reverse manoeuvre (``reverse_speed_mps``, ``reverse_min_steps``): a dead end the robot drives
-  into and must back out of;
+- ``loop.stuck_timeout_s``: a robot ringed in from its start by five bins it sees, so that no
+  candidate is ever feasible;
+- the reverse manoeuvre (``reverse_speed_mps``, ``reverse_min_steps``): it starts only when every
+  candidate is blocked while the robot moves, which no shipped course does reliably in a short run,
+  so it is probed on ``AvoidanceController`` itself: moving, then ringed, then free again;
 - ``plant.encoder_phase_counts``: the starting phase, used when ``random_encoder_phase`` is off (the
   prototype preset draws the phase instead), so it is probed with the phase fixed.
 
@@ -31,12 +33,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from omniant.avoidance.params import AvoidanceParams
 from omniant.sim.course import Course, load_course
 from omniant.trials.config import TrialConfig, resolve_config
 from omniant.trials.runner import CycleRecord, simulate
@@ -52,19 +56,22 @@ static_obstacles:
   - {type: circle, center: [0.6, 1.4], radius: 0.2}
 """
 
-BOXED = """\
+RING = """\
 format: 1
-name: boxed
+name: ring
 arena: {x_min: -2.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
 start: {x: 0.0, y: 0.0, theta_deg: 0.0}
 waypoints: [[2.0, 0.0]]
 goal_tolerance_m: 0.1
 static_obstacles:
-  - {type: rectangle, center: [0.45, 0.0], size: [0.1, 1.0]}
-  - {type: rectangle, center: [-0.45, 0.0], size: [0.1, 1.0]}
-  - {type: rectangle, center: [0.0, 0.45], size: [1.0, 0.1]}
-  - {type: rectangle, center: [0.0, -0.45], size: [1.0, 0.1]}
+  - {type: circle, center: [0.38, 0.0], radius: 0.12}
+  - {type: circle, center: [0.1174, 0.3614], radius: 0.12}
+  - {type: circle, center: [0.1174, -0.3614], radius: 0.12}
+  - {type: circle, center: [-0.0984, 0.3671], radius: 0.12}
+  - {type: circle, center: [-0.0984, -0.3671], radius: 0.12}
 """
+"""Five bins 0.38 m from the start at 0, +-72 and +-105 deg: every widened cone together covers every
+direction, and the LIDAR sees all five."""
 
 WALL = """\
 format: 1
@@ -77,20 +84,6 @@ static_obstacles:
   - {type: rectangle, center: [1.6, 0.4], size: [0.1, 2.4]}
   - {type: circle, center: [0.9, -0.7], radius: 0.15}
 """
-
-DEAD_END = """\
-format: 1
-name: dead_end
-arena: {x_min: -2.0, x_max: 3.0, y_min: -2.0, y_max: 2.0}
-start: {x: 0.0, y: 0.0, theta_deg: 0.0}
-waypoints: [[2.5, 0.0]]
-goal_tolerance_m: 0.1
-static_obstacles:
-  - {type: rectangle, center: [1.5, 0.0], size: [0.1, 1.4]}
-  - {type: rectangle, center: [0.9, 0.65], size: [1.3, 0.1]}
-  - {type: rectangle, center: [0.9, -0.65], size: [1.3, 0.1]}
-"""
-
 
 def _course(tmp: Path, text: str) -> Course:
     name = text.split("name: ", 1)[1].split("\n", 1)[0]
@@ -106,9 +99,9 @@ SPECIAL: dict[tuple[str, str], str] = {
     ("avoidance", "waypoint_tolerance_m"): "goal",
     ("avoidance", "slowdown_distance_m"): "goal",
     ("avoidance", "min_speed_mps"): "goal",
-    ("loop", "stuck_timeout_s"): "boxed",
-    ("avoidance", "reverse_speed_mps"): "dead_end",
-    ("avoidance", "reverse_min_steps"): "dead_end",
+    ("loop", "stuck_timeout_s"): "ring",
+    ("avoidance", "reverse_speed_mps"): "reverse_unit",
+    ("avoidance", "reverse_min_steps"): "reverse_unit",
     ("plant", "encoder_phase_counts"): "fixed_phase",
     ("radar_detection", "range_gate_m"): "radar",
     **{("fusion", f.name): "movers" for f in dataclasses.fields(TrialConfig().fusion)},
@@ -130,8 +123,8 @@ PROBES: dict[str, dict[str, Any]] = {
     "fuse_receding": {},
     "wall": {"course": WALL, "moving": False, "sensors": "fusion", "timeout": 6.0},
     "goal": {"course": FREE, "moving": False, "sensors": "lidar", "timeout": 30.0},
-    "boxed": {"course": BOXED, "moving": False, "sensors": "lidar", "timeout": 15.0},
-    "dead_end": {"course": DEAD_END, "moving": False, "sensors": "lidar", "timeout": 25.0},
+    "ring": {"course": RING, "moving": False, "sensors": "lidar", "timeout": 15.0},
+    "reverse_unit": {},
 }
 
 # values a perturbation would pick that break a relation with another field, or need a larger step
@@ -164,6 +157,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("avoidance", "time_horizon_s"): 2.0,
     ("avoidance", "path_weight"): 0.0,
     ("fusion", "unmatched_range_m"): 0.3,
+    ("fusion", "match_distance_m"): 0.05,
     ("avoidance", "slowdown_distance_m"): 0.8,
     ("avoidance", "min_speed_mps"): 0.12,
     ("avoidance", "waypoint_tolerance_m"): 0.4,
@@ -211,9 +205,31 @@ def _fuse_receding(overrides: dict[str, dict[str, Any]]) -> str:
     return hashlib.sha256(repr((out.centroid.tolist(), out.radius.tolist())).encode()).hexdigest()
 
 
+def _reverse_unit(overrides: dict[str, dict[str, Any]]) -> str:
+    from omniant.avoidance.controller import AvoidanceController
+    from omniant.core.config import apply_overrides
+    from omniant.core.sensors import SensorFov
+    from omniant.core.types import Clusters
+
+    params = apply_overrides(AvoidanceParams(), overrides.get("avoidance", {}), "avoidance")
+    ctl = AvoidanceController(params, 0.15, [SensorFov(0.0, 0.0, 0.0, math.pi, 4.0)])
+    angles = np.radians(np.arange(0.0, 360.0, 45.0))
+    ring = Clusters(
+        0.35 * np.column_stack([np.cos(angles), np.sin(angles)]), np.full(8, 0.1), np.zeros((8, 2)),
+        np.zeros(8, dtype=bool),
+    )
+    pref = np.array([0.2, 0.0])
+    steps = [ctl.step(pref, Clusters()) for _ in range(3)]  # moving: a motion to reverse
+    steps += [ctl.step(pref, ring) for _ in range(3)]  # ringed: every candidate blocked
+    steps += [ctl.step(pref, Clusters()) for _ in range(20)]  # free again
+    return hashlib.sha256(repr([(d.mode, d.velocity.tolist()) for d in steps]).encode()).hexdigest()
+
+
 def _fingerprint(tmp: Path, probe: str, overrides: dict[str, dict[str, Any]]) -> str:
     if probe == "fuse_receding":
         return _fuse_receding(overrides)
+    if probe == "reverse_unit":
+        return _reverse_unit(overrides)
     spec = PROBES[probe]
     course = load_course(spec["course"]) if spec["course"] == "course1" else _course(tmp, spec["course"])
     layers: dict[str, dict[str, Any]] = {"loop": {"timeout_s": spec["timeout"]}}

@@ -25,9 +25,10 @@ from typing import Literal
 
 import numpy as np
 
-from omniant.avoidance.mdvo import SensorFov, candidate_offsets, decide, fov_table
+from omniant.avoidance.mdvo import candidate_offsets, decide, fov_table
 from omniant.avoidance.params import AvoidanceParams
 from omniant.core.errors import ConfigError
+from omniant.core.sensors import SensorFov
 from omniant.core.types import Clusters, FloatArray
 
 Mode = Literal["clear", "avoid", "reverse", "stopped"]

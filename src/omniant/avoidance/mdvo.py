@@ -31,24 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omniant.avoidance.params import AvoidanceParams
+from omniant.core.sensors import SensorFov
 from omniant.core.types import BoolArray, Clusters, FloatArray
 
 TWO_PI = 2.0 * math.pi
-
-
-@dataclass(frozen=True, slots=True)
-class SensorFov:
-    """An active sensor's field of view in the robot frame.
-
-    Origin ``(x, y)``, boresight ``yaw``, half opening ``half_angle_rad`` (URG-04LX: 120°, half of
-    its 682 steps of 360°/1024) and range ``range_m`` (the detection range, e.g. the 1 m range gate).
-    """
-
-    x: float
-    y: float
-    yaw: float
-    half_angle_rad: float
-    range_m: float
 
 
 @dataclass(frozen=True, slots=True)

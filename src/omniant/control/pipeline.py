@@ -12,14 +12,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from omniant.avoidance.controller import AvoidanceController, Decision
-from omniant.avoidance.mdvo import SensorFov
 from omniant.avoidance.params import AvoidanceParams
 from omniant.avoidance.waypoints import WaypointFollower
+from omniant.core.sensors import SENSOR_SETS, SensorFov, SensorSet
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 from omniant.perception.clustering import cluster_points
 from omniant.perception.detection import detect_lidar
@@ -35,9 +34,7 @@ from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
 
-SensorSet = Literal["lidar", "radar", "fusion"]
-SENSOR_SETS: tuple[str, ...] = ("lidar", "radar", "fusion")
-"""The LIDAR alone, the RADAR alone, or the LIDAR's clusters with velocities from the RADAR."""
+__all__ = ["SENSOR_SETS", "ControlOutput", "ControlParams", "Controller", "SensorSet"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,17 +68,18 @@ class ControlOutput:
 class Controller:
     """The per-cycle controller for a sensor set, with its state (odometry, waypoints, avoidance).
 
-    ``lidar_mount`` / ``radar_mount``: robot-frame sensor poses ``(3,)``; ``fovs``: the active
-    sensors' fields of view for the avoidance; ``period_s``: the control period (used to estimate
-    the robot's own velocity from successive odometry poses for the RADAR's ego-motion removal).
+    Build it with :func:`omniant.control.factory.build_controller`. ``lidar_mount`` /
+    ``radar_mount``: robot-frame sensor poses ``(3,)``; ``fovs``: the active sensors' fields of view
+    for the avoidance; ``period_s``: the control period (used to estimate the robot's own velocity
+    from successive odometry poses for the RADAR's ego-motion removal). The waypoint follower is
+    built from ``params.avoidance`` (tolerance, cruise and minimum speeds, slowdown distance).
     """
 
     def __init__(
         self,
         params: ControlParams,
-        sensors: str,
+        sensors: SensorSet | str,
         waypoints: FloatArray,
-        goal_tolerance_m: float,
         start_pose: FloatArray,
         *,
         lidar_mount: FloatArray,
@@ -89,19 +87,14 @@ class Controller:
         fovs: Sequence[SensorFov],
         period_s: float,
     ) -> None:
-        if sensors not in SENSOR_SETS:
-            raise ValueError(f"unknown sensor set {sensors!r}; known: {', '.join(SENSOR_SETS)}")
         self.params = params
-        self.sensors = sensors
-        self.use_lidar = sensors in ("lidar", "fusion")
-        self.use_radar = sensors in ("radar", "fusion")
+        self.sensors = SensorSet.parse(sensors)
+        self.use_lidar = self.sensors.uses_lidar
+        self.use_radar = self.sensors.uses_radar
         start = np.asarray(start_pose, dtype=np.float64)
         self.odometry = Odometry(params.robot, start)
-        self.follower = WaypointFollower(
-            np.asarray(waypoints, dtype=np.float64).reshape(-1, 2),
-            goal_tolerance_m,
-            params.avoidance.cruise_speed_mps,
-            params.avoidance.slowdown_distance_m,
+        self.follower = WaypointFollower.from_params(
+            np.asarray(waypoints, dtype=np.float64).reshape(-1, 2), params.avoidance
         )
         self.avoidance = AvoidanceController(params.avoidance, params.robot.body_radius_m, fovs)
         self.lidar_mount = np.asarray(lidar_mount, dtype=np.float64)
@@ -118,12 +111,7 @@ class Controller:
     def set_waypoints(self, waypoints: FloatArray) -> None:
         """Replace the waypoints (world frame, ``(W, 2)``); the robot heads for the first."""
         wps = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
-        self.follower = WaypointFollower(
-            wps,
-            self.follower.tolerance_m,
-            self.params.avoidance.cruise_speed_mps,
-            self.params.avoidance.slowdown_distance_m,
-        )
+        self.follower = WaypointFollower.from_params(wps, self.params.avoidance)
 
     def ego_twist(self, est: FloatArray) -> FloatArray:
         """Robot-frame twist ``[vx, vy, omega]`` over the last period, from two odometry poses."""
