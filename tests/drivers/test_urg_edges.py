@@ -336,3 +336,11 @@ def test_read_scan_timeout_names_the_stream() -> None:
     with pytest.raises(UrgTimeoutError) as e:
         u.read_scan()
     assert str(e.value) == "SCIP: no valid reply to b'MD0044004601000\\n' within 0.05 s"
+
+
+def test_two_wraps_add_up() -> None:
+    cmd = b"GD0044004601"
+    ts = [(1 << 24) - 10, 5, (1 << 24) - 10, 5]  # about 4.66 h apart each: the 24-bit clock wraps twice
+    u = driver(Sensor({cmd: [block(cmd, [20] * 3, t) for t in ts]}))
+    stamps = [u.scan().stamp for _ in ts]
+    assert stamps[1] == ((1 << 24) + 5) / 1000.0 and stamps[3] == (2 * (1 << 24) + 5) / 1000.0
