@@ -1,4 +1,7 @@
-"""MD25 codec, driver, motor base and emulators (PROTOCOLS.md §3)."""
+"""MD25 codec, driver, motor base and emulators (PROTOCOLS.md §3).
+
+(Over 400 lines: the tests of one device share its fake bus and its pty rig; the edge cases live in
+test_md25_edges.py, test_base_edges.py and test_emulators.py.)"""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
 """mmWave data-UART codec at its edges: each test pins one check of ``decode_frame`` / ``FrameParser``
+(over 400 lines because it is one table of edge cases per check of one codec, plus its frame builder;
+split by check it would scatter that builder)
 to an exact outcome, so that a one-token change to that check (an operator, a constant, an offset)
 fails here. Also: frame-number gaps and jumps, and linear-time incremental parsing.
 

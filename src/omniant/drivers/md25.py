@@ -1,5 +1,7 @@
 """Devantech MD25 dual H-bridge: serial codec (pure) and a driver over serial or I2C.
 
+(Over 400 lines: the command table, its codec and the two transports that carry it change together.)
+
 Protocol (PROTOCOLS.md §3, from the Devantech MD25 serial and I2C pages):
 
 - Serial: every command is ``0x00`` (sync), the command byte, then its data bytes; SETs get no reply,

@@ -1,5 +1,8 @@
 """Codec for the data UART of TI's mmWave SDK out-of-box demo (xwr16xx, SDK 1.x/2.x and 3.x): pure bytes.
 
+(Over 400 lines: the wire format's one decoder, its streaming parser and the encoder the emulator and
+tests share; they change together when the format does.)
+
 Wire format (``/work/shared/PROTOCOLS.md`` §2.4, from TI-RL ``mmWave.h`` and the TI SDK doxygen,
 checked on real captures), little-endian throughout::
 
