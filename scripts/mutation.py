@@ -360,9 +360,10 @@ def run(args: argparse.Namespace) -> int:
     names: list[str] = []
     try:
         if args.retest:
-            previous, names = restage_tests(package, dest, args.ref, args.deselect)
-            source = f"src of {previous}, tests of {source} (survivors retested)"
+            src_source, names = restage_tests(package, dest, args.ref, args.deselect)
+            source = f"src of {src_source}, tests of {source} (retested)"
         else:
+            src_source = source
             stage(package, dest, ref=args.ref, deselect=args.deselect)
         env = dict(os.environ)
         # Tests that find shared data relative to the repository would look next to the staged copy.
@@ -394,6 +395,7 @@ def run(args: argparse.Namespace) -> int:
         result["package"] = package
         result["date"] = datetime.date.today().isoformat()
         result["source"] = source
+        result["src_source"] = src_source  # what the mutated source is of (a retest keeps it)
         result["deselected"] = list(args.deselect)
         result["command"] = "python scripts/mutation.py " + " ".join(argv_of(args))
         result["mutmut"] = _mutmut_version()
@@ -424,7 +426,7 @@ def restage_tests(
     """For ``--retest``: put the tests of ``ref`` (or of the work tree) into the kept run at ``dest``,
     which keeps its own ``src`` (the source its verdicts are of; if the new tests need newer source,
     mutmut's clean run fails and says so), and mutmut's state, so that it re-runs only what the new
-    tests may change. Returns the kept run's source and its survivors' names."""
+    tests may change. Returns what the kept run's source is of and its survivors' names."""
     summary = dest.parent / f"{package}.json"
     if not (dest / "mutants").is_dir() or not summary.is_file():
         raise UsageError(f"--retest: no kept run of {package} (run it in full with --keep first)")
@@ -438,7 +440,8 @@ def restage_tests(
         shutil.copy2(fresh / "pyproject.toml", dest / "pyproject.toml")
     finally:
         shutil.rmtree(fresh, ignore_errors=True)
-    return str(previous.get("source", "unknown")), [str(r["name"]) for r in previous.get("survivors", [])]
+    src_source = previous.get("src_source", previous.get("source", "unknown"))
+    return str(src_source), [str(r["name"]) for r in previous.get("survivors", [])]
 
 
 def run_group(cmd: list[str], cwd: Path, env: dict[str, str]) -> int:
