@@ -135,9 +135,8 @@ def test_retest_swaps_the_tests_of_a_kept_run_and_keeps_its_source(tmp_path: Pat
         mutation.restage_tests("robot", dest, None, [])
     mutation.stage("robot", dest)  # what a kept run leaves: the snapshot, mutmut's copy, the summary
     (dest / "mutants" / "tests").mkdir(parents=True)
-    (tmp_path / "robot.json").write_text(
-        json.dumps({"source": "commit abc", "survivors": [{"name": "m__mutmut_1"}]})
-    )
+    kept = {"source": "src of commit abc, tests of commit def", "src_source": "commit abc"}
+    (tmp_path / "robot.json").write_text(json.dumps({**kept, "survivors": [{"name": "m__mutmut_1"}]}))
     (dest / "tests" / "robot" / "test_old.py").write_text("")  # a test file since removed
     kinematics = dest / "src" / "omniant" / "robot" / "kinematics.py"
     kinematics.write_text("# the kept run's source\n")
