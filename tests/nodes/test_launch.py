@@ -87,7 +87,7 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
     )
     sent = subprocess.run(
         # two subscribers to /goal_pose: the launch's recorder and its planner (which may start last)
-        _omniant("send-waypoint", "0.0", "-0.5", "--subscribers", "2", *echo_opts),
+        _omniant("send-waypoint", "0.0", "-0.5", "--subscribers", "2", "--timeout", "20", *echo_opts),
         capture_output=True,
         text=True,
         timeout=60,
