@@ -71,7 +71,7 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
     log = tmp_path / "launch.mcap"
     launch = subprocess.Popen(
         _omniant(
-            "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "0.0,0.6",
+            "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "0.0,1.0",
             *launch_opts, "--record", str(log), "--timeout", "60",
         ),
         stdout=subprocess.PIPE,
