@@ -225,3 +225,12 @@ def test_apply_overrides_refuses_what_is_not_an_instance_or_not_a_mapping() -> N
         "run.yaml: knobs.limt",
         "unknown parameter 'limt' (did you mean 'limit'?); known: cap, key, limit, mode",
     )
+
+
+def test_a_union_written_none_first_still_tries_its_other_member() -> None:
+    # dataclass hints come back as float | None; a hint passed as written keeps None first
+    assert typing.get_args(None | float)[0] is type(None)
+    assert check_value(2, None | float, {}, "w") == 2.0
+    assert check_value(None, None | float, {}, "w") is None
+    with pytest.raises(ConfigError, match=r"^w: expected a number, got 'x'$"):
+        check_value("x", None | float, {}, "w")
