@@ -15,15 +15,16 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "omniant"
 
-LIBRARY = ("core", "robot", "perception", "avoidance", "control", "sim", "trials", "drivers", "runtime")
+LIBRARY = ("core", "robot", "perception", "avoidance", "navigation", "control", "sim", "trials", "drivers", "runtime")
 ALLOWED: dict[str, set[str]] = {
     "core": set(),
     "robot": {"core"},
     "perception": {"core"},
     "avoidance": {"core"},
-    "control": {"core", "robot", "perception", "avoidance"},
+    "navigation": {"core"},
+    "control": {"core", "robot", "perception", "avoidance", "navigation"},
     "sim": {"core", "robot"},
-    "trials": {"core", "robot", "perception", "avoidance", "control", "sim"},
+    "trials": {"core", "robot", "perception", "avoidance", "navigation", "control", "sim"},
     "drivers": {"core", "robot"},
     "runtime": {"core", "robot", "control", "drivers"},
     "emulation": {"core", "robot", "control", "drivers", "runtime", "sim", "trials"},

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -118,6 +118,7 @@ class AvoidanceController:
         self._fov_rows = fov_table(self.fovs).tolist()
         self._offsets = candidate_offsets(params.n_candidates)
         self._abs_offsets = np.abs(self._offsets)
+        self._margins: dict[float, AvoidanceParams] = {}
         self._dev = self._offsets.tolist()
         self._cos = np.cos(self._offsets)
         self._sin = np.sin(self._offsets)
@@ -181,6 +182,7 @@ class AvoidanceController:
         goal: FloatArray | None = None,
         *,
         may_look: bool = False,
+        margin_m: float | None = None,
     ) -> Decision:
         """Choose the velocity ``(2,)`` for this control step (robot frame, see ``Decision``).
 
@@ -189,6 +191,8 @@ class AvoidanceController:
         memory). ``goal``: the active waypoint ``(2,)`` in the same frame (needs ``pose``), for
         ``goal_unsafe`` / ``goal_unreachable``. ``may_look``: the caller turns the robot when the mode
         is ``"look"``; without it a preferred direction no sensor covers is avoided like a blocked one.
+        ``margin_m``: this step's ``safety_margin_m`` instead of the parameter's (a navigator passing
+        a narrow gap its plan found; at most the parameter's).
         """
         px, py = float(preferred_velocity[0]), float(preferred_velocity[1])
         remembered = None
@@ -201,7 +205,7 @@ class AvoidanceController:
             self._heading = (0.0, 0.0)
             self._reversing = False
             return Decision(np.zeros(2), "stopped", True, 0, 0.0)
-        p = self.params
+        p = self.params if margin_m is None else self._with_margin(margin_m)
         blind = None if self._coverage is None else self._coverage.blind(px, py, pose)
         unseen = None if self._coverage is None else self._coverage.blind(px, py)
         if blind is not None and not blind[0] and px >= 0.0:
@@ -277,6 +281,14 @@ class AvoidanceController:
         vx, vy = float(back[0, 0]), float(back[0, 1])
         dev = math.atan2(px * vy - py * vx, px * vx + py * vy)
         return _decision(np.array((vx, vy)), "reverse", feasible, dev, ch, unsafe)
+
+    def _with_margin(self, margin_m: float) -> AvoidanceParams:
+        """The parameters with ``safety_margin_m = min(margin_m, the parameter's)`` (cached)."""
+        m = min(float(margin_m), self.params.safety_margin_m)
+        cached = self._margins.get(m)
+        if cached is None:
+            cached = self._margins[m] = replace(self.params, safety_margin_m=m)
+        return cached
 
     def _evade(self, ch: Choice) -> int:
         """With every candidate blocked and no reverse: the covered candidate whose ray enters a

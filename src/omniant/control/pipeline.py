@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,6 +20,8 @@ from omniant.avoidance.params import AvoidanceParams
 from omniant.avoidance.waypoints import WaypointFollower
 from omniant.core.sensors import SENSOR_SETS, SensorFov, SensorSet
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
+from omniant.navigation.params import NavigationParams
+from omniant.navigation.planner import Guidance, Navigator
 from omniant.perception.clustering import cluster_points
 from omniant.perception.detection import detect_lidar
 from omniant.perception.fusion import FusionParams, fuse
@@ -50,6 +52,7 @@ class ControlParams:
     avoidance: AvoidanceParams
     heading_gain_per_s: float
     max_turn_rate_rad_s: float
+    navigation: NavigationParams = field(default_factory=NavigationParams)
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +69,8 @@ class ControlOutput:
     goal_unreachable: bool = False
     """The goal lies closer to an obstacle than the robot may stand and was given up: the robot
     stops as near as was safe (``Decision.goal_unreachable``; ``done`` stays False)."""
+    guidance: Guidance | None = None
+    """The navigator's intermediate goal and clearance (``navigation.planner: omniant``), else None."""
 
 
 class Controller:
@@ -108,6 +113,10 @@ class Controller:
         self._theta_ref = float(start[2])
         self._new_goal = False
         self._prev = start.copy()
+        nav = params.navigation
+        self.navigator = (
+            Navigator(nav, params.robot.body_radius_m, start, period_s) if nav.uses_map else None
+        )
 
     @property
     def done(self) -> bool:
@@ -122,6 +131,8 @@ class Controller:
         wps = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
         self.follower = WaypointFollower.from_params(wps, self.params.avoidance)
         self.avoidance.forget_goal()
+        if self.navigator is not None:
+            self.navigator.forget_goal()
         self._new_goal = True
 
     def ego_twist(self, est: FloatArray) -> FloatArray:
@@ -139,12 +150,16 @@ class Controller:
         if self.use_lidar and scan is not None:
             points = detect_lidar(scan, self.lidar_mount, self.params.detection)
             clusters = cluster_points(points, self.params.clustering, ordered=True)
+        static = None
         if self.use_radar and cloud is not None:
             det = detect_radar(cloud, self.radar_mount, self.ego_twist(est), self.params.radar_detection)
+            static = det.points[~det.moving]
             if self.use_lidar:
                 clusters = fuse(clusters, det, self.params.fusion).clusters
             else:
                 clusters = cluster_radar(det, self.params.radar_clustering)
+        if self.navigator is not None:
+            self.navigator.observe(est, scan if self.use_lidar else None, self.lidar_mount, static)
         return clusters
 
     def step(
@@ -189,8 +204,12 @@ class Controller:
         preferred = self.follower.update(est)
         follower = self.follower
         goal = None if follower.done else follower.waypoints[follower.active_index]
+        guidance, margin = None, None
+        if self.navigator is not None and goal is not None:
+            guidance = self.navigator.guide(est, goal)
+            preferred, margin = self._guided(est, preferred, guidance, clusters)
         can_turn = self.params.heading_gain_per_s > 0.0 and self.params.max_turn_rate_rad_s > 0.0
-        decision = self.avoidance.step(preferred, clusters, est, goal, may_look=can_turn)
+        decision = self.avoidance.step(preferred, clusters, est, goal, may_look=can_turn, margin_m=margin)
         if decision.mode == "look":
             self._theta_ref = float(est[2]) + decision.look_rad
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
@@ -207,4 +226,28 @@ class Controller:
             clusters=clusters,
             done=done,
             goal_unreachable=decision.goal_unreachable,
+            guidance=guidance,
         )
+
+    def _guided(
+        self, est: FloatArray, preferred: FloatArray, guidance: Guidance, clusters: Clusters
+    ) -> tuple[FloatArray, float | None]:
+        """The preferred velocity turned towards the navigator's intermediate goal (at the speed the
+        follower gave), and the safety margin for this cycle: the path's clearance ahead beyond the
+        body, between ``navigation.clearance_m`` and ``avoidance.safety_margin_m``; the full margin
+        while a cluster with a measured velocity is near (movers keep their margin)."""
+        speed = math.hypot(float(preferred[0]), float(preferred[1]))
+        target = guidance.target
+        if target is not None and speed > 0.0:
+            dx, dy = float(target[0] - est[0]), float(target[1] - est[1])
+            c, s = math.cos(float(est[2])), math.sin(float(est[2]))
+            rx, ry = c * dx + s * dy, -s * dx + c * dy
+            d = math.hypot(rx, ry)
+            if d > 0.0:
+                preferred = np.array((rx / d * speed, ry / d * speed))
+        full = self.params.avoidance.safety_margin_m
+        if not math.isfinite(guidance.clearance_m) or bool(np.any(clusters.has_velocity)):
+            return preferred, None
+        spare = guidance.clearance_m - self.params.robot.body_radius_m
+        margin = min(full, max(self.params.navigation.clearance_m, spare))
+        return preferred, (None if margin >= full else round(margin, 2))

@@ -28,6 +28,7 @@ from omniant.core.config import apply_overrides, check_fields, field_error, sugg
 from omniant.core.errors import ConfigError
 from omniant.core.files import load_yaml, read_text_capped
 from omniant.core.sensors import SensorFov
+from omniant.navigation.params import PLANNERS, NavigationParams, Planner
 from omniant.perception.fusion import FusionParams
 from omniant.perception.params import ClusteringParams, DetectionParams
 from omniant.perception.radar import RadarClusteringParams, RadarDetectionParams
@@ -55,6 +56,7 @@ class TrialConfig:
     radar_clustering: RadarClusteringParams = field(default_factory=RadarClusteringParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
+    navigation: NavigationParams = field(default_factory=NavigationParams)
     loop: LoopParams = field(default_factory=LoopParams)
 
     def __post_init__(self) -> None:
@@ -76,6 +78,18 @@ class TrialConfig:
                 f"{self.plant.wheel_angle_offsets_deg!r} added to robot.wheel_drive_angles_deg give the "
                 "simulated robot a singular wheel matrix (two wheels drive along one line)",
             )
+
+
+PRESET_DEFAULTS: dict[Planner, dict[str, dict[str, Any]]] = {
+    "thesis": {"avoidance": {"coverage_distance_m": 0.0, "memory_s": 0.0, "unreachable_after_s": 0.0}},
+    "reactive": {},
+    "omniant": {},
+}
+"""What each ``navigation.planner`` preset changes in the package defaults (a layer under the
+parameter file and ``--set``, which still win field by field). ``thesis`` switches off what the
+avoidance knows beyond its view; ``reactive`` and ``omniant`` keep the defaults (``omniant`` adds the
+grid and its planner, ``NavigationParams.uses_map``)."""
+assert set(PRESET_DEFAULTS) == set(PLANNERS)
 
 
 def parse_set_options(items: Iterable[str]) -> dict[str, dict[str, Any]]:
@@ -155,9 +169,15 @@ def resolve_config(
         radar=apply_overrides(RadarParams(), course.radar_overrides, f"{course.source}: sensors.radar"),
         plant=plant_params(plant_preset, course.plant_overrides, f"{course.source}: plant"),
     )
+    if overrides:
+        _check_sections(overrides, "--set")
+    planner = (overrides or {}).get("navigation", {}).get("planner", base.navigation.planner)
+    navigation = apply_overrides(base.navigation, {"planner": planner}, "--set: navigation")
+    preset = PRESET_DEFAULTS[navigation.planner]
+    if preset:
+        base = apply_overrides(base, preset, f"navigation.planner={navigation.planner}:")
     if not overrides:
         return base
-    _check_sections(overrides, "--set")
     return apply_overrides(base, overrides, "--set:")
 
 
@@ -191,6 +211,7 @@ def control_config(config: TrialConfig) -> ControlConfig:
             avoidance=config.avoidance,
             heading_gain_per_s=config.loop.heading_gain_per_s,
             max_turn_rate_rad_s=config.loop.max_turn_rate_rad_s,
+            navigation=config.navigation,
         ),
         sensor_layout(config),
     )

@@ -1,0 +1,187 @@
+"""A local occupancy grid in the odometry frame: log odds per cell, from LIDAR scans (hits and the
+free space the beams cross) and static RADAR detections, in a square window that moves with the
+robot.
+
+Cells are indexed ``[row, col]`` = ``[y, x]``: cell ``(i, j)`` covers ``x in [ox + j c, ox + (j+1) c)``
+and ``y in [oy + i c, oy + (i+1) c)`` for the window origin ``(ox, oy)`` (its lower left corner) and
+cell size ``c``. A cell no beam has touched is *unknown* (``seen`` False, log odds 0) and the planner
+treats it as free (optimistic). Each scan updates a cell once: ``+hit_log_odds`` where a beam ends
+(inside ``map_range_m``), ``-miss_log_odds`` where beams only pass, clamped to ``[min_log_odds,
+max_log_odds]`` (the inverse sensor model of Thrun, Burgard and Fox, *Probabilistic Robotics*,
+ch. 9). When the robot comes farther than a quarter of the side from the window's centre, the
+window shifts by whole cells to centre it again; cells leaving it are forgotten.
+
+``values()`` gives the grid as ``nav_msgs/OccupancyGrid`` holds it (``-1`` unknown, else the
+occupancy probability in percent), and ``occupied()`` what the planner avoids: cells whose
+probability is at least that of ``occupied_log_odds``, computed from those percentages, so a planner
+that receives the grid as a message sees exactly the same obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from omniant.core.types import BoolArray, FloatArray, IntArray, LaserScan
+from omniant.navigation.params import NavigationParams
+
+__all__ = ["LocalGrid", "occupied_cells", "occupied_percent", "surface_clearance"]
+
+
+def occupied_percent(params: NavigationParams) -> int:
+    """The occupancy percentage from which a cell is an obstacle: ``ceil(100 p)`` for the
+    probability ``p`` of ``occupied_log_odds``."""
+    return math.ceil(100.0 / (1.0 + math.exp(-params.occupied_log_odds)) - 1e-9)
+
+
+class LocalGrid:
+    """The log-odds occupancy grid around the robot (see the module docstring).
+
+    ``center``: the odometry-frame point ``(x, y)`` the window starts centred on.
+    """
+
+    def __init__(self, params: NavigationParams, center: FloatArray) -> None:
+        self.params = params
+        self.cell_m = params.cell_m
+        self.n = max(4, round(params.size_m / params.cell_m))
+        self.log_odds = np.zeros((self.n, self.n), dtype=np.float64)
+        self.seen = np.zeros((self.n, self.n), dtype=np.bool_)
+        self.penalty = np.zeros((self.n, self.n), dtype=np.float64)
+        """Extra planning cost per cell (the stuck monitor's), moved with the window."""
+        half = self.n * self.cell_m / 2.0
+        self.origin = np.array((float(center[0]) - half, float(center[1]) - half))
+        self._threshold = occupied_percent(params)
+        self._offsets = (np.arange(math.ceil(params.map_range_m / self.cell_m) * 2 + 1) + 0.5) * (
+            self.cell_m / 2.0
+        )
+        """Distances along a beam at which its free cells are sampled: every half cell."""
+
+    # -- geometry -------------------------------------------------------------------------------
+    def cell_of(self, xy: FloatArray) -> tuple[int, int]:
+        """``(row, col)`` of the cell holding odometry-frame point ``xy`` (may lie outside)."""
+        return (
+            math.floor((float(xy[1]) - float(self.origin[1])) / self.cell_m),
+            math.floor((float(xy[0]) - float(self.origin[0])) / self.cell_m),
+        )
+
+    def centre_of(self, rows: IntArray, cols: IntArray) -> FloatArray:
+        """Odometry-frame centres ``(N, 2)`` of cells ``(rows, cols)``."""
+        c = self.cell_m
+        return np.stack(
+            (self.origin[0] + (np.asarray(cols) + 0.5) * c, self.origin[1] + (np.asarray(rows) + 0.5) * c),
+            axis=-1,
+        )
+
+    def inside(self, xy: FloatArray) -> bool:
+        """Whether point ``xy`` lies in the window."""
+        i, j = self.cell_of(xy)
+        return 0 <= i < self.n and 0 <= j < self.n
+
+    def follow(self, xy: FloatArray) -> None:
+        """Shift the window by whole cells to centre it on ``xy`` if ``xy`` is farther than a quarter
+        of the side from its centre (along x or y); cells that leave are forgotten, new ones unknown."""
+        c, n = self.cell_m, self.n
+        centre = self.origin + n * c / 2.0
+        dx, dy = float(xy[0]) - float(centre[0]), float(xy[1]) - float(centre[1])
+        if max(abs(dx), abs(dy)) <= n * c / 4.0:
+            return
+        sj, si = round(dx / c), round(dy / c)
+        for layer, fill in ((self.log_odds, 0.0), (self.seen, False), (self.penalty, 0.0)):
+            _shift(layer, si, sj, fill)
+        self.origin = self.origin + np.array((sj * c, si * c))
+
+    # -- updates --------------------------------------------------------------------------------
+    def update_scan(self, pose: FloatArray, scan: LaserScan, mount: FloatArray) -> None:
+        """One LIDAR scan taken from robot ``pose`` ``[x, y, theta]`` (odometry frame) with the sensor
+        at robot-frame ``mount`` ``[x, y, yaw]``: hits raise their cell, crossed cells are lowered."""
+        p = self.params
+        self.follow(pose)
+        th = float(pose[2])
+        c, s = math.cos(th), math.sin(th)
+        mx, my = float(mount[0]), float(mount[1])
+        sx = float(pose[0]) + c * mx - s * my
+        sy = float(pose[1]) + s * mx + c * my
+        ranges = np.asarray(scan.ranges, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= scan.range_max)
+        if not valid.any():
+            return
+        r = ranges[valid]
+        a = scan.angles[valid] + (th + float(mount[2]))
+        ux, uy = np.cos(a), np.sin(a)
+        hit = r <= p.map_range_m
+        free_to = np.minimum(r, p.map_range_m) - self.cell_m / 2.0
+        d = self._offsets
+        along = d[None, :] < free_to[:, None]
+        fx = (sx + ux[:, None] * d[None, :])[along]
+        fy = (sy + uy[:, None] * d[None, :])[along]
+        free = np.unique(self._flat(fx, fy))
+        hits = np.unique(self._flat(sx + ux[hit] * r[hit], sy + uy[hit] * r[hit]))
+        free = np.setdiff1d(free, hits, assume_unique=True)
+        lo = self.log_odds.reshape(-1)
+        seen = self.seen.reshape(-1)
+        free, hits = free[free >= 0], hits[hits >= 0]
+        lo[free] = np.maximum(lo[free] - p.miss_log_odds, p.min_log_odds)
+        lo[hits] = np.minimum(lo[hits] + p.hit_log_odds, p.max_log_odds)
+        seen[free] = True
+        seen[hits] = True
+
+    def update_points(self, points: FloatArray, log_odds: float) -> None:
+        """Raise the cells holding odometry-frame ``points`` ``(N, 2)`` by ``log_odds`` (once each):
+        static RADAR detections, which give no free space."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] == 0 or log_odds == 0.0:
+            return
+        cells = np.unique(self._flat(pts[:, 0], pts[:, 1]))
+        cells = cells[cells >= 0]
+        lo = self.log_odds.reshape(-1)
+        lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
+        self.seen.reshape(-1)[cells] = True
+
+    def _flat(self, x: FloatArray, y: FloatArray) -> np.ndarray:
+        """Flat cell indices of points ``x, y``; ``-1`` for points outside the window."""
+        j = np.floor((x - self.origin[0]) / self.cell_m).astype(np.int64)
+        i = np.floor((y - self.origin[1]) / self.cell_m).astype(np.int64)
+        ok = (i >= 0) & (i < self.n) & (j >= 0) & (j < self.n)
+        return np.where(ok, i * self.n + j, -1)
+
+    # -- views ----------------------------------------------------------------------------------
+    def values(self) -> np.ndarray:
+        """``int8`` ``(n, n)``: ``-1`` unknown, else ``round(100 p)`` (``nav_msgs/OccupancyGrid``)."""
+        pct = np.rint(100.0 / (1.0 + np.exp(-self.log_odds))).astype(np.int8)
+        return np.where(self.seen, pct, np.int8(-1)).astype(np.int8)
+
+    def occupied(self) -> BoolArray:
+        """Cells the planner treats as obstacles (unknown cells are free)."""
+        return occupied_cells(self.values(), self._threshold)
+
+
+def occupied_cells(values: np.ndarray, threshold_percent: int) -> BoolArray:
+    """Obstacle cells of an ``OccupancyGrid``'s ``values`` (``-1`` unknown: free)."""
+    return np.asarray(values >= threshold_percent, dtype=np.bool_)
+
+
+def _shift(layer: np.ndarray, si: int, sj: int, fill: float | bool) -> None:
+    """Move ``layer``'s content by ``(-si, -sj)`` cells in place (the window moved by ``(si, sj)``),
+    filling what comes in with ``fill``."""
+    n0, n1 = layer.shape
+    out = np.full_like(layer, fill)
+    if abs(si) < n0 and abs(sj) < n1:
+        src_r = slice(max(si, 0), n0 + min(si, 0))
+        dst_r = slice(max(-si, 0), n0 + min(-si, 0))
+        src_c = slice(max(sj, 0), n1 + min(sj, 0))
+        dst_c = slice(max(-sj, 0), n1 + min(-sj, 0))
+        out[dst_r, dst_c] = layer[src_r, src_c]
+    layer[...] = out
+
+
+def surface_clearance(occupied: BoolArray, cell_m: float) -> FloatArray:
+    """Per cell, a lower bound of the distance from its centre to the nearest obstacle surface:
+    the Euclidean distance to the nearest occupied cell's centre less ``sqrt(1/2)`` of a cell (its
+    half diagonal); ``+inf`` everywhere when nothing is occupied."""
+    if not occupied.any():
+        return np.full(occupied.shape, np.inf)
+    d = np.asarray(distance_transform_edt(~occupied), dtype=np.float64)
+    return np.maximum(d * cell_m - cell_m * math.sqrt(0.5), 0.0)
