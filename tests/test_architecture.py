@@ -15,7 +15,10 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "omniant"
 
-LIBRARY = ("core", "robot", "perception", "avoidance", "navigation", "control", "sim", "trials", "drivers", "runtime")
+LIBRARY = (
+    "core", "robot", "perception", "avoidance", "navigation", "control", "sim", "trials", "drivers",
+    "runtime",
+)  # fmt: skip
 ALLOWED: dict[str, set[str]] = {
     "core": set(),
     "robot": {"core"},

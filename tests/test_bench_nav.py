@@ -1,4 +1,4 @@
-"""``omniant bench-nav``: its files, both controllers on the same worlds, --set reaching the config,
+"""``omniant bench-nav``: its files, the presets on the same worlds, --set reaching the config,
 bad input refused before anything is written, a dead worker, determinism, the summary's numbers."""
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ from typing import Any
 import pytest
 
 from omniant.cli import main
-from omniant.commands.benchnav import RUN_KEYS, THESIS_OVERRIDES, summary_rows, summary_table
+from omniant.commands.benchnav import DEFAULT_PLANNERS, RUN_KEYS, summary_rows, summary_table
+from omniant.trials.config import PRESET_DEFAULTS
 
 TINY = ["bench-nav", "--worlds", "2", "--timeout", "3", "--jobs", "1"]
 """Two worlds, 3 s per run: a second or so."""
@@ -36,7 +37,7 @@ def test_writes_results_and_summary_with_one_row_per_run(
     assert code == 0
     assert sorted(p.name for p in out.iterdir()) == ["results.json", "summary.md"]  # no staging left
     runs = doc["runs"]
-    assert len(runs) == 2 * 2 * 2  # worlds x seeds x controllers
+    assert len(runs) == 2 * 2 * 2  # worlds x seeds x presets
     for run in runs:
         assert tuple(run) == RUN_KEYS
         assert run["end_reason"] in ("goal", "goal_unreachable", "collision", "timeout", "stalled")
@@ -45,46 +46,51 @@ def test_writes_results_and_summary_with_one_row_per_run(
         (w, s) for w in ("cluttered-0000", "cluttered-0001") for s in (0, 1)
     }
     assert doc["timeout_s"] == 3.0 and doc["worlds"] == 2 and doc["seeds"] == 2
-    for name in ("current", "thesis"):
-        assert doc["controllers"][name]["config"]["loop"]["timeout_s"] == 3.0  # --timeout reached it
-    assert [r["controller"] for r in doc["summary"]] == ["current", "thesis"]
+    assert DEFAULT_PLANNERS == ("thesis", "omniant")
+    for name in DEFAULT_PLANNERS:
+        assert doc["planners"][name]["config"]["loop"]["timeout_s"] == 3.0  # --timeout reached it
+        assert doc["planners"][name]["config"]["navigation"]["planner"] == name
+    assert [r["planner"] for r in doc["summary"]] == ["thesis", "omniant"]
     assert all(r["runs"] == 4 for r in doc["summary"])
     summary = (out / "summary.md").read_text(encoding="utf-8")
     table = summary_table(doc["summary"])
     assert table in summary and table in capsys.readouterr().out  # the table, also on stdout
     assert (
-        len([ln for ln in table.splitlines() if ln.startswith("| current") or ln.startswith("| thesis")]) == 2
+        len([ln for ln in table.splitlines() if ln.startswith("| omniant") or ln.startswith("| thesis")]) == 2
     )
 
 
-def test_both_runs_both_controllers_on_the_same_worlds(tmp_path: Path) -> None:
+def test_the_presets_run_on_the_same_worlds_with_their_own_settings(tmp_path: Path) -> None:
     code, doc = _bench(tmp_path / "b")
     assert code == 0
     by = {
-        c: [(r["world"], r["seed"]) for r in doc["runs"] if r["controller"] == c]
-        for c in ("current", "thesis")
+        c: [(r["world"], r["seed"]) for r in doc["runs"] if r["planner"] == c]
+        for c in ("omniant", "thesis")
     }
-    assert by["current"] == by["thesis"] and len(by["current"]) == 2
-    current, thesis = (doc["controllers"][c]["config"]["avoidance"] for c in ("current", "thesis"))
-    assert current["memory_s"] > 0.0 and current["coverage_distance_m"] > 0.0
-    for field, value in THESIS_OVERRIDES["avoidance"].items():
-        assert thesis[field] == value
+    assert by["omniant"] == by["thesis"] and len(by["omniant"]) == 2
+    new, thesis = (doc["planners"][c]["config"] for c in ("omniant", "thesis"))
+    assert new["avoidance"]["memory_s"] > 0.0 and new["avoidance"]["coverage_distance_m"] > 0.0
+    assert new["clustering"]["max_cluster_radius_m"] == 0.03
+    for field, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
+        assert thesis["avoidance"][field] == value
+    assert thesis["clustering"]["max_cluster_radius_m"] == 0.10
 
 
-def test_one_controller(tmp_path: Path) -> None:
-    code, doc = _bench(tmp_path / "b", "--controller", "thesis")
+def test_one_preset_and_the_planner_option_wins_over_set(tmp_path: Path) -> None:
+    code, doc = _bench(tmp_path / "b", "--planner", "reactive", "--set", "navigation.planner=omniant")
     assert code == 0
-    assert {r["controller"] for r in doc["runs"]} == {"thesis"} and list(doc["controllers"]) == ["thesis"]
+    assert {r["planner"] for r in doc["runs"]} == {"reactive"} and list(doc["planners"]) == ["reactive"]
+    assert doc["planners"]["reactive"]["config"]["navigation"]["planner"] == "reactive"
 
 
 def test_set_reaches_the_config(tmp_path: Path) -> None:
     code, doc = _bench(tmp_path / "b", "--set", "robot.body_radius_m=0.25")
     assert code == 0
     assert doc["set"] == ["robot.body_radius_m=0.25"]
-    for name in ("current", "thesis"):
-        assert doc["controllers"][name]["config"]["robot"]["body_radius_m"] == 0.25
+    for name in DEFAULT_PLANNERS:
+        assert doc["planners"][name]["config"]["robot"]["body_radius_m"] == 0.25
     _, plain = _bench(tmp_path / "c")
-    assert plain["controllers"]["current"]["config"]["robot"]["body_radius_m"] == 0.15
+    assert plain["planners"]["omniant"]["config"]["robot"]["body_radius_m"] == 0.15
 
 
 @pytest.mark.parametrize(
@@ -147,24 +153,24 @@ def test_same_arguments_same_results_whatever_the_workers(tmp_path: Path) -> Non
         assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text(), name
 
 
-def _run(controller: str, success: bool, time_s: float, path: float, reason: str = "goal") -> dict[str, Any]:
+def _run(planner: str, success: bool, time_s: float, path: float, reason: str = "goal") -> dict[str, Any]:
     return {
-        "controller": controller, "success": success, "end_reason": reason if not success else "goal",
+        "planner": planner, "success": success, "end_reason": reason if not success else "goal",
         "collided": reason == "collision", "time_s": time_s, "path_length_m": path,
     }  # fmt: skip
 
 
 def test_summary_counts_medians_of_successes_and_the_wilson_interval() -> None:
     runs = [
-        _run("current", True, 50.0, 10.5),
-        _run("current", True, 60.0, 11.5),
-        _run("current", True, 70.0, 13.0),
-        _run("current", False, 100.0, 2.0, "timeout"),
+        _run("omniant", True, 50.0, 10.5),
+        _run("omniant", True, 60.0, 11.5),
+        _run("omniant", True, 70.0, 13.0),
+        _run("omniant", False, 100.0, 2.0, "timeout"),
         _run("thesis", False, 20.0, 4.0, "collision"),
         _run("thesis", False, 30.0, 1.0, "stalled"),
         _run("thesis", False, 30.0, 1.0, "goal_unreachable"),
     ]
-    current, thesis = summary_rows(runs, ["current", "thesis"])
+    current, thesis = summary_rows(runs, ["omniant", "thesis"])
     assert (current["runs"], current["successes"], current["timeouts"], current["collisions"]) == (4, 3, 1, 0)
     assert current["success_rate"] == 0.75
     assert current["median_time_s"] == 60.0 and current["median_path_length_m"] == 11.5  # successes only

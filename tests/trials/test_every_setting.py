@@ -27,7 +27,12 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   prototype preset draws the phase instead), so it is probed with the phase fixed;
 - what the avoidance knows beyond its view (``coverage_distance_m``, ``seen_free_s``, ``memory_s``,
   ``unreachable_after_s``): a second waypoint behind the robot, past a box it drove by, and too close
-  to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory).
+  to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory);
+- the grid and its planner (``navigation.*`` but the preset itself): only the ``omniant`` preset
+  builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take,
+  with fusion (static RADAR points enter the grid); in 25 s the stuck monitor fires, so its
+  settings show too. The probe also fingerprints the navigator's guidance (intermediate goal,
+  clearance, replans) each cycle.
 
 A new field is probed by the default probe unless it is listed, so it is checked the day it is added.
 """
@@ -100,6 +105,19 @@ static_obstacles:
 """
 
 
+GAP = """\
+format: 1
+name: gap
+arena: {x_min: -1.0, x_max: 4.5, y_min: -2.0, y_max: 2.0}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[3.2, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: rectangle, center: [1.5, 0.775], size: [0.1, 1.1]}
+  - {type: rectangle, center: [1.5, -0.775], size: [0.1, 1.1]}
+"""
+
+
 def _course(tmp: Path, text: str) -> Course:
     name = text.split("name: ", 1)[1].split("\n", 1)[0]
     path = tmp / f"{name}.yaml"
@@ -126,6 +144,11 @@ SPECIAL: dict[tuple[str, str], str] = {
     ("radar", "ghost_min_segment_m"): "wall",
     **{("avoidance", f): "redirect" for f in ("coverage_distance_m", "seen_free_s", "memory_s")},
     ("avoidance", "unreachable_after_s"): "redirect",
+    **{
+        ("navigation", f.name): "nav"
+        for f in dataclasses.fields(TrialConfig().navigation)
+        if f.name != "planner"
+    },
 }
 
 PROBES: dict[str, dict[str, Any]] = {
@@ -143,6 +166,10 @@ PROBES: dict[str, dict[str, Any]] = {
     "ring": {"course": RING, "moving": False, "sensors": "lidar", "timeout": 15.0},
     "reverse_unit": {},
     "redirect": {"course": REDIRECT, "moving": False, "sensors": "lidar", "timeout": 40.0},
+    "nav": {
+        "course": GAP, "moving": False, "sensors": "fusion", "timeout": 25.0,
+        "set": {"navigation": {"planner": "omniant"}},
+    },
 }
 
 # values a perturbation would pick that break a relation with another field, or need a larger step
@@ -189,6 +216,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("motor", "dead_zone_v"): 1.5,
     ("motor", "speed_command_bits"): 6,
     ("avoidance", "memory_s"): 0.0,
+    ("navigation", "planner"): "omniant",
 }
 
 
@@ -276,6 +304,10 @@ def _fingerprint(tmp: Path, probe: str, overrides: dict[str, dict[str, Any]]) ->
         ):
             if arr is not None:
                 h.update(np.ascontiguousarray(arr).tobytes())
+        g = rec.output.guidance
+        if g is not None:
+            target = None if g.target is None else g.target.tolist()
+            h.update(repr((target, g.clearance_m, g.replanned, g.stuck, g.reaches_goal)).encode())
 
     trace = simulate(
         course, config, moving=spec["moving"], seed=0, sensors=spec["sensors"], observer=observe

@@ -1,11 +1,11 @@
 """``omniant bench-nav``: the navigation benchmark on generated cluttered worlds (docs/avoidance.md,
 "Navigation benchmark").
 
-Each run is one ``simulate`` of a controller on one of ``cluttered_worlds(--worlds, WORLD_SEED)``
-(BARN-style, start (0, 0), goal 10 m ahead) for one seed of the simulation's noise, static
-obstacles, ``loop.timeout_s`` = ``--timeout``. Controllers: ``current`` (the defaults and ``--set``)
-and ``thesis`` (the same with the blind-direction rules off: ``THESIS_OVERRIDES``). Runs go to
-worker processes as ``omniant trials``' do; results do not depend on how many.
+Each run is one ``simulate`` of a navigation preset (``navigation.planner``: ``thesis``, ``reactive``,
+``omniant``; docs/navigation.md) on one of ``cluttered_worlds(--worlds, WORLD_SEED)`` (BARN-style,
+start (0, 0), goal 10 m ahead) for one seed of the simulation's noise, static obstacles,
+``loop.timeout_s`` = ``--timeout``. Runs go to worker processes as ``omniant trials``' do; results do
+not depend on how many.
 
 Wiring into ``omniant.cli`` (one line each): ``add_bench_nav_parser(sub)`` in ``_parser`` and
 ``if args.command == "bench-nav": return run_bench_nav(args)`` in ``_dispatch``. Exit codes: 0 the
@@ -27,29 +27,27 @@ from typing import Any
 
 from omniant.core.errors import OmniantError
 from omniant.core.sensors import SENSOR_SETS
+from omniant.navigation.params import PLANNERS
 from omniant.sim.course import Course
 
-__all__ = ["THESIS_OVERRIDES", "add_bench_nav_parser", "run_bench_nav", "summary_rows", "summary_table"]
+__all__ = ["DEFAULT_PLANNERS", "add_bench_nav_parser", "run_bench_nav", "summary_rows", "summary_table"]
 
 WORLD_SEED = 0
 """The seed of ``cluttered_worlds``: world ``i`` is the same world in every benchmark."""
 MAX_WORLDS = 10_000
 MAX_SEEDS = 10_000
-CONTROLLERS: tuple[str, ...] = ("current", "thesis")
-THESIS_OVERRIDES: dict[str, dict[str, Any]] = {
-    "avoidance": {"coverage_distance_m": 0.0, "memory_s": 0.0, "unreachable_after_s": 0.0}
-}
-"""The thesis' controller: no coverage rule, no obstacle memory, never give a goal up (docs/avoidance.md,
-"Blind directions"). Applied over ``--set``, so it always is that controller."""
-RUN_KEYS = ("world", "seed", "controller", "end_reason", "success", "time_s", "path_length_m",
+DEFAULT_PLANNERS: tuple[str, ...] = ("thesis", "omniant")
+"""The presets compared when no ``--planner`` is given: the thesis' method and the new stack."""
+RUN_KEYS = ("world", "seed", "planner", "end_reason", "success", "time_s", "path_length_m",
             "min_distance_m", "collided")  # fmt: skip
 """The keys of each run in ``results.json``."""
 
 EXAMPLES = """\
 examples:
-  omniant bench-nav                                   (36 worlds, both controllers)
+  omniant bench-nav                                   (36 worlds, presets thesis and omniant)
   omniant bench-nav --worlds 12 --jobs 2 --out out/bench12
-  omniant bench-nav --controller current --set robot.body_radius_m=0.2 --seeds 3
+  omniant bench-nav --planner omniant --set robot.body_radius_m=0.25 --seeds 3
+  omniant bench-nav --planner thesis --planner reactive --planner omniant
 """
 
 
@@ -62,14 +60,17 @@ def add_bench_nav_parser(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--worlds", type=int, default=36, help="worlds cluttered-0000.. (default: 36)")
-    p.add_argument("--seeds", type=int, default=1, help="seeds 0..K-1 per world and controller (default: 1)")
+    p.add_argument("--seeds", type=int, default=1, help="seeds 0..K-1 per world and preset (default: 1)")
     p.add_argument("--sensors", choices=SENSOR_SETS, default="lidar", help="sensor set (default: lidar)")
     p.add_argument("--plant", choices=("ideal", "prototype"), default="ideal", help="plant (default: ideal)")
     p.add_argument(
-        "--controller",
-        choices=(*CONTROLLERS, "both"),
-        default="both",
-        help="current: the defaults; thesis: without the blind-direction rules; both (default)",
+        "--planner",
+        dest="planners",
+        action="append",
+        choices=PLANNERS,
+        default=None,
+        help="navigation preset to run (repeatable; default: thesis and omniant); it wins over a "
+        "--set navigation.planner",
     )
     p.add_argument(
         "--timeout", type=float, default=100.0, metavar="S", help="end a run after S s (default: 100)"
@@ -80,7 +81,7 @@ def add_bench_nav_parser(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="SECTION.FIELD=VALUE",
-        help="override a parameter of both controllers, e.g. robot.body_radius_m=0.25 (repeatable)",
+        help="override a parameter of every preset, e.g. robot.body_radius_m=0.25 (repeatable)",
     )
     p.add_argument(
         "--jobs",
@@ -95,11 +96,11 @@ def add_bench_nav_parser(subparsers: Any) -> None:
 
 @dataclass(frozen=True, slots=True)
 class Job:
-    """One run: ``controller`` on ``course`` (world ``world``) for ``seed``."""
+    """One run: preset ``planner`` on ``course`` for ``seed``."""
 
     course: Course
     seed: int
-    controller: str
+    planner: str
     overrides: Mapping[str, Mapping[str, Any]]
     sensors: str
     plant: str
@@ -117,7 +118,7 @@ def _run_job(job: Job) -> dict[str, Any]:
     trace = simulate(job.course, config, moving=False, seed=job.seed, sensors=job.sensors)
     goal = np.asarray(job.course.waypoints, dtype=np.float64)[-1]
     m = compute_metrics(trace, config.robot.body_radius_m, goal)
-    row = {"world": job.course.name, "seed": job.seed, "controller": job.controller, **m}
+    row = {"world": job.course.name, "seed": job.seed, "planner": job.planner, **m}
     return {k: row[k] for k in RUN_KEYS}
 
 
@@ -129,17 +130,17 @@ def _wilson(successes: int, runs: int) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
-def summary_rows(runs: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> list[dict[str, Any]]:
-    """One row per controller: counts, success rate with its 95 % Wilson interval, and the medians of
+def summary_rows(runs: Sequence[Mapping[str, Any]], planners: Sequence[str]) -> list[dict[str, Any]]:
+    """One row per preset: counts, success rate with its 95 % Wilson interval, and the medians of
     the time to goal and the path length over the successful runs (None when none succeeded)."""
     out = []
-    for name in controllers:
-        mine = [r for r in runs if r["controller"] == name]
+    for name in planners:
+        mine = [r for r in runs if r["planner"] == name]
         ok = [r for r in mine if r["success"]]
         low, high = _wilson(len(ok), len(mine)) if mine else (0.0, 1.0)
         out.append(
             {
-                "controller": name,
+                "planner": name,
                 "runs": len(mine),
                 "successes": len(ok),
                 "success_rate": len(ok) / len(mine) if mine else 0.0,
@@ -162,14 +163,14 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
         return "–" if v is None else f"{v:.1f} {unit}" if unit == "s" else f"{v:.2f} {unit}"
 
     lines = [
-        "| controller | runs | success | 95 % CI (Wilson) | collisions | timeouts | stalls | gave up "
+        "| planner | runs | success | 95 % CI (Wilson) | collisions | timeouts | stalls | gave up "
         "| median time to goal | median path length |",
         "|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
     ]
     for r in rows:
         low, high = r["success_ci95"]
         lines.append(
-            f"| {r['controller']} | {r['runs']} | {100 * r['success_rate']:.1f} % ({r['successes']}) "
+            f"| {r['planner']} | {r['runs']} | {100 * r['success_rate']:.1f} % ({r['successes']}) "
             f"| {100 * low:.1f}–{100 * high:.1f} % | {r['collisions']} | {r['timeouts']} | {r['stalls']} "
             f"| {r['gave_up']} | {median(r['median_time_s'], 's')} "
             f"| {median(r['median_path_length_m'], 'm')} |"
@@ -207,20 +208,17 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     jobs = _check_args(args)
     user = parse_set_options(args.overrides)
     timeout = {"loop": {"timeout_s": float(args.timeout)}}
-    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    layers = {
-        "current": merge_overrides(user, timeout),
-        "thesis": merge_overrides(user, timeout, THESIS_OVERRIDES),
-    }
+    planners = tuple(dict.fromkeys(args.planners or DEFAULT_PLANNERS))
+    layers = {c: merge_overrides(user, timeout, {"navigation": {"planner": c}}) for c in planners}
     worlds = cluttered_worlds(args.worlds, WORLD_SEED)
-    configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in controllers}
+    configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in planners}
     check_output_dir(args.out, "--out")
 
     work = [
         Job(world, seed, c, layers[c], args.sensors, args.plant)
         for world in worlds
         for seed in range(args.seeds)
-        for c in controllers
+        for c in planners
     ]
     total, t0 = len(work), time.perf_counter()
     rows: list[dict[str, Any] | None] = [None] * total
@@ -229,7 +227,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
             rows[i] = row
             verdict = "ok" if row["success"] else f"FAIL ({row['end_reason']})"
             print(
-                f"[{done:>{len(str(total))}}/{total}] {row['world']} seed {row['seed']} {row['controller']}: "
+                f"[{done:>{len(str(total))}}/{total}] {row['world']} seed {row['seed']} {row['planner']}: "
                 f"{verdict} at {row['time_s']:.1f} s  ({time.perf_counter() - t0:.1f} s)",
                 file=sys.stderr,
                 flush=True,
@@ -238,7 +236,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         print(f"omniant bench-nav: stopped: a worker process died ({e}); nothing written", file=sys.stderr)
         return 1
     runs = [r for r in rows if r is not None]
-    summary = summary_rows(runs, controllers)
+    summary = summary_rows(runs, planners)
     table = summary_table(summary)
     settings = (
         f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED})) x {args.seeds} seeds, "
@@ -255,7 +253,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         "plant": args.plant,
         "timeout_s": float(args.timeout),
         "set": list(args.overrides),
-        "controllers": {c: {"overrides": layers[c], "config": to_dict(configs[c])} for c in controllers},
+        "planners": {c: {"overrides": layers[c], "config": to_dict(configs[c])} for c in planners},
         "summary": summary,
         "runs": runs,
     }

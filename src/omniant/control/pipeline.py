@@ -233,10 +233,25 @@ class Controller:
         self, est: FloatArray, preferred: FloatArray, guidance: Guidance, clusters: Clusters
     ) -> tuple[FloatArray, float | None]:
         """The preferred velocity turned towards the navigator's intermediate goal (at the speed the
-        follower gave), and the safety margin for this cycle: the path's clearance ahead beyond the
-        body, between ``navigation.clearance_m`` and ``avoidance.safety_margin_m``; the full margin
-        while a cluster with a measured velocity is near (movers keep their margin)."""
+        follower gave), and the safety margin for this cycle.
+
+        The margin is the path's clearance ahead beyond the body, between ``navigation.min_margin_m``
+        and ``avoidance.safety_margin_m`` (None: the full margin); below the full margin the speed is
+        limited, linearly from ``navigation.narrow_speed_mps`` at the least margin to cruise at the
+        full one. While a cluster with a measured velocity is near, movers keep the full margin."""
+        nav, full = self.params.navigation, self.params.avoidance.safety_margin_m
         speed = math.hypot(float(preferred[0]), float(preferred[1]))
+        margin = None
+        if math.isfinite(guidance.clearance_m) and not bool(np.any(clusters.has_velocity)):
+            spare = guidance.clearance_m - self.params.robot.body_radius_m
+            m = round(min(full, max(nav.min_margin_m, spare)), 2)
+            if m < full:
+                margin = m
+                lo = min(nav.min_margin_m, full)
+                f = (m - lo) / (full - lo) if full > lo else 1.0
+                cruise = self.params.avoidance.cruise_speed_mps
+                limit = nav.narrow_speed_mps + f * (cruise - nav.narrow_speed_mps)
+                speed = min(speed, max(limit, 0.0))
         target = guidance.target
         if target is not None and speed > 0.0:
             dx, dy = float(target[0] - est[0]), float(target[1] - est[1])
@@ -244,10 +259,8 @@ class Controller:
             rx, ry = c * dx + s * dy, -s * dx + c * dy
             d = math.hypot(rx, ry)
             if d > 0.0:
-                preferred = np.array((rx / d * speed, ry / d * speed))
-        full = self.params.avoidance.safety_margin_m
-        if not math.isfinite(guidance.clearance_m) or bool(np.any(clusters.has_velocity)):
-            return preferred, None
-        spare = guidance.clearance_m - self.params.robot.body_radius_m
-        margin = min(full, max(self.params.navigation.clearance_m, spare))
-        return preferred, (None if margin >= full else round(margin, 2))
+                return np.array((rx / d * speed, ry / d * speed)), margin
+        norm = math.hypot(float(preferred[0]), float(preferred[1]))
+        if norm > 0.0 and speed < norm:
+            preferred = np.asarray(preferred, dtype=np.float64) * (speed / norm)
+        return preferred, margin

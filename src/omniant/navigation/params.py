@@ -76,11 +76,28 @@ class NavigationParams:
         },
     )
     clearance_m: float = field(
-        default=0.02,
+        default=0.01,
         metadata={
             "min": 0.0,
             "max": 2.0,
             "doc": "least surface clearance a planned path keeps beyond the body radius",
+        },
+    )
+    min_margin_m: float = field(
+        default=0.04,
+        metadata={
+            "min": 0.0,
+            "max": 2.0,
+            "doc": "least safety margin of the avoidance along a narrow planned path (LIDAR noise "
+            "±30 mm plus a step)",
+        },
+    )
+    narrow_speed_mps: float = field(
+        default=0.08,
+        metadata={
+            "min": 0.0,
+            "max": 5.0,
+            "doc": "speed limit at min_margin_m, rising linearly to cruise at the full margin",
         },
     )
     comfort_m: float = field(
@@ -108,7 +125,7 @@ class NavigationParams:
         },
     )
     stuck_s: float = field(
-        default=8.0,
+        default=5.0,
         metadata={
             "min": 0.0,
             "max": 600.0,

@@ -26,7 +26,7 @@ goes, never below ``clearance_m``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from skimage.graph import MCP_Geometric
@@ -49,6 +49,9 @@ AHEAD_M = 1.0
 PENALTY_RADIUS_M = 0.3
 """Cells this near the penalised stretch of path get the stuck penalty."""
 
+TIGHT_SLACK = 0.75
+"""A tight plan accepts this fraction of a cell less clearance (``plan_path``)."""
+
 
 @dataclass(frozen=True, slots=True)
 class GridPath:
@@ -57,7 +60,8 @@ class GridPath:
     ``points`` ``(P, 2)`` from the robot to the target; ``clearance`` ``(P,)`` each point's surface
     clearance (lower bound, m); ``reaches_goal``: the target is the goal itself (not the passable
     point nearest it); ``length_m``: the path's length; ``box_origin``, ``passable``: the planning
-    box's lower left corner (odometry frame) and its passable cells, for straight-line checks."""
+    box's lower left corner (odometry frame) and its passable cells, for straight-line checks;
+    ``tight``: the plan needed the tight clearance bound (``plan_path``)."""
 
     points: FloatArray
     clearance: FloatArray
@@ -66,6 +70,7 @@ class GridPath:
     box_origin: FloatArray
     passable: BoolArray
     cell_m: float
+    tight: bool = False
 
     def free_line(self, a: FloatArray, b: FloatArray) -> bool:
         """Whether the segment ``a``–``b`` crosses passable cells only (sampled every half cell)."""
@@ -90,7 +95,29 @@ def plan_path(
     body_radius_m: float,
 ) -> GridPath | None:
     """The least-cost path from ``start`` to ``goal`` (odometry frame ``(2,)``) on ``grid``'s window
-    with obstacle cells ``occupied`` ``(n, n)``; ``None`` when no passable way joins them."""
+    with obstacle cells ``occupied`` ``(n, n)``; ``None`` when no passable way joins them.
+
+    When no path keeps ``clearance_m``, a second, *tight* plan is tried (``GridPath.tight``): the
+    clearance bound is conservative by up to a cell (the surface may lie anywhere in an obstacle
+    cell), so it accepts ``TIGHT_SLACK`` of a cell less, and the robot may leave from twice as far
+    round its start."""
+    p = grid.params
+    for slack, escape, tight in ((0.0, ESCAPE_RADIUS_M, False), (TIGHT_SLACK, 2 * ESCAPE_RADIUS_M, True)):
+        path = _plan(grid, occupied, start, goal, body_radius_m, p.clearance_m - slack * grid.cell_m, escape)
+        if path is not None:
+            return replace(path, tight=True) if tight else path
+    return None
+
+
+def _plan(
+    grid: LocalGrid,
+    occupied: BoolArray,
+    start: FloatArray,
+    goal: FloatArray,
+    body_radius_m: float,
+    clearance_m: float,
+    escape_m: float,
+) -> GridPath | None:
     p, c, n = grid.params, grid.cell_m, grid.n
     si, sj = grid.cell_of(start)
     gi, gj = grid.cell_of(goal)
@@ -104,16 +131,16 @@ def plan_path(
     occ = occupied[r0:r1, c0:c1]
     clear = surface_clearance(occ, c)
     spare = clear - body_radius_m
-    passable = spare >= p.clearance_m
+    passable = spare >= clearance_m
     cost = np.ones(occ.shape)
-    if p.comfort_cost > 0.0 and p.comfort_m > p.clearance_m:
-        f = np.clip((p.comfort_m - spare) / (p.comfort_m - p.clearance_m), 0.0, 1.0)
+    if p.comfort_cost > 0.0 and p.comfort_m > clearance_m:
+        f = np.clip((p.comfort_m - spare) / (p.comfort_m - clearance_m), 0.0, 1.0)
         cost += p.comfort_cost * f
     cost += grid.penalty[r0:r1, c0:c1]
     rows, cols = np.indices(occ.shape)
     ls, lj = si - r0, sj - c0
     if not passable[ls, lj]:
-        near = (rows - ls) ** 2 + (cols - lj) ** 2 <= (ESCAPE_RADIUS_M / c) ** 2
+        near = (rows - ls) ** 2 + (cols - lj) ** 2 <= (escape_m / c) ** 2
         escape = near & ~passable & ~occ
         cost[escape] = 1.0 + p.comfort_cost + 100.0
         usable = passable | escape
@@ -138,7 +165,7 @@ def plan_path(
         pts[-1] = (float(goal[0]), float(goal[1]))
     length = float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
     box = grid.origin + np.array((c0 * c, r0 * c))
-    return GridPath(pts, clear[cells[:, 0], cells[:, 1]], reaches, length, box, passable, c)
+    return GridPath(pts, clear[cells[:, 0], cells[:, 1]], reaches, length, box, usable, c)
 
 
 @dataclass(frozen=True, slots=True)
