@@ -30,7 +30,7 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory);
 - the grid and its planner (``navigation.*`` but the preset itself): only the ``omniant`` preset
   builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take,
-  with fusion (static RADAR points enter the grid); in 25 s the stuck monitor fires, so its
+  with fusion (static RADAR points enter the grid); in 15 s the stuck monitor fires, so its
   settings show too. The probe also fingerprints the navigator's guidance (intermediate goal,
   clearance, replans) each cycle.
 
@@ -167,7 +167,7 @@ PROBES: dict[str, dict[str, Any]] = {
     "reverse_unit": {},
     "redirect": {"course": REDIRECT, "moving": False, "sensors": "lidar", "timeout": 40.0},
     "nav": {
-        "course": GAP, "moving": False, "sensors": "fusion", "timeout": 25.0,
+        "course": GAP, "moving": False, "sensors": "fusion", "timeout": 15.0,
         "set": {"navigation": {"planner": "omniant"}},
     },
 }
@@ -217,6 +217,10 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("motor", "speed_command_bits"): 6,
     ("avoidance", "memory_s"): 0.0,
     ("navigation", "planner"): "omniant",
+    ("navigation", "map_range_m"): 1.0,  # farther: only the arena's far wall, which no plan reaches
+    ("navigation", "min_log_odds"): 0.0,  # one hit then marks a crossed cell an obstacle
+    ("navigation", "max_log_odds"): 0.9,  # one miss then frees a hit cell
+    ("navigation", "stuck_penalty"): 0.0,  # the plan after the stuck monitor fires stays as it was
 }
 
 
