@@ -295,11 +295,6 @@ def test_free_line_is_true_over_passable_cells_only() -> None:
     assert path.free_line(START, START)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: plan_path computes the clearance on the cropped planning box only, so obstacles just "
-    "outside the box are ignored and a path along the box edge passes them closer than the body radius",
-)
 def test_obstacles_just_outside_the_planning_box_still_count() -> None:
     """A 6 m window (120 cells), robot in cell (60, 60), goal in (60, 70): the box covers rows
     20..100. A wall at column 65 up to row 95 and an obstacle from row 101 up (outside the box)
@@ -310,7 +305,7 @@ def test_obstacles_just_outside_the_planning_box_still_count() -> None:
     occ[0:96, 65] = True
     occ[101:, 55:76] = True
     path = plan_path(g, occ, START, np.array([0.525, 0.025]), BODY)
-    assert path is None or (true_clearance(g, occ, path.points) >= BODY).all()
+    assert path is None  # the slot is the only way across the wall, which meets the window's edge
 
 
 # -- the navigator ------------------------------------------------------------------------------

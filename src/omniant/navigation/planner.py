@@ -129,7 +129,9 @@ def _plan(
     c0 = max(0, min(sj, gj) - border)
     c1 = min(n, max(sj, gj) + border + 1)
     occ = occupied[r0:r1, c0:c1]
-    clear = surface_clearance(occ, c)
+    pad = math.ceil((body_radius_m + max(p.comfort_m, clearance_m)) / c) + 2  # obstacles beyond the box count
+    q0, q1, k0, k1 = max(0, r0 - pad), min(n, r1 + pad), max(0, c0 - pad), min(n, c1 + pad)
+    clear = surface_clearance(occupied[q0:q1, k0:k1], c)[r0 - q0 : r1 - q0, c0 - k0 : c1 - k0]
     spare = clear - body_radius_m
     passable = spare >= clearance_m
     cost = np.ones(occ.shape)
@@ -142,6 +144,7 @@ def _plan(
     if not passable[ls, lj]:
         near = (rows - ls) ** 2 + (cols - lj) ** 2 <= (escape_m / c) ** 2
         escape = near & ~passable & ~occ
+        escape[ls, lj] = True  # the robot stands there, whatever the grid says
         cost[escape] = 1.0 + p.comfort_cost + 100.0
         usable = passable | escape
     else:
@@ -175,7 +178,7 @@ class Guidance:
     ``target``: the intermediate goal (odometry frame ``(2,)``), or ``None`` (no plan: head for the
     goal itself); ``clearance_m``: the least surface clearance along the next metre of path (``inf``
     without a plan); ``replanned``: a plan was made this cycle; ``stuck``: the stuck monitor fired;
-    ``reaches_goal``: the plan ends at the goal (False: at the passable point nearest it)."""
+    ``reaches_goal``: the plan ends at the goal (False: at the passable point nearest it, or no plan)."""
 
     target: FloatArray | None
     clearance_m: float
@@ -260,7 +263,7 @@ class Navigator:
             self.plans += 1
         path = self.path
         if path is None:
-            return Guidance(None, math.inf, replanned, stuck)
+            return Guidance(None, math.inf, replanned, stuck, reaches_goal=False)
         k = self._nearest(xy)
         target = self._lookahead(xy, k)
         ahead = self._ahead(k)
