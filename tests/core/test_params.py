@@ -88,8 +88,11 @@ def test_defaults_construct_and_every_class_checks_itself(cls: type) -> None:
     check_fields(default)  # the defaults satisfy their own bounds
     # a value of the wrong type in the first field is refused by the constructor, named
     first = dataclasses.fields(cls)[0]
-    with pytest.raises(ConfigError, match=rf"^{cls.__name__}\.{first.name}: expected"):
+    hint = typing.get_type_hints(cls)[first.name]
+    refused = "is not one of" if typing.get_origin(hint) is typing.Literal else "expected"
+    with pytest.raises(ConfigError, match=rf"^{cls.__name__}\.{first.name}: ") as e:
         cls(**{first.name: "not a value"})
+    assert refused in e.value.message
 
 
 @pytest.mark.parametrize(

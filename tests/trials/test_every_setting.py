@@ -32,7 +32,8 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take,
   with fusion (static RADAR points enter the grid); in 15 s the stuck monitor fires, so its
   settings show too. The probe also fingerprints the navigator's guidance (intermediate goal,
-  clearance, replans) each cycle.
+  clearance, replans) each cycle. The grid's own settings (``GRID_FIELDS``) are probed on
+  ``LocalGrid`` itself.
 
 A new field is probed by the default probe unless it is listed, so it is checked the day it is added.
 """
@@ -105,6 +106,11 @@ static_obstacles:
 """
 
 
+GRID_FIELDS = ("cell_m", "size_m", "map_range_m", "hit_log_odds", "miss_log_odds", "radar_log_odds",
+               "min_log_odds", "max_log_odds", "occupied_log_odds")  # fmt: skip
+"""The grid's own settings, probed on ``LocalGrid`` itself: scans that hit, then cross, then hit a
+row of cells again, and static RADAR points (a trial shows them only where they change a plan)."""
+
 GAP = """\
 format: 1
 name: gap
@@ -149,6 +155,7 @@ SPECIAL: dict[tuple[str, str], str] = {
         for f in dataclasses.fields(TrialConfig().navigation)
         if f.name != "planner"
     },
+    **{("navigation", f): "grid_unit" for f in GRID_FIELDS},
 }
 
 PROBES: dict[str, dict[str, Any]] = {
@@ -165,6 +172,7 @@ PROBES: dict[str, dict[str, Any]] = {
     "goal": {"course": FREE, "moving": False, "sensors": "lidar", "timeout": 30.0},
     "ring": {"course": RING, "moving": False, "sensors": "lidar", "timeout": 15.0},
     "reverse_unit": {},
+    "grid_unit": {},
     "redirect": {"course": REDIRECT, "moving": False, "sensors": "lidar", "timeout": 40.0},
     "nav": {
         "course": GAP, "moving": False, "sensors": "fusion", "timeout": 15.0,
@@ -217,9 +225,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("motor", "speed_command_bits"): 6,
     ("avoidance", "memory_s"): 0.0,
     ("navigation", "planner"): "omniant",
-    ("navigation", "map_range_m"): 1.0,  # farther: only the arena's far wall, which no plan reaches
-    ("navigation", "min_log_odds"): 0.0,  # one hit then marks a crossed cell an obstacle
-    ("navigation", "max_log_odds"): 0.9,  # one miss then frees a hit cell
+    ("navigation", "min_log_odds"): -1.0,
     ("navigation", "stuck_penalty"): 0.0,  # the plan after the stuck monitor fires stays as it was
 }
 
@@ -279,7 +285,29 @@ def _reverse_unit(overrides: dict[str, dict[str, Any]]) -> str:
     return hashlib.sha256(repr([(d.mode, d.velocity.tolist()) for d in steps]).encode()).hexdigest()
 
 
+def _grid_unit(overrides: dict[str, dict[str, Any]]) -> str:
+    from omniant.core.config import apply_overrides
+    from omniant.core.types import LaserScan
+    from omniant.navigation.grid import LocalGrid
+    from omniant.navigation.params import NavigationParams
+
+    params = apply_overrides(NavigationParams(), overrides.get("navigation", {}), "navigation")
+    grid = LocalGrid(params, np.zeros(2))
+    h = hashlib.sha256()
+    pose, mount = np.zeros(3), np.zeros(3)
+    for ranges in [1.0] * 6 + [4.5] * 6 + [1.0] * 2:  # hits at 1 m, crossed by returns at 4.5 m, hit again
+        r = np.full(31, ranges)
+        grid.update_scan(pose, LaserScan(0.0, "laser", -0.3, 0.3, 0.02, 0.0, 0.1, 0.02, 5.6, r), mount)
+        h.update(grid.values().tobytes() + grid.occupied().tobytes())
+    for _ in range(3):
+        grid.update_points(np.array([[0.5, 0.5], [-1.0, 0.2]]), params.radar_log_odds)
+        h.update(grid.values().tobytes() + grid.occupied().tobytes())
+    return h.hexdigest()
+
+
 def _fingerprint(tmp: Path, probe: str, overrides: dict[str, dict[str, Any]]) -> str:
+    if probe == "grid_unit":
+        return _grid_unit(overrides)
     if probe == "fuse_receding":
         return _fuse_receding(overrides)
     if probe == "reverse_unit":
