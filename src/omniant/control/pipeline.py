@@ -153,7 +153,8 @@ class Controller:
         static = None
         if self.use_radar and cloud is not None:
             det = detect_radar(cloud, self.radar_mount, self.ego_twist(est), self.params.radar_detection)
-            static = det.points[~det.moving]
+            if self.navigator is not None:
+                static = det.points[~det.moving]
             if self.use_lidar:
                 clusters = fuse(clusters, det, self.params.fusion).clusters
             else:

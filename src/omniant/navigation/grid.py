@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 from omniant.core.types import BoolArray, FloatArray, IntArray, LaserScan
 from omniant.navigation.params import NavigationParams
@@ -114,19 +113,17 @@ class LocalGrid:
         hit = r <= p.map_range_m
         free_to = np.minimum(r, p.map_range_m) - self.cell_m / 2.0
         d = self._offsets
-        along = d[None, :] < free_to[:, None]
-        fx = (sx + ux[:, None] * d[None, :])[along]
-        fy = (sy + uy[:, None] * d[None, :])[along]
-        free = np.unique(self._flat(fx, fy))
-        hits = np.unique(self._flat(sx + ux[hit] * r[hit], sy + uy[hit] * r[hit]))
-        free = np.setdiff1d(free, hits, assume_unique=True)
+        beam, step = np.nonzero(d[None, :] < free_to[:, None])  # the samples short of each return
+        fx = sx + ux[beam] * d[step]
+        fy = sy + uy[beam] * d[step]
+        hits = self._cells(sx + ux[hit] * r[hit], sy + uy[hit] * r[hit])
+        free = self._cells(fx, fy) & ~hits  # a cell a beam ends in is a hit, whatever crossed it
         lo = self.log_odds.reshape(-1)
-        seen = self.seen.reshape(-1)
-        free, hits = free[free >= 0], hits[hits >= 0]
         lo[free] = np.maximum(lo[free] - p.miss_log_odds, p.min_log_odds)
         lo[hits] = np.minimum(lo[hits] + p.hit_log_odds, p.max_log_odds)
-        seen[free] = True
-        seen[hits] = True
+        seen = self.seen.reshape(-1)
+        seen |= free
+        seen |= hits
 
     def update_points(self, points: FloatArray, log_odds: float) -> None:
         """Raise the cells holding odometry-frame ``points`` ``(N, 2)`` by ``log_odds`` (once each):
@@ -134,18 +131,20 @@ class LocalGrid:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0 or log_odds == 0.0:
             return
-        cells = np.unique(self._flat(pts[:, 0], pts[:, 1]))
-        cells = cells[cells >= 0]
+        cells = self._cells(pts[:, 0], pts[:, 1])
         lo = self.log_odds.reshape(-1)
         lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
         self.seen.reshape(-1)[cells] = True
 
-    def _flat(self, x: FloatArray, y: FloatArray) -> np.ndarray:
-        """Flat cell indices of points ``x, y``; ``-1`` for points outside the window."""
+    def _cells(self, x: FloatArray, y: FloatArray) -> BoolArray:
+        """Flat mask ``(n * n,)`` of the cells holding points ``x, y`` (points outside the window
+        mark nothing); a cell holding several points is marked once."""
         j = np.floor((x - self.origin[0]) / self.cell_m).astype(np.int64)
         i = np.floor((y - self.origin[1]) / self.cell_m).astype(np.int64)
         ok = (i >= 0) & (i < self.n) & (j >= 0) & (j < self.n)
-        return np.where(ok, i * self.n + j, -1)
+        mask = np.zeros(self.n * self.n, dtype=np.bool_)
+        mask[i[ok] * self.n + j[ok]] = True
+        return mask
 
     # -- views ----------------------------------------------------------------------------------
     def values(self) -> np.ndarray:
@@ -181,6 +180,8 @@ def surface_clearance(occupied: BoolArray, cell_m: float) -> FloatArray:
     """Per cell, a lower bound of the distance from its centre to the nearest obstacle surface:
     the Euclidean distance to the nearest occupied cell's centre less ``sqrt(1/2)`` of a cell (its
     half diagonal); ``+inf`` everywhere when nothing is occupied."""
+    from scipy.ndimage import distance_transform_edt  # here: only the planner needs it (import cost)
+
     if not occupied.any():
         return np.full(occupied.shape, np.inf)
     d = np.asarray(distance_transform_edt(~occupied), dtype=np.float64)

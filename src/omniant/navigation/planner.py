@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from skimage.graph import MCP_Geometric
 
 from omniant.core.types import BoolArray, FloatArray, LaserScan
 from omniant.navigation.grid import LocalGrid, surface_clearance
@@ -59,18 +58,24 @@ class GridPath:
 
     ``points`` ``(P, 2)`` from the robot to the target; ``clearance`` ``(P,)`` each point's surface
     clearance (lower bound, m); ``reaches_goal``: the target is the goal itself (not the passable
-    point nearest it); ``length_m``: the path's length; ``box_origin``, ``passable``: the planning
+    point nearest it); ``along`` ``(P,)``: path length from the start to each point; ``box_origin``,
+    ``passable``: the planning
     box's lower left corner (odometry frame) and its passable cells, for straight-line checks;
     ``tight``: the plan needed the tight clearance bound (``plan_path``)."""
 
     points: FloatArray
     clearance: FloatArray
     reaches_goal: bool
-    length_m: float
+    along: FloatArray
     box_origin: FloatArray
     passable: BoolArray
     cell_m: float
     tight: bool = False
+
+    @property
+    def length_m(self) -> float:
+        """The path's length."""
+        return float(self.along[-1])
 
     def free_line(self, a: FloatArray, b: FloatArray) -> bool:
         """Whether the segment ``a``–``b`` crosses passable cells only (sampled every half cell)."""
@@ -118,6 +123,8 @@ def _plan(
     clearance_m: float,
     escape_m: float,
 ) -> GridPath | None:
+    from skimage.graph import MCP_Geometric  # here: only the omniant preset plans (import cost)
+
     p, c, n = grid.params, grid.cell_m, grid.n
     si, sj = grid.cell_of(start)
     gi, gj = grid.cell_of(goal)
@@ -166,9 +173,9 @@ def _plan(
     pts[0] = (float(start[0]), float(start[1]))
     if reaches:
         pts[-1] = (float(goal[0]), float(goal[1]))
-    length = float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0
+    along = np.concatenate(((0.0,), np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
     box = grid.origin + np.array((c0 * c, r0 * c))
-    return GridPath(pts, clear[cells[:, 0], cells[:, 1]], reaches, length, box, usable, c)
+    return GridPath(pts, clear[cells[:, 0], cells[:, 1]], reaches, along, box, usable, c)
 
 
 @dataclass(frozen=True, slots=True)
@@ -246,8 +253,9 @@ class Navigator:
             self._goal = key
         self._since_plan += 1
         replanned = stuck = False
-        if self.path is not None and self._stuck_steps > 0:
-            remaining = self._remaining(xy)
+        k = None if self.path is None else self._nearest(xy)
+        if k is not None and self._stuck_steps > 0:
+            remaining = self._remaining(xy, k)
             if remaining <= self._best - self.params.stuck_progress_m:
                 self._best, self._since_progress = remaining, 0
             else:
@@ -255,7 +263,7 @@ class Navigator:
             if self._since_progress >= self._stuck_steps:
                 stuck = True
                 self.stuck_count += 1
-                self._penalise(xy)
+                self._penalise(k)
                 self._best, self._since_progress = math.inf, 0
         if self.path is None or stuck or self._since_plan >= self._replan_steps:
             self.path = plan_path(self.grid, self.grid.occupied(), xy, np.asarray(goal), self.body_radius_m)
@@ -264,7 +272,8 @@ class Navigator:
         path = self.path
         if path is None:
             return Guidance(None, math.inf, replanned, stuck, reaches_goal=False)
-        k = self._nearest(xy)
+        if replanned or k is None:
+            k = self._nearest(xy)
         target = self._lookahead(xy, k)
         ahead = self._ahead(k)
         return Guidance(target, float(path.clearance[k:ahead + 1].min()), replanned, stuck, path.reaches_goal)
@@ -278,21 +287,17 @@ class Navigator:
         self._index += int(np.argmin(d))
         return self._index
 
-    def _cumulative(self) -> FloatArray:
-        assert self.path is not None
-        pts = self.path.points
-        return np.concatenate(((0.0,), np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
-
     def _ahead(self, k: int) -> int:
         """The last path index within ``AHEAD_M`` of path length after index ``k``."""
-        s = self._cumulative()
+        assert self.path is not None
+        s = self.path.along
         return int(np.searchsorted(s, s[k] + AHEAD_M, side="right")) - 1
 
-    def _remaining(self, xy: FloatArray) -> float:
-        """Path length still to go from ``xy``: to the nearest path point, then along the path."""
+    def _remaining(self, xy: FloatArray, k: int) -> float:
+        """Path length still to go from ``xy``, whose nearest path point is ``k``: to that point,
+        then along the path."""
         assert self.path is not None
-        k = self._nearest(xy)
-        s = self._cumulative()
+        s = self.path.along
         p = self.path.points[k]
         return float(s[-1] - s[k]) + math.hypot(float(p[0] - xy[0]), float(p[1] - xy[1]))
 
@@ -301,7 +306,7 @@ class Navigator:
         sees in a straight passable line (else the next point)."""
         path = self.path
         assert path is not None
-        s = self._cumulative()
+        s = path.along
         last = int(np.searchsorted(s, s[k] + self.params.lookahead_m, side="right")) - 1
         last = max(last, min(k + 1, len(s) - 1))
         for m in range(last, k, -1):
@@ -309,10 +314,10 @@ class Navigator:
                 return np.array(path.points[m], dtype=np.float64)
         return np.array(path.points[min(k + 1, len(s) - 1)], dtype=np.float64)
 
-    def _penalise(self, xy: FloatArray) -> None:
-        """Raise the cost of the cells within ``PENALTY_RADIUS_M`` of the next ``AHEAD_M`` of path."""
+    def _penalise(self, k: int) -> None:
+        """Raise the cost of the cells within ``PENALTY_RADIUS_M`` of the ``AHEAD_M`` of path after
+        index ``k``."""
         assert self.path is not None
-        k = self._nearest(xy)
         stretch = self.path.points[k : self._ahead(k) + 1]
         g = self.grid
         rows, cols = np.indices((g.n, g.n))
