@@ -1,0 +1,36 @@
+"""Suite-wide test collection rules.
+
+The test command runs the suite on every core (pytest-xdist, ``-n auto --dist loadgroup``). Tests that
+open a real transport (Zenoh on ``tcp/127.0.0.1:7447``, DDS on a loopback domain), start processes
+that run in real time, or send signals to them share one xdist group, so they run one after another
+on one worker: two of them at once would hear each other's topics, and a real-time loop is not
+meant to share its core with another one.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+SERIAL_MODULES = frozenset(
+    {
+        "tests/nodes/test_dds_transport.py",
+        "tests/nodes/test_goal.py",
+        "tests/nodes/test_launch.py",
+        "tests/nodes/test_live.py",
+        "tests/nodes/test_recording_damage.py",
+        "tests/nodes/test_send_waypoint.py",
+        "tests/nodes/test_transport.py",
+        "tests/nodes/test_zenoh_graph.py",
+        "tests/runtime/test_runtime.py",
+        "tests/test_docs.py",
+        "tests/test_mutation_script.py",
+    }
+)
+"""Modules (paths from the repository root) whose tests run in the ``serial`` xdist group."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    root = config.rootpath
+    for item in items:
+        if item.path.relative_to(root).as_posix() in SERIAL_MODULES:
+            item.add_marker(pytest.mark.xdist_group("serial"))
