@@ -456,13 +456,31 @@ def test_when_every_covered_candidate_is_blocked_look_is_the_best_one_out_of_vie
     assert abs(ang) > 121.0
 
 
-def test_remembered_obstacles_block_in_decide_only_out_of_view() -> None:
-    # goal behind, a remembered disk behind (-0.5, 0) r 0.05: out of view it blocks, in view it does not
-    mem = (arr([[-0.5, 0.0]]), arr([0.05]))
+def test_remembered_obstacles_block_in_decide_out_of_view_and_on_the_near_flank() -> None:
+    # goal behind, a remembered disk behind (-0.75, 0) r 0.05 (its surface at the warning zone's
+    # edge), wholly out of the +-60 deg view: out of view it blocks; flagged in view, the ray towards
+    # it enters its widened disk (0.3 m) after 0.45 m, 2.25 s at 0.2 m/s, beyond the stretch the
+    # coverage rule leaves unchecked (0.25 m, 1.25 s): it does not
+    far = (arr([[-0.75, 0.0]]), arr([0.05]))
     oov = ~REAR  # the candidates towards the goal, behind the robot
-    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=mem, out_of_view=oov)
-    assert ch.index == 8 and ch.n_remembered == 1 and ch.n_considered == 0
-    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=mem, out_of_view=np.zeros(72, dtype=bool))
+    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=far, out_of_view=oov)
+    assert ch.index == 5 and ch.n_remembered == 1 and ch.n_considered == 0
+    in_view = np.zeros(72, dtype=bool)
+    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=far, out_of_view=in_view)
     assert ch.index == 0
-    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=mem)
-    assert ch.index == 8
+    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=far)
+    assert ch.index == 5
+    # at (-0.5, 0) the ray enters after 0.2 m (1 s): a hidden disk that near blocks the ways into it
+    # within 1.25 s: up to 25 deg off (30 deg enters after 0.267 m), where out of view it blocks 35 deg
+    near = (arr([[-0.5, 0.0]]), arr([0.05]))
+    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=near, out_of_view=in_view)
+    assert ch.index == 6
+    assert run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=near, out_of_view=oov).index == 8
+    # without the coverage rule (coverage_distance_m = 0) there is no unchecked stretch
+    thesis_like = AvoidanceParams(coverage_distance_m=0.0)
+    ch = run((-0.2, 0.0), Clusters(), thesis_like, rows=FRONT, remembered=near, out_of_view=in_view)
+    assert ch.index == 0
+    # a remembered disk that straddles the view (its other part is seen now) never blocks in view
+    edge = (arr([[-0.5 * math.cos(math.radians(115.0)), 0.5 * math.sin(math.radians(62.0))]]), arr([0.05]))
+    ch = run((-0.2, 0.0), Clusters(), rows=FRONT, remembered=edge, out_of_view=in_view)
+    assert ch.n_remembered == 1 and ch.index == 0

@@ -267,24 +267,41 @@ class Obstacles:
     n_considered: int
     n_remembered: int = 0
     body_lim: FloatArray | None = None
+    hidden: BoolArray | None = None
+    """``(n_remembered,)``: remembered obstacles no part of which lies in any field of view now (beside
+    or behind the robot); None: none is."""
 
     def blocks(self, velocities: FloatArray, horizon: float = 0.0) -> BoolArray:
         """Mask ``(N,)``: velocities ``(N, 2)`` whose ray enters some widened disk."""
         return _ray_test(velocities, self.cen, self.lim, self.vel, horizon)
 
     def blocks_outside_view(
-        self, velocities: FloatArray, out_of_view: BoolArray, horizon: float = 0.0
+        self,
+        velocities: FloatArray,
+        out_of_view: BoolArray,
+        horizon: float = 0.0,
+        hidden_horizon: float = 0.0,
     ) -> BoolArray:
-        """``blocks``, with the remembered obstacles counting only for the velocities flagged
-        ``out_of_view`` ``(N,)``: in view, what the sensors see now decides."""
+        """``blocks``, with the remembered obstacles counting for the velocities flagged ``out_of_view``
+        ``(N,)`` (in view, what the sensors see now decides), and the ``hidden`` ones, wholly out of
+        view, also for every velocity whose ray enters them within ``hidden_horizon`` s (0: never;
+        ``horizon`` too, if that is shorter): a direction in view may still take the body past
+        something beside or behind it that no sensor sees."""
         m = self.n_remembered
         if m == 0:
             return self.blocks(velocities, horizon)
         k = self.cen.shape[0] - m
         vel = None if self.vel is None else self.vel[:k]
         cur = _ray_test(velocities, self.cen[:k], self.lim[:k], vel, horizon)
-        mem = _ray_test(velocities, self.cen[k:], self.lim[k:], None, horizon)
-        out: BoolArray = cur | (mem & out_of_view)
+        hid = self.hidden
+        if hid is None or hidden_horizon <= 0.0 or not np.logical_or.reduce(hid):
+            mem = _ray_test(velocities, self.cen[k:], self.lim[k:], None, horizon)
+            out: BoolArray = cur | (mem & out_of_view)
+            return out
+        cen, lim = self.cen[k:], self.lim[k:]
+        near = hidden_horizon if horizon <= 0.0 else min(horizon, hidden_horizon)
+        out = cur | (_ray_test(velocities, cen, lim, None, horizon) & out_of_view)
+        out |= _ray_test(velocities, cen[hid], lim[hid], None, near)
         return out
 
     def body_block(
@@ -359,8 +376,9 @@ def _obstacles(
     mlim = m2[near] - widened * widened
     blim = m2[near] - body * body
     mcen = mc[near]
+    hidden = ~_seen(mcen[:, 0], mcen[:, 1], mr[near], fov_rows) if fov_rows else None
     if cur is None:
-        return Obstacles(mcen, mlim, None, 0, n_mem, blim)
+        return Obstacles(mcen, mlim, None, 0, n_mem, blim, hidden)
     cur_blim = cur.body_lim if cur.body_lim is not None else np.full(cur.lim.shape[0], np.inf)
     vel = None if cur.vel is None else np.concatenate((cur.vel, np.zeros((n_mem, 2))))
     return Obstacles(
@@ -370,6 +388,7 @@ def _obstacles(
         cur.n_considered,
         n_mem,
         np.concatenate((cur_blim, blim)),
+        hidden,
     )
 
 
@@ -544,7 +563,8 @@ def decide(
     elif out_of_view is None:
         infeasible = obs.blocks(cand, params.time_horizon_s)
     else:
-        infeasible = obs.blocks_outside_view(cand, out_of_view, params.time_horizon_s)
+        flank = 0.5 * params.coverage_distance_m / speed  # the stretch the coverage rule does not check
+        infeasible = obs.blocks_outside_view(cand, out_of_view, params.time_horizon_s, flank)
     pref_blind, n_blind, blocked = False, 0, infeasible
     if blind is not None:
         n_blind = int(np.count_nonzero(blind))

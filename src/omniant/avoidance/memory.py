@@ -13,7 +13,8 @@ directions"). Two rules close that gap:
   sensor still sees something there or not (a moving obstacle that left). A cluster that straddles
   the edge of the view is only partly re-observed, so it is kept. Inside the warning zone a
   remembered obstacle blocks the candidates whose direction no sensor covers now, and the reverse
-  manoeuvre (``mdvo.Obstacles.blocks_outside_view``, ``AvoidanceController``).
+  manoeuvre (``mdvo.Obstacles.blocks_outside_view``, ``AvoidanceController``); one wholly out of
+  view also blocks any candidate whose ray enters it within ``coverage_distance_m / 2``.
 - **Coverage** (``omniant.avoidance.mdvo.uncovered``). A direction is a candidate only if the points
   at ``L / 2`` and ``L`` along it (``L = AvoidanceParams.coverage_distance_m``) are inside some
   active field of view: the robot never drives towards what no sensor covers. The reverse
@@ -48,8 +49,8 @@ class Coverage:
     at most ``max_poses`` of them are kept, evenly spaced, the newest always), a direction not
     covered now still counts as covered if both its points (``distance / 2`` and ``distance``
     ahead, world frame) were inside an active field of view from one of those poses: the robot saw
-    that ground, and what it saw there is in the obstacle memory (``seen_free_s`` defaults to
-    ``memory_s``). A moving obstacle may have come in since, unseen.
+    that ground, and what it saw there is in the obstacle memory (``seen_free_s``, 0.5 s, is far
+    shorter than ``memory_s``). A moving obstacle may have come in since, unseen: 0.05 m at 0.1 m/s.
     """
 
     def __init__(

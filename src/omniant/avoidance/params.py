@@ -99,7 +99,7 @@ class AvoidanceParams:
         },
     )
     seen_free_s: float = field(
-        default=2.0,
+        default=0.5,
         metadata={
             "min": 0.0,
             "max": 60.0,
