@@ -364,3 +364,32 @@ def test_surface_clearance_is_a_lower_bound_within_a_fraction_of_a_cell(seed: in
     assert (sc <= true + 1e-12).all()
     assert (true - sc <= C * (math.sqrt(0.5) - 0.5) + 1e-12).all()
     assert (sc[occ] == 0.0).all() and (sc[~occ] > 0.0).all()
+
+
+def test_a_received_grid_is_what_the_sender_built_and_moves_the_penalty_with_its_window() -> None:
+    """The planner's navigator in the node graph receives the perception's grid (a /map message):
+    values, origin and occupancy are the sender's exactly, and its own penalty moves as the sender's
+    window moved (the same whole cells as ``follow``)."""
+    sender, receiver = grid(), grid()
+    sender.update_points(np.array([[0.525, 0.125], [1.925, 1.925]]), 1.0)
+    sender.update_scan(ROBOT, scan([1.0], 0.0, 0.0), NO_MOUNT)
+    receiver.penalty[42, 50] = 5.0  # at world (0.525, 0.125)
+    sender.follow(np.array([1.2, 0.3]))
+    receiver.receive(sender.values(), sender.origin)
+    np.testing.assert_array_equal(receiver.values(), sender.values())
+    np.testing.assert_array_equal(receiver.occupied(), sender.occupied())
+    assert receiver.origin.tolist() == sender.origin.tolist()
+    assert receiver.penalty[36, 26] == 5.0 and np.count_nonzero(receiver.penalty) == 1
+    # its own updates replace what it received
+    receiver.update_points(np.array([[-0.5, -1.0]]), 3.5)
+    assert receiver.values()[receiver.cell_of(np.array([-0.5, -1.0]))] == 97
+    assert np.count_nonzero(receiver.values() >= 0) == 1
+
+
+def test_a_received_grid_of_another_shape_or_off_the_cell_lattice_is_refused() -> None:
+    g = grid()
+    with pytest.raises(ValueError, match="shape"):
+        g.receive(np.zeros((3, 3), dtype=np.int8), g.origin)
+    with pytest.raises(ValueError, match="whole number of cells"):
+        g.receive(g.values(), g.origin + 0.01)
+    assert g.origin.tolist() == pytest.approx([-2.0, -2.0])

@@ -55,7 +55,7 @@ def test_each_preset_sets_what_it_says() -> None:
     thesis = resolve_config(course, "ideal", {"navigation": {"planner": "thesis"}})
     reactive = resolve_config(course, "ideal")
     new = resolve_config(course, "ideal", {"navigation": {"planner": "omniant"}})
-    assert reactive.navigation.planner == "reactive"  # the default until the graph carries the map
+    assert reactive.navigation.planner == "reactive"  # the default until the new stack meets its cost
     for field, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
         assert getattr(thesis.avoidance, field) == value != getattr(reactive.avoidance, field)
     assert thesis.clustering == reactive.clustering

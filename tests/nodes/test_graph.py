@@ -13,10 +13,20 @@ from hypothesis import strategies as st
 import omniant.trials.runner as runner
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters
-from omniant.nodes.graph import BaseNode, GraphController, Node, OdometryNode, PerceptionNode, graph_drive
+from omniant.nodes.graph import (
+    BaseNode,
+    GraphController,
+    Node,
+    OdometryNode,
+    PerceptionNode,
+    PlannerNode,
+    graph_drive,
+)
 from omniant.nodes.messages import (
     JOINT_STATE,
+    MAP_TOPIC,
     MARKER_ARRAY,
+    OCCUPANCY_GRID,
     ODOMETRY,
     TWIST,
     MessageError,
@@ -28,6 +38,8 @@ from omniant.nodes.messages import (
     joint_state_from_counts,
     laser_scan_from_msg,
     laser_scan_to_msg,
+    occupancy_grid_from_msg,
+    occupancy_grid_to_msg,
     odometry_to_msg,
     point_cloud_from_msg,
     point_cloud_to_msg,
@@ -364,3 +376,70 @@ def test_the_base_stops_the_robot_one_cycle_after_the_perception_went_stale() ->
     # command); at 0.5 s the last command is 0.2 s old and the base stops the robot
     assert moving == {1: True, 2: True, 3: True, 4: True, 5: False, 6: False, 7: False}
     assert perception.stale_cycles == 4 and base.timeout_stops == 1 and motors.stops >= 1
+
+
+TRAP = """\
+format: 1
+name: trap
+arena: {x_min: -1.5, x_max: 4.0, y_min: -2.5, y_max: 2.5}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[3.0, 0.0]]
+goal_tolerance_m: 0.1
+static_obstacles:
+  - {type: rectangle, center: [1.2, 0.0], size: [0.1, 1.6]}
+  - {type: rectangle, center: [0.75, 0.75], size: [0.8, 0.1]}
+  - {type: rectangle, center: [0.75, -0.75], size: [0.8, 0.1]}
+"""
+"""tests/navigation/test_presets.py's U trap: only the grid planner of the omniant preset gets out."""
+
+
+def test_the_graph_carries_the_map_to_the_planner(monkeypatch: pytest.MonkeyPatch, tmp_path: Any) -> None:
+    """With the omniant preset the perception's navigator builds the grid and the planner's plans
+    on it, received as /map each cycle: the graph drives the trap trial as the controller does. Cut
+    /map (the planner's navigator then plans on a grid that never saw a scan) and it does not."""
+    path = tmp_path / "trap.yaml"
+    path.write_text(TRAP)
+    course = load_course(path)
+    overrides = {"navigation": {"planner": "omniant"}, "loop": {"timeout_s": 40.0}}
+    config = resolve_config(course, "ideal", overrides)
+    build = runner.build_controller
+    monkeypatch.setattr(runner, "build_controller", lambda *a, **k: Float32Controller(build(*a, **k)))
+    direct = runner.simulate(course, config, moving=False, seed=0, sensors="lidar")
+    monkeypatch.setattr(runner, "build_controller", build)
+    via_graph = runner.simulate(course, config, moving=False, seed=0, sensors="lidar", drive=graph_drive)
+    assert direct.end_reason == via_graph.end_reason == "goal"
+    np.testing.assert_array_equal(via_graph.pose_true, direct.pose_true)
+    assert via_graph.mode == direct.mode
+    monkeypatch.setattr(PlannerNode, "_on_map", lambda self, msg, stamp_ns: None)
+    cut = runner.simulate(course, config, moving=False, seed=0, sensors="lidar", drive=graph_drive)
+    assert cut.end_reason == "timeout"  # planning on an empty map: straight into the U, as reactive
+
+
+def test_a_map_of_another_size_is_rejected_and_counted() -> None:
+    course = load_course("course1")
+    config = resolve_config(course, "ideal", {"navigation": {"planner": "omniant"}})
+    ctl = runner.build_controller(control_config(config), "lidar", course.waypoints, course.start_pose)
+    bus = InProcessTransport()
+    planner = PlannerNode(bus, ctl)
+    msg = occupancy_grid_to_msg(np.zeros((8, 8), dtype=np.int8), np.zeros(2), 0.05, 0.0)
+    bus.publish(MAP_TOPIC, OCCUPANCY_GRID, cdr(msg, OCCUPANCY_GRID), 1)
+    bad = occupancy_grid_to_msg(np.full((4, 4), 7, dtype=np.int8), np.zeros(2), 0.05, 0.0)
+    bad.data[0] = 120  # beyond 100 %
+    bus.publish(MAP_TOPIC, OCCUPANCY_GRID, cdr(bad, OCCUPANCY_GRID), 2)
+    assert planner.rejected[MAP_TOPIC] == 2 and planner.received[MAP_TOPIC] == 2
+    planner.close()
+
+
+def test_the_occupancy_grid_round_trips_through_cdr() -> None:
+    rng = np.random.default_rng(0)
+    values = rng.integers(-1, 101, (6, 5)).astype(np.int8)
+    msg = from_cdr(cdr(occupancy_grid_to_msg(values, np.array([-3.2, 1.15]), 0.05, 12.3), OCCUPANCY_GRID),
+                   OCCUPANCY_GRID)  # fmt: skip
+    back, origin, cell = occupancy_grid_from_msg(msg)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(back, values)
+    assert origin.tolist() == [-3.2, 1.15] and cell == pytest.approx(0.05, rel=1e-7)
+    assert msg.info.width == 5 and msg.info.height == 6 and msg.header.frame_id == "odom"  # type: ignore[attr-defined]
+    short = occupancy_grid_to_msg(values, np.zeros(2), 0.05, 0.0)
+    short.data = short.data[:-1]
+    with pytest.raises(MessageError, match="29 cells"):
+        occupancy_grid_from_msg(short)

@@ -269,6 +269,7 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         clusters_to_markers,
         ground_truth_to_msg,
         joint_state_from_counts,
+        occupancy_grid_to_msg,
         odometry_to_msg,
         point_cloud_to_msg,
     )
@@ -291,6 +292,7 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         "/waypoints": path_to_msg(np.array([[1.0, 0.0], [2.0, 1.0]]), 1.0),
         "/plan": path_to_msg(np.array([[3.0, 0.0]]), 1.0),
         "/ground_truth": ground_truth_to_msg(1.0, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.2])),
+        "/map": occupancy_grid_to_msg(np.array([[-1, 0], [50, 100]]), np.array([-1.0, 2.0]), 0.05, 1.0),
     }
     assert set(msgs) == set(GRAPH_TOPICS)
     path = tmp_path / "all.mcap"

@@ -31,6 +31,7 @@ from omniant.nodes.messages import (
     ground_truth_to_msg,
     joint_state_from_counts,
     laser_scan_to_msg,
+    occupancy_grid_to_msg,
     odometry_to_msg,
     point_cloud_to_msg,
     twist_to_msg,
@@ -81,6 +82,7 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/waypoints": path_cdr(rng.normal(size=(3, 2)), 1.25),
         "/plan": path_cdr(rng.normal(size=(2, 2)), 1.25),
         "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
+        "/map": cdr(occupancy_grid_to_msg(rng.integers(-1, 101, (4, 6)), rng.normal(size=2), 0.05, 1.25)),
     }
     assert set(out) == set(TOPICS)
     return out

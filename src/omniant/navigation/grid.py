@@ -52,6 +52,7 @@ class LocalGrid:
         half = self.n * self.cell_m / 2.0
         self.origin = np.array((float(center[0]) - half, float(center[1]) - half))
         self._threshold = occupied_percent(params)
+        self._received: np.ndarray | None = None
         self._offsets = (np.arange(math.ceil(params.map_range_m / self.cell_m) * 2 + 1) + 0.5) * (
             self.cell_m / 2.0
         )
@@ -96,6 +97,7 @@ class LocalGrid:
         """One LIDAR scan taken from robot ``pose`` ``[x, y, theta]`` (odometry frame) with the sensor
         at robot-frame ``mount`` ``[x, y, yaw]``: hits raise their cell, crossed cells are lowered."""
         p = self.params
+        self._received = None
         self.follow(pose)
         th = float(pose[2])
         c, s = math.cos(th), math.sin(th)
@@ -131,6 +133,7 @@ class LocalGrid:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0 or log_odds == 0.0:
             return
+        self._received = None
         cells = self._cells(pts[:, 0], pts[:, 1])
         lo = self.log_odds.reshape(-1)
         lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
@@ -148,9 +151,33 @@ class LocalGrid:
 
     # -- views ----------------------------------------------------------------------------------
     def values(self) -> np.ndarray:
-        """``int8`` ``(n, n)``: ``-1`` unknown, else ``round(100 p)`` (``nav_msgs/OccupancyGrid``)."""
+        """``int8`` ``(n, n)``: ``-1`` unknown, else ``round(100 p)`` (``nav_msgs/OccupancyGrid``);
+        a grid that was :meth:`receive`-d gives what it received."""
+        if self._received is not None:
+            return self._received
         pct = np.rint(100.0 / (1.0 + np.exp(-self.log_odds))).astype(np.int8)
         return np.where(self.seen, pct, np.int8(-1)).astype(np.int8)
+
+    def receive(self, values: np.ndarray, origin: FloatArray) -> None:
+        """Take the grid another process built (a ``/map`` message): ``values`` ``(n, n)`` as
+        :meth:`values` gives them, the window's ``origin`` ``(2,)``. The window moves there by whole
+        cells as :meth:`follow` moves it (the planner's own ``penalty`` moves with it); from then on
+        :meth:`values` and :meth:`occupied` are the received ones. Raises ``ValueError`` for another
+        shape or an origin off the cell lattice."""
+        v = np.asarray(values)
+        if v.shape != (self.n, self.n):
+            raise ValueError(f"received grid: shape {v.shape}, this grid is {(self.n, self.n)}")
+        c = self.cell_m
+        d = (np.asarray(origin, dtype=np.float64) - self.origin) / c
+        steps = np.rint(d)
+        if not np.all(np.abs(d - steps) <= 1e-6):
+            raise ValueError(f"received grid: origin {list(origin)} is not a whole number of cells away")
+        sj, si = int(steps[0]), int(steps[1])
+        if si or sj:
+            for layer, fill in ((self.log_odds, 0.0), (self.seen, False), (self.penalty, 0.0)):
+                _shift(layer, si, sj, fill)
+        self.origin = np.asarray(origin, dtype=np.float64).copy()  # exactly the sender's
+        self._received = v.astype(np.int8, copy=True)
 
     def occupied(self) -> BoolArray:
         """Cells the planner treats as obstacles (unknown cells are free)."""

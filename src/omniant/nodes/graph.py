@@ -2,17 +2,17 @@
 
 The nodes and what they exchange (every message is the CDR of a standard ROS 2 type):
 
-=============  =====================================  =========================================
+=============  =====================================  ====================================================
 node           subscribes                             publishes
-=============  =====================================  =========================================
+=============  =====================================  ====================================================
 ``lidar``      (the URG driver)                       ``/scan`` LaserScan
 ``radar``      (the AWR1642 driver)                   ``/radar/points`` PointCloud2
 ``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
 ``odometry``   ``/joint_states``                      ``/odom`` Odometry
-``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray
-``planner``    ``/odom``, ``/clusters``,              ``/cmd_vel`` Twist, ``/plan`` Path
+``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray, ``/map`` OccupancyGrid
+``planner``    ``/odom``, ``/clusters``, ``/map``,    ``/cmd_vel`` Twist, ``/plan`` Path
                ``/goal_pose``, ``/waypoints``
-=============  =====================================  =========================================
+=============  =====================================  ====================================================
 
 One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
 ``odometry`` integrates them into ``/odom``; the ``perception`` runs ``Controller.observe`` on the
@@ -22,7 +22,10 @@ newest scan and RADAR frame at that pose and publishes ``/clusters``; the ``plan
 ``/cmd_vel`` of a cycle carry the stamp of its ``/joint_states``, so every decision names the
 encoder reading it came from. The perception and the planner are the two halves of
 :class:`omniant.control.pipeline.Controller`, the class the simulator and the single-process runtime
-use, so a graph decides exactly what the controller decides.
+use, so a graph decides exactly what the controller decides. With ``navigation.planner: omniant``
+the perception's navigator builds the local grid and publishes it on ``/map`` before ``/clusters``,
+with the same stamp; the planner's navigator plans on the map of that cycle (``LocalGrid.receive``;
+without it, on the newest before, counted in ``unmatched_maps``).
 
 Safety, spread over the graph as the single-process runtime does it in one loop:
 
@@ -80,10 +83,13 @@ from omniant.nodes.messages import (
     JOINT_STATE,
     JOINT_STATES_TOPIC,
     LASER_SCAN,
+    MAP_TOPIC,
     MARKER_ARRAY,
+    OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
     TWIST,
+    MessageError,
     cdr,
     clusters_from_markers,
     clusters_to_markers,
@@ -92,6 +98,8 @@ from omniant.nodes.messages import (
     joint_state_from_counts,
     laser_scan_from_msg,
     laser_scan_to_msg,
+    occupancy_grid_from_msg,
+    occupancy_grid_to_msg,
     odometry_to_msg,
     point_cloud_from_msg,
     point_cloud_to_msg,
@@ -123,6 +131,7 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     JOINT_STATES_TOPIC: JOINT_STATE,
     "/odom": ODOMETRY,
     "/clusters": MARKER_ARRAY,
+    MAP_TOPIC: OCCUPANCY_GRID,
     "/cmd_vel": TWIST,
     GOAL_TOPIC: POSE_STAMPED,
     WAYPOINTS_TOPIC: PATH,
@@ -422,6 +431,8 @@ class PerceptionNode(Node):
         self.stale_cycles = 0
         self._frames = 0
         self.advertise("/clusters", MARKER_ARRAY)
+        if controller.navigator is not None:
+            self.advertise(MAP_TOPIC, OCCUPANCY_GRID)
         if controller.use_lidar:
             self.subscribe("/scan", LASER_SCAN, self._on_scan)
         if controller.use_radar:
@@ -455,6 +466,10 @@ class PerceptionNode(Node):
                 self.stale_cycles += 1
                 return
             clusters = self.controller.observe(est, scan, cloud)
+            nav = self.controller.navigator
+            grid = None if nav is None else (nav.grid.values(), nav.grid.origin.copy(), nav.grid.cell_m)
+        if grid is not None:  # first: the planner plans this cycle on the map of this cycle
+            self.publish(MAP_TOPIC, OCCUPANCY_GRID, occupancy_grid_to_msg(*grid, stamp_ns / _NS), stamp_ns)
         self.publish("/clusters", MARKER_ARRAY, clusters_to_markers(clusters, stamp_ns / _NS), stamp_ns)
 
     def summary(self) -> dict[str, Any]:
@@ -492,6 +507,22 @@ class PlannerNode(Node):
         self.advertise(PLAN_TOPIC, PATH)
         self.subscribe("/odom", ODOMETRY, self._on_odom)
         self.subscribe("/clusters", MARKER_ARRAY, self._on_clusters)
+        self._maps: OrderedDict[int, tuple[np.ndarray, FloatArray]] = OrderedDict()
+        self.unmatched_maps = 0
+        """Plans made without the ``/map`` of their own cycle (on the newest map before it)."""
+        if controller.navigator is not None:
+            self.subscribe(MAP_TOPIC, OCCUPANCY_GRID, self._on_map)
+
+    def _on_map(self, msg: Any, stamp_ns: int) -> None:
+        values, origin, _ = occupancy_grid_from_msg(msg)
+        nav = self.controller.navigator
+        if nav is None or values.shape != (nav.grid.n, nav.grid.n):
+            shape = None if nav is None else (nav.grid.n, nav.grid.n)
+            raise MessageError(f"/map: grid of shape {values.shape}, the planner's is {shape}")
+        with self.lock:
+            self._maps[stamp_ns] = (values, origin)
+            while len(self._maps) > 5:
+                self._maps.popitem(last=False)
 
     def _on_odom(self, msg: Any, stamp_ns: int) -> None:
         with self.lock:
@@ -514,6 +545,15 @@ class PlannerNode(Node):
             new_plan = goal is not None or not self._planned
             self._planned = True
             wps = np.asarray(self.controller.follower.waypoints, dtype=np.float64)
+            nav = self.controller.navigator
+            if nav is not None:  # the perception's grid: this cycle's, else the newest before it
+                grid = self._maps.get(stamp_ns)
+                if grid is None:
+                    self.unmatched_maps += 1
+                    older = [k for k in self._maps if k < stamp_ns]
+                    grid = self._maps[older[-1]] if older else None
+                if grid is not None:
+                    nav.grid.receive(*grid)
             out = self.controller.plan(est, clusters)
             self.last_output = out
         if new_plan:  # the route this cycle follows, stamped with the cycle (a replay applies it here)
@@ -531,6 +571,7 @@ class PlannerNode(Node):
         return {
             **super().summary(),
             "unmatched_clusters": self.unmatched,
+            "unmatched_maps": self.unmatched_maps,
             "done": self.done.is_set(),
             "goal_unreachable": None if self.gave_up is None else list(self.gave_up),
             "goals": self.inbox.summary(),

@@ -20,13 +20,15 @@ Conventions (ROS REPs):
   previous cycle's clusters), then one CYLINDER per cluster (position = centroid, diameter =
   ``2 * radius``) and one ARROW per cluster with a measured velocity (posed at the centroid, points
   ``(0, 0, 0)`` to ``v * 1 s``, so :func:`clusters_from_markers` recovers the velocity exactly);
+- the navigator's local grid ``/map`` ``nav_msgs/msg/OccupancyGrid`` in ``odom``: row-major int8 cells,
+  ``-1`` unknown, else the occupancy in percent; ``info.origin`` the corner of cell ``(0, 0)``;
 - wheel encoders ``/joint_states`` ``sensor_msgs/msg/JointState``: the three wheels' cumulative
   angles ``2 pi * counts / counts_per_rev`` (rad, float64, so the integer counts come back exactly).
 
 Nothing here does I/O; the type store is a read-only constant.
 
 Over 400 lines because it is the one translation between omniant's types and ROS 2 messages, under the
-conventions listed above (stamps, frames, float32 fields, marker layout): six message types, most with a
+conventions listed above (stamps, frames, float32 fields, marker layout): seven message types, most with a
 conversion each way that the tests run as a round trip, make the length.
 """
 
@@ -53,6 +55,8 @@ Twist = _ros.geometry_msgs__msg__Twist
 TwistWithCovariance = _ros.geometry_msgs__msg__TwistWithCovariance
 Vector3 = _ros.geometry_msgs__msg__Vector3
 Odometry = _ros.nav_msgs__msg__Odometry
+MapMetaData = _ros.nav_msgs__msg__MapMetaData
+OccupancyGridMsg = _ros.nav_msgs__msg__OccupancyGrid
 CompressedImage = _ros.sensor_msgs__msg__CompressedImage
 LaserScanMsg = _ros.sensor_msgs__msg__LaserScan
 PointCloud2 = _ros.sensor_msgs__msg__PointCloud2
@@ -69,7 +73,9 @@ __all__ = [
     "JOINT_STATE",
     "JOINT_STATES_TOPIC",
     "LASER_SCAN",
+    "MAP_TOPIC",
     "MARKER_ARRAY",
+    "OCCUPANCY_GRID",
     "ODOMETRY",
     "POINT_CLOUD2",
     "RADAR_FIELDS",
@@ -89,6 +95,8 @@ __all__ = [
     "joint_state_from_counts",
     "laser_scan_from_msg",
     "laser_scan_to_msg",
+    "occupancy_grid_from_msg",
+    "occupancy_grid_to_msg",
     "odometry_to_msg",
     "point_cloud_from_msg",
     "point_cloud_to_msg",
@@ -107,6 +115,9 @@ POINT_CLOUD2: Final = "sensor_msgs/msg/PointCloud2"
 ODOMETRY: Final = "nav_msgs/msg/Odometry"
 TWIST: Final = "geometry_msgs/msg/Twist"
 MARKER_ARRAY: Final = "visualization_msgs/msg/MarkerArray"
+OCCUPANCY_GRID: Final = "nav_msgs/msg/OccupancyGrid"
+MAP_TOPIC: Final = "/map"
+"""Where the perception publishes the navigator's local grid (``navigation.planner: omniant``)."""
 
 TOPICS: Final[dict[str, str]] = {
     "/scan": LASER_SCAN,
@@ -458,6 +469,46 @@ def clusters_from_markers(msg: MarkerArray) -> Clusters:
 
 
 # --- Wheel encoders -------------------------------------------------------------------------------
+
+
+def occupancy_grid_to_msg(
+    values: np.ndarray, origin: FloatArray, cell_m: float, stamp_s: float, frame_id: str = "odom"
+) -> OccupancyGridMsg:
+    """``nav_msgs/msg/OccupancyGrid`` of grid ``values`` ``(rows, cols)`` int8 (``-1`` unknown, else
+    0-100), row ``i`` column ``j`` at ``origin + (j, i) * cell_m`` in ``frame_id``: row-major
+    ``data``, ``info.origin`` the corner of cell ``(0, 0)`` with no rotation, as nav_msgs defines it."""
+    v = np.asarray(values, dtype=np.int8)
+    rows, cols = v.shape
+    corner = Pose(
+        position=Point(x=float(origin[0]), y=float(origin[1]), z=0.0),
+        orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+    info = MapMetaData(
+        map_load_time=time_from_seconds(stamp_s), resolution=float(cell_m), width=cols, height=rows,
+        origin=corner,
+    )  # fmt: skip
+    return OccupancyGridMsg(header=header(stamp_s, frame_id), info=info, data=v.reshape(-1).copy())
+
+
+def occupancy_grid_from_msg(msg: OccupancyGridMsg) -> tuple[np.ndarray, FloatArray, float]:
+    """``(values (height, width) int8, origin (2,), cell_m)`` of an :func:`occupancy_grid_to_msg`
+    message. ``resolution`` is float32 on the wire. Raises :class:`MessageError` naming the field for
+    data of the wrong length, values outside ``-1..100``, a rotated origin or a non-positive
+    resolution."""
+    info = msg.info
+    w, h = int(info.width), int(info.height)
+    data = np.asarray(msg.data, dtype=np.int8)
+    if data.shape[0] != w * h:
+        raise MessageError(f"OccupancyGrid: data has {data.shape[0]} cells, info says {w} x {h}")
+    if data.size and (int(data.min()) < -1 or int(data.max()) > 100):
+        raise MessageError("OccupancyGrid: data values must be -1 (unknown) or 0..100")
+    q = info.origin.orientation
+    if (q.x, q.y, q.z) != (0.0, 0.0, 0.0):
+        raise MessageError("OccupancyGrid: info.origin is rotated; only axis-aligned grids are read")
+    if not (math.isfinite(info.resolution) and info.resolution > 0.0):
+        raise MessageError(f"OccupancyGrid: info.resolution {info.resolution!r} must be > 0")
+    origin = np.array((info.origin.position.x, info.origin.position.y), dtype=np.float64)
+    return data.reshape(h, w), origin, float(info.resolution)
 
 
 def joint_state_from_counts(stamp_s: float, counts: IntArray, counts_per_rev: int) -> JointStateMsg:
