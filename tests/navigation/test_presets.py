@@ -16,26 +16,13 @@ from omniant.trials.config import PRESET_DEFAULTS, control_config, resolve_confi
 from omniant.trials.metrics import compute_metrics
 from omniant.trials.runner import TrialRun, simulate
 
-TRAP = """\
-format: 1
-name: trap
-arena: {x_min: -1.5, x_max: 4.0, y_min: -2.5, y_max: 2.5}
-start: {x: 0.0, y: 0.0, theta_deg: 0.0}
-waypoints: [[3.0, 0.0]]
-goal_tolerance_m: 0.1
-static_obstacles:
-  - {type: rectangle, center: [1.2, 0.0], size: [0.1, 1.6]}
-  - {type: rectangle, center: [0.75, 0.75], size: [0.8, 0.1]}
-  - {type: rectangle, center: [0.75, -0.75], size: [0.8, 0.1]}
-"""
+TRAP = Path(__file__).with_name("trap.yaml")
 """A U open towards the start, the goal behind its bottom: the local minimum of every reactive
 planner (the robot is drawn into the U and shuttles inside it)."""
 
 
 def _trap(tmp_path: Path) -> Course:
-    path = tmp_path / "trap.yaml"
-    path.write_text(TRAP)
-    return load_course(path)
+    return load_course(TRAP)
 
 
 def _run(course: Course, planner: str, timeout: float, **extra: dict[str, float]) -> dict[str, object]:

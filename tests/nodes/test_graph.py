@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -378,28 +379,15 @@ def test_the_base_stops_the_robot_one_cycle_after_the_perception_went_stale() ->
     assert perception.stale_cycles == 4 and base.timeout_stops == 1 and motors.stops >= 1
 
 
-TRAP = """\
-format: 1
-name: trap
-arena: {x_min: -1.5, x_max: 4.0, y_min: -2.5, y_max: 2.5}
-start: {x: 0.0, y: 0.0, theta_deg: 0.0}
-waypoints: [[3.0, 0.0]]
-goal_tolerance_m: 0.1
-static_obstacles:
-  - {type: rectangle, center: [1.2, 0.0], size: [0.1, 1.6]}
-  - {type: rectangle, center: [0.75, 0.75], size: [0.8, 0.1]}
-  - {type: rectangle, center: [0.75, -0.75], size: [0.8, 0.1]}
-"""
+TRAP = Path(__file__).parents[1] / "navigation" / "trap.yaml"
 """tests/navigation/test_presets.py's U trap: only the grid planner of the omniant preset gets out."""
 
 
-def test_the_graph_carries_the_map_to_the_planner(monkeypatch: pytest.MonkeyPatch, tmp_path: Any) -> None:
+def test_the_graph_carries_the_map_to_the_planner(monkeypatch: pytest.MonkeyPatch) -> None:
     """With the omniant preset the perception's navigator builds the grid and the planner's plans
     on it, received as /map each cycle: the graph drives the trap trial as the controller does. Cut
     /map (the planner's navigator then plans on a grid that never saw a scan) and it does not."""
-    path = tmp_path / "trap.yaml"
-    path.write_text(TRAP)
-    course = load_course(path)
+    course = load_course(TRAP)
     overrides = {"navigation": {"planner": "omniant"}, "loop": {"timeout_s": 40.0}}
     config = resolve_config(course, "ideal", overrides)
     build = runner.build_controller
