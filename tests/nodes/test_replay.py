@@ -116,3 +116,20 @@ def test_step_is_odometry_then_decide() -> None:
         out_b = b.decide(np.asarray(b.odometry.update(counts), dtype=np.float64), scan)
         np.testing.assert_array_equal(out_a.twist, out_b.twist)
         np.testing.assert_array_equal(out_a.pose_estimate, out_b.pose_estimate)
+
+
+def test_replay_re_decides_the_omniant_preset_bit_for_bit(tmp_path: Path) -> None:
+    """A recording of the grid planner (the omniant preset, on the U trap that holds the reactive
+    controller): the replay rebuilds the grid from the recorded scans and plans as the run did, every
+    decision the same; replayed with the reactive preset, it decides otherwise."""
+    trap = Path(__file__).parents[1] / "navigation" / "trap.yaml"
+    path, out = tmp_path / "trap.mcap", tmp_path / "out"
+    argv = ["run", str(trap), "--set", "navigation.planner=omniant", "--record", str(path), "--out", str(out)]
+    assert main(argv) == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["success"]
+    report = replay(path)
+    assert report.cycles == result["control_cycles"] > 100
+    assert report.differing == 0, report.summary()
+    assert report.max_dv_mps <= 1e-12 and report.max_domega_rad_s <= 1e-12
+    assert replay(path, {"navigation": {"planner": "reactive"}}).differing > 10
