@@ -133,3 +133,14 @@ def test_replay_re_decides_the_omniant_preset_bit_for_bit(tmp_path: Path) -> Non
     assert report.differing == 0, report.summary()
     assert report.max_dv_mps <= 1e-12 and report.max_domega_rad_s <= 1e-12
     assert replay(path, {"navigation": {"planner": "reactive"}}).differing > 10
+    # the grid each cycle planned on is recorded as /map: at the end it holds the U's bottom wall
+    from mcap.reader import make_reader
+
+    from omniant.nodes.messages import MAP_TOPIC, OCCUPANCY_GRID, from_cdr, occupancy_grid_from_msg
+
+    with path.open("rb") as f:
+        maps = [m for _, _, m in make_reader(f).iter_messages(topics=[MAP_TOPIC])]
+    assert len(maps) == result["control_cycles"]
+    values, origin, cell = occupancy_grid_from_msg(from_cdr(maps[-1].data, OCCUPANCY_GRID))  # type: ignore[arg-type]
+    wall = (np.array([1.2, 0.0]) - origin) // cell  # the bottom of the U, column then row
+    assert values[int(wall[1]), int(wall[0]) - 1 : int(wall[0]) + 2].max() >= 80

@@ -71,6 +71,9 @@ class ControlOutput:
     stops as near as was safe (``Decision.goal_unreachable``; ``done`` stays False)."""
     guidance: Guidance | None = None
     """The navigator's intermediate goal and clearance (``navigation.planner: omniant``), else None."""
+    grid: tuple[np.ndarray, FloatArray, float] | None = None
+    """The navigator's local grid this cycle planned on, ``(values (n, n) int8, origin (2,), cell_m)``
+    (``LocalGrid.values``; recorded and published as ``/map``), else None."""
 
 
 class Controller:
@@ -205,10 +208,13 @@ class Controller:
         preferred = self.follower.update(est)
         follower = self.follower
         goal = None if follower.done else follower.waypoints[follower.active_index]
-        guidance, margin = None, None
-        if self.navigator is not None and goal is not None:
-            guidance = self.navigator.guide(est, goal)
-            preferred, margin = self._guided(est, preferred, guidance, clusters)
+        guidance, margin, grid = None, None, None
+        if self.navigator is not None:
+            if goal is not None:
+                guidance = self.navigator.guide(est, goal)
+                preferred, margin = self._guided(est, preferred, guidance, clusters)
+            g = self.navigator.grid
+            grid = (g.values().copy(), g.origin.copy(), g.cell_m)
         can_turn = self.params.heading_gain_per_s > 0.0 and self.params.max_turn_rate_rad_s > 0.0
         decision = self.avoidance.step(preferred, clusters, est, goal, may_look=can_turn, margin_m=margin)
         if decision.mode == "look":
@@ -228,6 +234,7 @@ class Controller:
             done=done,
             goal_unreachable=decision.goal_unreachable,
             guidance=guidance,
+            grid=grid,
         )
 
     def _guided(

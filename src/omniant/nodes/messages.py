@@ -549,8 +549,9 @@ def cycle_messages(
 ) -> list[tuple[str, str, object]]:
     """``(topic, msgtype, message)`` of one control cycle, in publish order: ``/scan`` and
     ``/radar/points`` for the data given (pass None for data that is not new), then, if the controller
-    stepped (``output``), ``/odom`` (its pose estimate and twist), ``/cmd_vel`` and ``/clusters``,
-    all stamped ``t`` (seconds). Recording, live publishing and the robot runtime share it."""
+    stepped (``output``), ``/odom`` (its pose estimate and twist), ``/cmd_vel`` and ``/clusters``, and
+    ``/map`` when it planned on a grid (``ControlOutput.grid``), all stamped ``t`` (seconds).
+    Recording, live publishing and the robot runtime share it."""
     msgs: list[tuple[str, str, object]] = []
     if scan is not None:
         msgs.append(("/scan", LASER_SCAN, laser_scan_to_msg(scan)))
@@ -560,4 +561,6 @@ def cycle_messages(
         msgs.append(("/odom", ODOMETRY, odometry_to_msg(t, output.pose_estimate, output.twist)))
         msgs.append(("/cmd_vel", TWIST, twist_to_msg(output.twist)))
         msgs.append(("/clusters", MARKER_ARRAY, clusters_to_markers(output.clusters, t)))
+        if output.grid is not None:
+            msgs.append((MAP_TOPIC, OCCUPANCY_GRID, occupancy_grid_to_msg(*output.grid, t)))
     return msgs
