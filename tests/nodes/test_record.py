@@ -31,6 +31,7 @@ from omniant.nodes.messages import (
     yaw_from_quaternion,
 )
 from omniant.nodes.record import McapRecorder, RecordError, schema_text
+from omniant.perception.tracking import Tracker, Tracks
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
@@ -272,6 +273,7 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         occupancy_grid_to_msg,
         odometry_to_msg,
         point_cloud_to_msg,
+        tracks_to_markers,
     )
 
     scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
@@ -293,6 +295,7 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         "/plan": path_to_msg(np.array([[3.0, 0.0]]), 1.0),
         "/ground_truth": ground_truth_to_msg(1.0, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.2])),
         "/map": occupancy_grid_to_msg(np.array([[-1, 0], [50, 100]]), np.array([-1.0, 2.0]), 0.05, 1.0),
+        "/tracks": tracks_to_markers(_one_track(), 1.0),
     }
     assert set(msgs) == set(GRAPH_TOPICS)
     path = tmp_path / "all.mcap"
@@ -315,3 +318,12 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
     assert got["/goal_pose"].pose.position.x == 1.5
     assert [p.pose.position.y for p in got["/waypoints"].poses] == [0.0, 1.0]
     assert got["/ground_truth"].header.frame_id == "world"
+
+
+def _one_track() -> Tracks:
+    """A confirmed moving track, as the tracker gives it, for the message tests."""
+    tr = Tracker()
+    for k in range(6):
+        c = Clusters(np.array([[1.0 + 0.05 * k, 0.5]]), np.array([0.1]), np.zeros((1, 2)), np.zeros(1, bool))
+        tracks = tr.update(0.1 * k, np.zeros(3), c)
+    return tracks

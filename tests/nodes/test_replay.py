@@ -144,3 +144,29 @@ def test_replay_re_decides_the_omniant_preset_bit_for_bit(tmp_path: Path) -> Non
     values, origin, cell = occupancy_grid_from_msg(from_cdr(maps[-1].data, OCCUPANCY_GRID))  # type: ignore[arg-type]
     wall = (np.array([1.2, 0.0]) - origin) // cell  # the bottom of the U, column then row
     assert values[int(wall[1]), int(wall[0]) - 1 : int(wall[0]) + 2].max() >= 80
+
+
+def test_an_omniant_recording_carries_tracks_that_follow_a_mover(tmp_path: Path) -> None:
+    """With the omniant preset the tracker runs and every cycle's confirmed tracks are recorded on
+    /tracks (odom frame, a cylinder per track with its id). On course 1 with its movers, a track
+    stays within 0.15 m of the crossing bin's true centre while the LIDAR sees it."""
+    from mcap.reader import make_reader
+
+    from omniant.nodes.messages import MARKER_ARRAY, TRACKS_TOPIC, from_cdr
+
+    path, out = tmp_path / "c1.mcap", tmp_path / "out"
+    argv = ["run", "course1", "--moving", "--set", "navigation.planner=omniant", "--set", "loop.timeout_s=10"]
+    main([*argv, "--record", str(path), "--out", str(out)])
+    with path.open("rb") as f:
+        msgs = [(m.log_time, m.data) for _, _, m in make_reader(f).iter_messages(topics=[TRACKS_TOPIC])]
+    assert len(msgs) == json.loads((out / "result.json").read_text())["control_cycles"]
+    world = load_course("course1").world(True)
+    near = 0
+    for stamp, data in msgs:
+        t = stamp / 1e9
+        bins = np.array([m.state(t)[:2] for m in world._motions])
+        cyl = [m for m in from_cdr(data, MARKER_ARRAY).markers if m.ns == "tracks"]  # type: ignore[attr-defined]
+        pos = np.array([[m.pose.position.x, m.pose.position.y] for m in cyl]).reshape(-1, 2)
+        if pos.shape[0] and np.hypot(*(pos[:, None, :] - bins[None, :, :]).transpose(2, 0, 1)).min() < 0.15:
+            near += 1
+    assert near >= 30  # of the 100 cycles, the bin ahead is tracked for more than 3 s

@@ -83,6 +83,7 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/plan": path_cdr(rng.normal(size=(2, 2)), 1.25),
         "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
         "/map": cdr(occupancy_grid_to_msg(rng.integers(-1, 101, (4, 6)), rng.normal(size=2), 0.05, 1.25)),
+        "/tracks": cdr(clusters_to_markers(clusters, 1.25), MARKER_ARRAY),
     }
     assert set(out) == set(TOPICS)
     return out

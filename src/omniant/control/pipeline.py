@@ -25,6 +25,7 @@ from omniant.navigation.planner import Guidance, Navigator
 from omniant.perception.clustering import cluster_points
 from omniant.perception.detection import detect_lidar
 from omniant.perception.fusion import FusionParams, fuse
+from omniant.perception.objects import lidar_objects
 from omniant.perception.params import ClusteringParams, DetectionParams
 from omniant.perception.radar import (
     RadarClusteringParams,
@@ -32,6 +33,7 @@ from omniant.perception.radar import (
     cluster_radar,
     detect_radar,
 )
+from omniant.perception.tracking import Tracker, Tracks
 from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
@@ -71,6 +73,10 @@ class ControlOutput:
     stops as near as was safe (``Decision.goal_unreachable``; ``done`` stays False)."""
     guidance: Guidance | None = None
     """The navigator's intermediate goal and clearance (``navigation.planner: omniant``), else None."""
+    tracks: Tracks | None = None
+    """The tracker's tracks after this cycle's perception (odometry frame; ``navigation.planner:
+    omniant``, which runs the tracker), else None. Published and recorded as ``/tracks``; the
+    avoidance does not use them yet."""
     grid: tuple[np.ndarray, FloatArray, float] | None = None
     """The navigator's local grid this cycle planned on, ``(values (n, n) int8, origin (2,), cell_m)``
     (``LocalGrid.values``; recorded and published as ``/map``), else None."""
@@ -120,6 +126,10 @@ class Controller:
         self.navigator = (
             Navigator(nav, params.robot.body_radius_m, start, period_s) if nav.uses_map else None
         )
+        self.tracker = Tracker() if nav.uses_map else None
+        self.tracks: Tracks | None = None
+        """The tracks after the newest :meth:`perceive` (None without a tracker)."""
+        self._cycles = 0
 
     @property
     def done(self) -> bool:
@@ -153,7 +163,7 @@ class Controller:
         if self.use_lidar and scan is not None:
             points = detect_lidar(scan, self.lidar_mount, self.params.detection)
             clusters = cluster_points(points, self.params.clustering, ordered=True)
-        static = None
+        static = det = None
         if self.use_radar and cloud is not None:
             det = detect_radar(cloud, self.radar_mount, self.ego_twist(est), self.params.radar_detection)
             if self.navigator is not None:
@@ -164,6 +174,15 @@ class Controller:
                 clusters = cluster_radar(det, self.params.radar_clustering)
         if self.navigator is not None:
             self.navigator.observe(est, scan if self.use_lidar else None, self.lidar_mount, static)
+        if self.tracker is not None:  # whole objects, a cycle's period apart (objects.py)
+            t = self._cycles * self.period_s
+            self._cycles += 1
+            if self.use_lidar:
+                tp = self.tracker.params
+                objects = Clusters() if scan is None else lidar_objects(scan, self.lidar_mount, tp)
+                self.tracks = self.tracker.update(t, est, objects, det)
+            else:
+                self.tracks = self.tracker.update(t, est, clusters, det, source="radar")
         return clusters
 
     def step(
@@ -234,6 +253,7 @@ class Controller:
             done=done,
             goal_unreachable=decision.goal_unreachable,
             guidance=guidance,
+            tracks=self.tracks,
             grid=grid,
         )
 

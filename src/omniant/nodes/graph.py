@@ -2,17 +2,18 @@
 
 The nodes and what they exchange (every message is the CDR of a standard ROS 2 type):
 
-=============  =====================================  ====================================================
+=============  =====================================  =========================================
 node           subscribes                             publishes
-=============  =====================================  ====================================================
+=============  =====================================  =========================================
 ``lidar``      (the URG driver)                       ``/scan`` LaserScan
 ``radar``      (the AWR1642 driver)                   ``/radar/points`` PointCloud2
 ``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
 ``odometry``   ``/joint_states``                      ``/odom`` Odometry
-``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters`` MarkerArray, ``/map`` OccupancyGrid
+``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters``, ``/tracks`` MarkerArray,
+                                                      ``/map`` OccupancyGrid
 ``planner``    ``/odom``, ``/clusters``, ``/map``,    ``/cmd_vel`` Twist, ``/plan`` Path
                ``/goal_pose``, ``/waypoints``
-=============  =====================================  ====================================================
+=============  =====================================  =========================================
 
 One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
 ``odometry`` integrates them into ``/odom``; the ``perception`` runs ``Controller.observe`` on the
@@ -88,6 +89,7 @@ from omniant.nodes.messages import (
     OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
+    TRACKS_TOPIC,
     TWIST,
     MessageError,
     cdr,
@@ -103,6 +105,7 @@ from omniant.nodes.messages import (
     odometry_to_msg,
     point_cloud_from_msg,
     point_cloud_to_msg,
+    tracks_to_markers,
     twist_to_msg,
     yaw_from_quaternion,
 )
@@ -132,6 +135,7 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     "/odom": ODOMETRY,
     "/clusters": MARKER_ARRAY,
     MAP_TOPIC: OCCUPANCY_GRID,
+    TRACKS_TOPIC: MARKER_ARRAY,
     "/cmd_vel": TWIST,
     GOAL_TOPIC: POSE_STAMPED,
     WAYPOINTS_TOPIC: PATH,
@@ -433,6 +437,8 @@ class PerceptionNode(Node):
         self.advertise("/clusters", MARKER_ARRAY)
         if controller.navigator is not None:
             self.advertise(MAP_TOPIC, OCCUPANCY_GRID)
+        if controller.tracker is not None:
+            self.advertise(TRACKS_TOPIC, MARKER_ARRAY)
         if controller.use_lidar:
             self.subscribe("/scan", LASER_SCAN, self._on_scan)
         if controller.use_radar:
@@ -468,6 +474,9 @@ class PerceptionNode(Node):
             clusters = self.controller.observe(est, scan, cloud)
             nav = self.controller.navigator
             grid = None if nav is None else (nav.grid.values(), nav.grid.origin.copy(), nav.grid.cell_m)
+            tracks = self.controller.tracks
+        if tracks is not None:
+            self.publish(TRACKS_TOPIC, MARKER_ARRAY, tracks_to_markers(tracks, stamp_ns / _NS), stamp_ns)
         if grid is not None:  # first: the planner plans this cycle on the map of this cycle
             self.publish(MAP_TOPIC, OCCUPANCY_GRID, occupancy_grid_to_msg(*grid, stamp_ns / _NS), stamp_ns)
         self.publish("/clusters", MARKER_ARRAY, clusters_to_markers(clusters, stamp_ns / _NS), stamp_ns)

@@ -20,6 +20,8 @@ Conventions (ROS REPs):
   previous cycle's clusters), then one CYLINDER per cluster (position = centroid, diameter =
   ``2 * radius``) and one ARROW per cluster with a measured velocity (posed at the centroid, points
   ``(0, 0, 0)`` to ``v * 1 s``, so :func:`clusters_from_markers` recovers the velocity exactly);
+- tracks ``/tracks`` ``visualization_msgs/msg/MarkerArray`` in ``odom``: DELETEALL, then per confirmed
+  track a CYLINDER (namespace ``tracks``, the track's id) and its velocity ARROW (``track_velocity``);
 - the navigator's local grid ``/map`` ``nav_msgs/msg/OccupancyGrid`` in ``odom``: row-major int8 cells,
   ``-1`` unknown, else the occupancy in percent; ``info.origin`` the corner of cell ``(0, 0)``;
 - wheel encoders ``/joint_states`` ``sensor_msgs/msg/JointState``: the three wheels' cumulative
@@ -44,6 +46,7 @@ from rosbags.typesys.stores import ros2_jazzy as _ros
 from omniant.control.pipeline import ControlOutput
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
+from omniant.perception.tracking import Tracks
 
 Duration = _ros.builtin_interfaces__msg__Duration
 Time = _ros.builtin_interfaces__msg__Time
@@ -80,6 +83,7 @@ __all__ = [
     "POINT_CLOUD2",
     "RADAR_FIELDS",
     "TOPICS",
+    "TRACKS_TOPIC",
     "TWIST",
     "TYPESTORE",
     "WHEEL_JOINTS",
@@ -103,6 +107,7 @@ __all__ = [
     "quaternion_from_yaw",
     "seconds_from_time",
     "time_from_seconds",
+    "tracks_to_markers",
     "twist_to_msg",
     "yaw_from_quaternion",
 ]
@@ -117,6 +122,8 @@ TWIST: Final = "geometry_msgs/msg/Twist"
 MARKER_ARRAY: Final = "visualization_msgs/msg/MarkerArray"
 OCCUPANCY_GRID: Final = "nav_msgs/msg/OccupancyGrid"
 MAP_TOPIC: Final = "/map"
+TRACKS_TOPIC: Final = "/tracks"
+"""Where the tracker's confirmed tracks are published (``navigation.planner: omniant``)."""
 """Where the perception publishes the navigator's local grid (``navigation.planner: omniant``)."""
 
 TOPICS: Final[dict[str, str]] = {
@@ -471,6 +478,38 @@ def clusters_from_markers(msg: MarkerArray) -> Clusters:
 # --- Wheel encoders -------------------------------------------------------------------------------
 
 
+def tracks_to_markers(
+    tracks: Tracks, stamp_s: float, frame_id: str = "odom", height_m: float = 0.2
+) -> MarkerArray:
+    """``visualization_msgs/msg/MarkerArray`` of the confirmed ``tracks`` in ``frame_id``: DELETEALL,
+    then per track a CYLINDER in namespace ``tracks`` with the track's id (position, diameter ``2 r``;
+    green if moving, grey if static) and an ARROW in ``track_velocity`` from it to where its velocity
+    takes it in 1 s. Ids are the tracker's, never reused, so a viewer follows a track by its id."""
+    hdr = header(stamp_s, frame_id)
+    identity = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+    origin = Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=identity)
+    clear = ColorRGBA(r=0.0, g=0.0, b=0.0, a=0.0)
+    zero = Vector3(x=0.0, y=0.0, z=0.0)
+    markers = [_marker(hdr, "", 0, Marker.CYLINDER, Marker.DELETEALL, origin, zero, clear)]
+    moving_color = ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.7)
+    static_color = ColorRGBA(r=0.5, g=0.5, b=0.5, a=0.5)
+    arrow_color = ColorRGBA(r=0.1, g=0.5, b=0.1, a=1.0)
+    for k in np.flatnonzero(tracks.confirmed):
+        x, y = float(tracks.position[k, 0]), float(tracks.position[k, 1])
+        d = 2.0 * float(tracks.radius[k])
+        pose = Pose(position=Point(x=x, y=y, z=0.5 * height_m), orientation=identity)
+        tid = int(tracks.id[k]) % 2**31  # Marker.id is int32
+        color = moving_color if bool(tracks.moving[k]) else static_color
+        size = Vector3(x=d, y=d, z=height_m)
+        markers.append(_marker(hdr, "tracks", tid, Marker.CYLINDER, Marker.ADD, pose, size, color))
+        shaft = Vector3(x=0.03, y=0.06, z=0.06)
+        arrow = _marker(hdr, "track_velocity", tid, Marker.ARROW, Marker.ADD, pose, shaft, arrow_color)
+        vx, vy = float(tracks.velocity[k, 0]), float(tracks.velocity[k, 1])
+        arrow.points = [Point(x=0.0, y=0.0, z=0.0), Point(x=vx, y=vy, z=0.0)]
+        markers.append(arrow)
+    return MarkerArray(markers=cast("list[Any]", markers))
+
+
 def occupancy_grid_to_msg(
     values: np.ndarray, origin: FloatArray, cell_m: float, stamp_s: float, frame_id: str = "odom"
 ) -> OccupancyGridMsg:
@@ -550,7 +589,8 @@ def cycle_messages(
     """``(topic, msgtype, message)`` of one control cycle, in publish order: ``/scan`` and
     ``/radar/points`` for the data given (pass None for data that is not new), then, if the controller
     stepped (``output``), ``/odom`` (its pose estimate and twist), ``/cmd_vel`` and ``/clusters``, and
-    ``/map`` when it planned on a grid (``ControlOutput.grid``), all stamped ``t`` (seconds).
+    ``/tracks`` and ``/map`` when it tracked and planned on a grid (``ControlOutput.tracks``,
+    ``ControlOutput.grid``), all stamped ``t`` (seconds).
     Recording, live publishing and the robot runtime share it."""
     msgs: list[tuple[str, str, object]] = []
     if scan is not None:
@@ -561,6 +601,8 @@ def cycle_messages(
         msgs.append(("/odom", ODOMETRY, odometry_to_msg(t, output.pose_estimate, output.twist)))
         msgs.append(("/cmd_vel", TWIST, twist_to_msg(output.twist)))
         msgs.append(("/clusters", MARKER_ARRAY, clusters_to_markers(output.clusters, t)))
+        if output.tracks is not None:
+            msgs.append((TRACKS_TOPIC, MARKER_ARRAY, tracks_to_markers(output.tracks, t)))
         if output.grid is not None:
             msgs.append((MAP_TOPIC, OCCUPANCY_GRID, occupancy_grid_to_msg(*output.grid, t)))
     return msgs
