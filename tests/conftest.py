@@ -1,10 +1,11 @@
 """Suite-wide test collection rules.
 
-The test command runs the suite on every core (pytest-xdist, ``-n auto --dist loadgroup``). Tests that
-open a real transport (Zenoh on ``tcp/127.0.0.1:7447``, DDS on a loopback domain), start processes
-that run in real time, or send signals to them share one xdist group, so they run one after another
-on one worker: two of them at once would hear each other's topics, and a real-time loop is not
-meant to share its core with another one.
+The test command runs the suite in two passes: every test but the ``serial`` ones on every core
+(pytest-xdist, ``-n auto -m "not serial"``), then the ``serial`` ones in one process
+(``-m serial``). The serial tests open a real transport (Zenoh on ``tcp/127.0.0.1:7447``, DDS on a
+loopback domain), start processes that run in real time, or send signals to them: two of them at
+once would hear each other's topics, and a real-time loop sharing its cores with a busy worker
+misses its period (a real-time launch then records cycles its replay decides otherwise).
 """
 
 from __future__ import annotations
@@ -26,11 +27,15 @@ SERIAL_MODULES = frozenset(
         "tests/test_mutation_script.py",
     }
 )
-"""Modules (paths from the repository root) whose tests run in the ``serial`` xdist group."""
+"""Modules (paths from the repository root) whose tests are marked ``serial``."""
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "serial: runs alone, after the parallel pass (tests/conftest.py)")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     root = config.rootpath
     for item in items:
         if item.path.relative_to(root).as_posix() in SERIAL_MODULES:
-            item.add_marker(pytest.mark.xdist_group("serial"))
+            item.add_marker(pytest.mark.serial)
