@@ -164,9 +164,11 @@ def test_an_omniant_recording_carries_tracks_that_follow_a_mover(tmp_path: Path)
     near = 0
     for stamp, data in msgs:
         t = stamp / 1e9
-        bins = np.array([m.state(t)[:2] for m in world._motions])
+        scene = world.scene_at(t)
+        bins = scene.circles[np.any(scene.circle_velocity != 0.0, axis=1), :2]  # the moving bins
         cyl = [m for m in from_cdr(data, MARKER_ARRAY).markers if m.ns == "tracks"]  # type: ignore[attr-defined]
         pos = np.array([[m.pose.position.x, m.pose.position.y] for m in cyl]).reshape(-1, 2)
-        if pos.shape[0] and np.hypot(*(pos[:, None, :] - bins[None, :, :]).transpose(2, 0, 1)).min() < 0.15:
-            near += 1
+        if pos.shape[0] and bins.shape[0]:
+            gap = np.hypot(pos[:, None, 0] - bins[None, :, 0], pos[:, None, 1] - bins[None, :, 1])
+            near += int(gap.min() < 0.15)
     assert near >= 30  # of the 100 cycles, the bin ahead is tracked for more than 3 s
