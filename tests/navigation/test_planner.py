@@ -364,8 +364,7 @@ def test_round_a_corner_the_intermediate_goal_is_the_farthest_point_seen_in_a_fr
     along the path that the robot sees through passable cells, well short of 0.8 m."""
     nav = navigator(stuck_s=0.0, comfort_cost=0.0)
     occ = wall(50, [], rows=range(46))
-    nav.grid.log_odds[occ] = 3.5
-    nav.grid.seen[occ] = True
+    nav.grid.set_cells(occ, 3.5)
     robot = np.array([0.275, 0.025, 0.0])
     g = nav.guide(robot, np.array([0.775, 0.025]))
     path = nav.path
@@ -392,8 +391,7 @@ def test_the_margin_is_the_least_clearance_of_the_next_metre_only() -> None:
     nav = navigator(stuck_s=0.0, comfort_cost=0.0)
     occ = free()
     occ[46:49, 68:73] = True
-    nav.grid.log_odds[occ] = 3.5
-    nav.grid.seen[occ] = True
+    nav.grid.set_cells(occ, 3.5)
     g = nav.guide(POSE, np.array([1.925, 0.025]))
     assert nav.path is not None and nav.path.clearance.min() == pytest.approx(6 * C - H)
     assert nav.path.points[:, 1] == pytest.approx(np.full(len(nav.path.points), 0.025))
@@ -443,8 +441,7 @@ def test_without_a_path_there_is_no_target_and_it_plans_every_cycle() -> None:
     rows, cols = np.indices((80, 80))
     d = np.hypot(-1.975 + C * cols - 0.025, -1.975 + C * rows - 0.025)
     ring = (d >= 0.6) & (d < 0.7)
-    nav.grid.log_odds[ring] = 3.5
-    nav.grid.seen[ring] = True
+    nav.grid.set_cells(ring, 3.5)
     for k in range(3):
         g = nav.guide(POSE, np.array([1.5, 0.025]))
         assert g.target is None and math.isinf(g.clearance_m) and g.replanned and nav.plans == k + 1
@@ -522,8 +519,7 @@ def test_after_getting_stuck_in_front_of_a_gap_the_robot_tries_the_other_gap() -
     for gaps, then in (([range(34, 47), range(58, 71)], range(58, 71)), ([range(34, 47)], range(34, 47))):
         nav = navigator(replan_s=60.0)
         occ = wall(50, gaps)
-        nav.grid.log_odds[occ] = 3.5
-        nav.grid.seen[occ] = True
+        nav.grid.set_cells(occ, 3.5)
         goal = np.array([1.525, 0.025])
         for _ in range(11):
             assert not nav.guide(POSE, goal).stuck

@@ -45,18 +45,26 @@ class LocalGrid:
         self.params = params
         self.cell_m = params.cell_m
         self.n = max(4, round(params.size_m / params.cell_m))
-        self.log_odds = np.zeros((self.n, self.n), dtype=np.float64)
-        self.seen = np.zeros((self.n, self.n), dtype=np.bool_)
+        self._lo = np.zeros((self.n, self.n), dtype=np.float64)
+        self._seen = np.zeros((self.n, self.n), dtype=np.bool_)
+        self.log_odds = self._lo.view()
+        """Log odds per cell (read-only: :meth:`set_cells` writes)."""
+        self.log_odds.flags.writeable = False
+        self.seen = self._seen.view()
+        """Whether some update touched the cell (read-only)."""
+        self.seen.flags.writeable = False
         self.penalty = np.zeros((self.n, self.n), dtype=np.float64)
         """Extra planning cost per cell (the stuck monitor's), moved with the window."""
         half = self.n * self.cell_m / 2.0
         self.origin = np.array((float(center[0]) - half, float(center[1]) - half))
         self._threshold = occupied_percent(params)
         self._received: np.ndarray | None = None
-        self._offsets = (np.arange(math.ceil(params.map_range_m / self.cell_m) * 2 + 1) + 0.5) * (
-            self.cell_m / 2.0
-        )
-        """Distances along a beam at which its free cells are sampled: every half cell."""
+        self._values = np.full((self.n, self.n), -1, dtype=np.int8)
+        """``values()``, kept up to date cell by cell as updates change cells."""
+        self._values_ro = self._values.view()
+        self._values_ro.flags.writeable = False
+        self._mark = np.zeros(self.n * self.n, dtype=np.int32)
+        self._scans = 0
 
     # -- geometry -------------------------------------------------------------------------------
     def cell_of(self, xy: FloatArray) -> tuple[int, int]:
@@ -88,9 +96,13 @@ class LocalGrid:
         if max(abs(dx), abs(dy)) <= n * c / 4.0:
             return
         sj, si = round(dx / c), round(dy / c)
-        for layer, fill in ((self.log_odds, 0.0), (self.seen, False), (self.penalty, 0.0)):
-            _shift(layer, si, sj, fill)
+        self._shift(si, sj)
         self.origin = self.origin + np.array((sj * c, si * c))
+
+    def _shift(self, si: int, sj: int) -> None:
+        layers = ((self._lo, 0.0), (self._seen, False), (self.penalty, 0.0), (self._values, -1))
+        for layer, fill in layers:
+            _shift(layer, si, sj, fill)
 
     # -- updates --------------------------------------------------------------------------------
     def update_scan(self, pose: FloatArray, scan: LaserScan, mount: FloatArray) -> None:
@@ -111,21 +123,17 @@ class LocalGrid:
             return
         r = ranges[valid]
         a = scan.angles[valid] + (th + float(mount[2]))
-        ux, uy = np.cos(a), np.sin(a)
-        hit = r <= p.map_range_m
-        free_to = np.minimum(r, p.map_range_m) - self.cell_m / 2.0
-        d = self._offsets
-        beam, step = np.nonzero(d[None, :] < free_to[:, None])  # the samples short of each return
-        fx = sx + ux[beam] * d[step]
-        fy = sy + uy[beam] * d[step]
-        hits = self._cells(sx + ux[hit] * r[hit], sy + uy[hit] * r[hit])
-        free = self._cells(fx, fy) & ~hits  # a cell a beam ends in is a hit, whatever crossed it
-        lo = self.log_odds.reshape(-1)
-        lo[free] = np.maximum(lo[free] - p.miss_log_odds, p.min_log_odds)
-        lo[hits] = np.minimum(lo[hits] + p.hit_log_odds, p.max_log_odds)
-        seen = self.seen.reshape(-1)
-        seen |= free
-        seen |= hits
+        from omniant.navigation import grid_kernels  # first use: compiles or loads numba's cache
+
+        self._scans += 1
+        if self._scans >= 2**30:  # the marks are int32: start again (after 3 years at 10 Hz)
+            self._mark[:], self._scans = 0, 1
+        grid_kernels.scan_update(
+            self._lo.reshape(-1), self._seen.reshape(-1), self._mark, self._scans,
+            self._values.reshape(-1), np.cos(a), np.sin(a), r,
+            sx - float(self.origin[0]), sy - float(self.origin[1]), self.cell_m, self.n,
+            p.map_range_m, p.hit_log_odds, p.miss_log_odds, p.min_log_odds, p.max_log_odds,
+        )  # fmt: skip
 
     def update_points(self, points: FloatArray, log_odds: float) -> None:
         """Raise the cells holding odometry-frame ``points`` ``(N, 2)`` by ``log_odds`` (once each):
@@ -134,10 +142,28 @@ class LocalGrid:
         if pts.shape[0] == 0 or log_odds == 0.0:
             return
         self._received = None
-        cells = self._cells(pts[:, 0], pts[:, 1])
-        lo = self.log_odds.reshape(-1)
+        cells = np.flatnonzero(self._cells(pts[:, 0], pts[:, 1]))
+        lo = self._lo.reshape(-1)
         lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
-        self.seen.reshape(-1)[cells] = True
+        self._seen.reshape(-1)[cells] = True
+        self._refresh(cells)
+
+    def set_cells(self, cells: BoolArray, log_odds: float) -> None:
+        """Set the log odds of the ``cells`` ``(n, n)`` mask to ``log_odds`` and mark them seen (a
+        grid built by hand, e.g. a map known beforehand or a test's)."""
+        mask = np.asarray(cells, dtype=np.bool_)
+        if mask.shape != (self.n, self.n):
+            raise ValueError(f"set_cells: mask shape {mask.shape}, this grid is {(self.n, self.n)}")
+        self._received = None
+        flat = np.flatnonzero(mask)
+        self._lo.reshape(-1)[flat] = log_odds
+        self._seen.reshape(-1)[flat] = True
+        self._refresh(flat)
+
+    def _refresh(self, flat: IntArray) -> None:
+        """Bring :meth:`values` up to date on the cells ``flat`` (indices into the flat grid)."""
+        lo = self._lo.reshape(-1)[flat]
+        self._values.reshape(-1)[flat] = np.rint(100.0 / (1.0 + np.exp(-lo))).astype(np.int8)
 
     def _cells(self, x: FloatArray, y: FloatArray) -> BoolArray:
         """Flat mask ``(n * n,)`` of the cells holding points ``x, y`` (points outside the window
@@ -152,11 +178,11 @@ class LocalGrid:
     # -- views ----------------------------------------------------------------------------------
     def values(self) -> np.ndarray:
         """``int8`` ``(n, n)``: ``-1`` unknown, else ``round(100 p)`` (``nav_msgs/OccupancyGrid``);
-        a grid that was :meth:`receive`-d gives what it received."""
+        a grid that was :meth:`receive`-d gives what it received. Read-only and kept up to date by
+        the updates, not recomputed: copy it to keep this cycle's."""
         if self._received is not None:
             return self._received
-        pct = np.rint(100.0 / (1.0 + np.exp(-self.log_odds))).astype(np.int8)
-        return np.where(self.seen, pct, np.int8(-1)).astype(np.int8)
+        return self._values_ro
 
     def receive(self, values: np.ndarray, origin: FloatArray) -> None:
         """Take the grid another process built (a ``/map`` message): ``values`` ``(n, n)`` as
@@ -174,10 +200,10 @@ class LocalGrid:
             raise ValueError(f"received grid: origin {list(origin)} is not a whole number of cells away")
         sj, si = int(steps[0]), int(steps[1])
         if si or sj:
-            for layer, fill in ((self.log_odds, 0.0), (self.seen, False), (self.penalty, 0.0)):
-                _shift(layer, si, sj, fill)
+            self._shift(si, sj)
         self.origin = np.asarray(origin, dtype=np.float64).copy()  # exactly the sender's
         self._received = v.astype(np.int8, copy=True)
+        self._received.flags.writeable = False
 
     def occupied(self) -> BoolArray:
         """Cells the planner treats as obstacles (unknown cells are free)."""
@@ -189,7 +215,7 @@ def occupied_cells(values: np.ndarray, threshold_percent: int) -> BoolArray:
     return np.asarray(values >= threshold_percent, dtype=np.bool_)
 
 
-def _shift(layer: np.ndarray, si: int, sj: int, fill: float | bool) -> None:
+def _shift(layer: np.ndarray, si: int, sj: int, fill: float) -> None:
     """Move ``layer``'s content by ``(-si, -sj)`` cells in place (the window moved by ``(si, sj)``),
     filling what comes in with ``fill``."""
     n0, n1 = layer.shape

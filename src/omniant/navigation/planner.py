@@ -309,22 +309,30 @@ class Navigator:
         s = path.along
         last = int(np.searchsorted(s, s[k] + self.params.lookahead_m, side="right")) - 1
         last = max(last, min(k + 1, len(s) - 1))
-        for m in range(last, k, -1):
-            if path.free_line(xy, path.points[m]):
-                return np.array(path.points[m], dtype=np.float64)
-        return np.array(path.points[min(k + 1, len(s) - 1)], dtype=np.float64)
+        from omniant.navigation import planner_kernels  # first use: compiles or loads numba's cache
+
+        m = planner_kernels.farthest_free(
+            path.passable, float(path.box_origin[0]), float(path.box_origin[1]), path.cell_m,
+            float(xy[0]), float(xy[1]), path.points, k, last,
+        )  # fmt: skip
+        return np.array(path.points[m if m >= 0 else min(k + 1, len(s) - 1)], dtype=np.float64)
 
     def _penalise(self, k: int) -> None:
         """Raise the cost of the cells within ``PENALTY_RADIUS_M`` of the ``AHEAD_M`` of path after
         index ``k``."""
         assert self.path is not None
         stretch = self.path.points[k : self._ahead(k) + 1]
+        stretch = stretch[:: max(1, len(stretch) // 10)]
         g = self.grid
-        rows, cols = np.indices((g.n, g.n))
+        lo = np.floor((stretch.min(axis=0) - PENALTY_RADIUS_M - g.origin) / g.cell_m).astype(np.int64) - 1
+        hi = np.floor((stretch.max(axis=0) + PENALTY_RADIUS_M - g.origin) / g.cell_m).astype(np.int64) + 2
+        j0, i0 = np.clip(lo, 0, g.n)
+        j1, i1 = np.clip(hi, 0, g.n)
+        rows, cols = np.mgrid[i0:i1, j0:j1]  # the cells that can lie within reach of the stretch
         centres_x = g.origin[0] + (cols + 0.5) * g.cell_m
         centres_y = g.origin[1] + (rows + 0.5) * g.cell_m
-        near = np.zeros((g.n, g.n), dtype=np.bool_)
-        for px, py in stretch[:: max(1, len(stretch) // 10)]:
+        near = np.zeros(rows.shape, dtype=np.bool_)
+        for px, py in stretch:
             near |= (centres_x - px) ** 2 + (centres_y - py) ** 2 <= PENALTY_RADIUS_M**2
-        g.penalty[near] += self.params.stuck_penalty
+        g.penalty[i0:i1, j0:j1][near] += self.params.stuck_penalty
 

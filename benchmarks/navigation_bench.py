@@ -1,0 +1,153 @@
+"""The cost of one control cycle of the ``omniant`` navigation preset (issue 10, item 7: the whole
+cycle, with tracking, the map update, planning when due and the avoidance, <= 1 ms median on a
+2-core machine), next to the ``thesis`` preset's cycle on the same inputs.
+
+A trial runs once and its cycles' inputs (encoder counts, scans, RADAR frames) are recorded; fresh
+controllers then run the same sequence, each cycle timed alone. Printed per preset: the median,
+95th percentile and worst cycle, the median and worst cycle that planned, and the median time of
+each stage (stages timed in a separate pass, through wrappers that cost about a microsecond each).
+
+Run: ``python benchmarks/navigation_bench.py`` (also part of ``python benchmarks/run.py``).
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import omniant.control.pipeline as pipeline
+from omniant.avoidance.controller import AvoidanceController
+from omniant.navigation.planner import Navigator
+from omniant.perception.tracking import Tracker
+from omniant.sim.course import load_course
+from omniant.sim.worlds import cluttered_worlds
+from omniant.trials.config import resolve_config
+from omniant.trials.runner import simulate
+
+Row = tuple[str, float, str]
+Inputs = list[tuple[Any, Any, Any]]
+
+
+def record(course: Any, config: Any, moving: bool, sensors: str) -> tuple[Callable[[], Any], Inputs]:
+    """Run the trial once; the controller factory and every cycle's ``step`` arguments."""
+    inputs: Inputs = []
+    factory: list[Callable[[], Any]] = []
+
+    class Recorder:
+        def __init__(self, inner: Any) -> None:
+            self.inner = inner
+
+        def step(self, counts: Any, scan: Any = None, cloud: Any = None) -> Any:
+            inputs.append((np.array(counts, copy=True), scan, cloud))
+            return self.inner.step(counts, scan, cloud)
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self.inner, name)
+
+    def drive(build: Callable[[], Any], period_s: float) -> Any:
+        factory.append(build)
+        return Recorder(build())
+
+    simulate(course, config, moving=moving, seed=0, sensors=sensors, drive=drive)
+    return factory[0], inputs
+
+
+def cycle_times(build: Callable[[], Any], inputs: Inputs, passes: int = 3) -> tuple[list[float], list[bool]]:
+    """Per cycle, the least time over ``passes`` fresh controllers, and whether it planned."""
+    best = [float("inf")] * len(inputs)
+    planned = [False] * len(inputs)
+    clock = time.perf_counter
+    for _ in range(passes + 1):  # the first pass warms caches and compiled kernels, untimed
+        controller = build()
+        for k, (counts, scan, cloud) in enumerate(inputs):
+            t0 = clock()
+            out = controller.step(counts, scan, cloud)
+            dt = clock() - t0
+            best[k] = min(best[k], dt) if _ > 0 else best[k]
+            g = out.guidance
+            planned[k] = bool(g is not None and g.replanned)
+    return best, planned
+
+
+STAGES: list[tuple[Any, str, str]] = [
+    (pipeline, "detect_lidar", "LIDAR detection"),
+    (pipeline, "cluster_points", "clustering"),
+    (pipeline, "lidar_objects", "whole objects for tracking"),
+    (Tracker, "update", "tracking"),
+    (Navigator, "observe", "map update"),
+    (Navigator, "guide", "guidance (planning when due)"),
+    (AvoidanceController, "step", "avoidance"),
+]
+
+
+def stage_medians(build: Callable[[], Any], inputs: Inputs) -> list[tuple[str, float]]:
+    """Median time per call of each stage over one pass (after a warm pass)."""
+    times: dict[str, list[float]] = {label: [] for _, _, label in STAGES}
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in STAGES]
+    clock = time.perf_counter
+
+    def timed(fn: Callable[..., Any], label: str) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            t0 = clock()
+            out = fn(*args, **kwargs)
+            times[label].append(clock() - t0)
+            return out
+
+        return wrapper
+
+    controller = build()
+    for counts, scan, cloud in inputs:
+        controller.step(counts, scan, cloud)
+    try:
+        for (owner, name, label), (_, _, fn) in zip(STAGES, saved, strict=True):
+            setattr(owner, name, timed(fn, label))
+        controller = build()
+        for counts, scan, cloud in inputs:
+            controller.step(counts, scan, cloud)
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    return [(label, statistics.median(v)) for label, v in times.items() if v]
+
+
+def scenes() -> list[tuple[str, Any, bool, str]]:
+    world = cluttered_worlds(2, seed=0)[1]
+    return [
+        ("cluttered world 1, LIDAR", world, False, "lidar"),
+        ("course 2 with movers, fusion", load_course("course2"), True, "fusion"),
+    ]
+
+
+def main() -> list[Row]:
+    rows: list[Row] = []
+    for title, course, moving, sensors in scenes():
+        for planner in ("thesis", "omniant"):
+            config = resolve_config(course, "ideal", {"navigation": {"planner": planner}})
+            build, inputs = record(course, config, moving, sensors)
+            times, planned = cycle_times(build, inputs)
+            ms = np.array(times) * 1e3
+            plan_ms = ms[np.array(planned)]
+            print(f"{title}, {planner}: {len(ms)} cycles")
+            p95 = np.percentile(ms, 95)
+            line = f"  cycle median {np.median(ms):.3f} ms, p95 {p95:.3f}, worst {ms.max():.3f}"
+            if len(plan_ms):
+                worst = plan_ms.max()
+                line += f"; {len(plan_ms)} planned: median {np.median(plan_ms):.3f} ms, worst {worst:.3f}"
+            print(line)
+            for label, t in stage_medians(build, inputs):
+                print(f"    {label:<30} {t * 1e3:8.3f} ms")
+            rows.append((f"{title}, {planner}: cycle median", float(np.median(ms)), "ms"))
+            rows.append((f"{title}, {planner}: worst cycle", float(ms.max()), "ms"))
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,121 @@
+"""The compiled kernel of a LIDAR scan's grid update (``LocalGrid.update_scan``).
+
+Each beam's free cells are found by exact grid traversal (J. Amanatides and A. Woo, "A fast voxel
+traversal algorithm for ray tracing", Eurographics 1987): from the sensor's cell the beam steps to
+whichever neighbour (along x or y) its line enters first, so every cell it crosses is visited
+once, with no sampling, up to half a cell short of its return. A cell the beam only touches, for
+less than ``TOUCH_M`` of its length (at a corner), does not count.
+
+Imported on first use (``omniant.core.jit``). Its numpy reference twin, which finds the same cells
+another way (all the line's crossings of cell boundaries, sorted), is in
+``tests/navigation/reference_grid.py``; ``tests/navigation/test_grid_kernels.py`` holds the two
+equal, bit for bit, on seeded random scans.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omniant.core.jit import njit
+
+TOUCH_M = 1e-9
+"""A beam must run this far in a cell to cross it; crossings of two boundaries this near each
+other are one crossing of a corner."""
+
+
+@njit
+def percent(log_odds: float) -> np.int8:
+    """The occupancy percentage ``round(100 p)`` (half to even) of a cell's log odds."""
+    return np.int8(np.rint(100.0 / (1.0 + math.exp(-log_odds))))
+
+
+@njit
+def scan_update(
+    lo: np.ndarray,
+    seen: np.ndarray,
+    mark: np.ndarray,
+    stamp: int,
+    values: np.ndarray,
+    ux: np.ndarray,
+    uy: np.ndarray,
+    r: np.ndarray,
+    rx: float,
+    ry: float,
+    cell: float,
+    n: int,
+    map_range: float,
+    hit_lo: float,
+    miss_lo: float,
+    min_lo: float,
+    max_lo: float,
+) -> int:
+    """Update the flat log odds ``lo`` and ``seen`` ``(n * n,)`` for beams ``(ux, uy, r)`` (unit
+    directions and ranges, valid returns only) from the sensor at ``(rx, ry)`` relative to the
+    window's origin: each cell once, a hit (a beam ending in it within ``map_range``) winning over
+    crossings; ``values`` ``(n * n,)`` int8, the occupancy percentages, follow (``percent``).
+    ``mark`` ``(n * n,)`` int32 holds, per cell, how the last scan marked it: ``2 stamp`` a beam
+    of scan ``stamp`` (a new number from 1 each scan) ends in it, ``2 stamp + 1`` it was updated.
+    Returns how many cells were updated."""
+    hit, done = 2 * stamp, 2 * stamp + 1
+    count = 0
+    for b in range(r.shape[0]):  # the cells beams end in
+        if r[b] <= map_range:
+            j = math.floor((rx + ux[b] * r[b]) / cell)
+            i = math.floor((ry + uy[b] * r[b]) / cell)
+            if 0 <= i < n and 0 <= j < n:
+                mark[i * n + j] = hit
+    i0, j0 = math.floor(ry / cell), math.floor(rx / cell)
+    for b in range(r.shape[0]):  # the cells beams cross
+        length = min(r[b], map_range) - cell / 2.0
+        if length <= TOUCH_M:
+            continue
+        dx, dy = ux[b], uy[b]
+        i, j = i0, j0
+        if dx > 0.0:
+            sj, tx, dtx = 1, ((j0 + 1) * cell - rx) / dx, cell / dx
+        elif dx < 0.0:
+            sj, tx, dtx = -1, (j0 * cell - rx) / dx, -cell / dx
+        else:
+            sj, tx, dtx = 0, math.inf, math.inf
+        if dy > 0.0:
+            si, ty, dty = 1, ((i0 + 1) * cell - ry) / dy, cell / dy
+        elif dy < 0.0:
+            si, ty, dty = -1, (i0 * cell - ry) / dy, -cell / dy
+        else:
+            si, ty, dty = 0, math.inf, math.inf
+        while True:
+            if 0 <= i < n and 0 <= j < n:  # inline: a call per cell would cost more than the cell
+                m = i * n + j
+                if mark[m] < hit:
+                    mark[m] = done
+                    v = max(lo[m] - miss_lo, min_lo)
+                    if v != lo[m] or not seen[m]:  # a clamped cell keeps its percentage
+                        lo[m] = v
+                        seen[m] = True
+                        values[m] = percent(v)
+                    count += 1
+            if min(tx, ty) >= length - TOUCH_M:
+                break
+            if abs(tx - ty) <= TOUCH_M:  # through a corner
+                i, j, tx, ty = i + si, j + sj, tx + dtx, ty + dty
+            elif tx < ty:
+                j, tx = j + sj, tx + dtx
+            else:
+                i, ty = i + si, ty + dty
+    for b in range(r.shape[0]):  # raise the hit cells, once each
+        if r[b] <= map_range:
+            j = math.floor((rx + ux[b] * r[b]) / cell)
+            i = math.floor((ry + uy[b] * r[b]) / cell)
+            if 0 <= i < n and 0 <= j < n:
+                m = i * n + j
+                if mark[m] == hit:
+                    mark[m] = done
+                    v = min(lo[m] + hit_lo, max_lo)
+                    if v != lo[m] or not seen[m]:
+                        lo[m] = v
+                        seen[m] = True
+                        values[m] = percent(v)
+                    count += 1
+    return count
