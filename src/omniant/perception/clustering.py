@@ -12,9 +12,10 @@ Two stages (docs/perception.md):
    are dropped.
 2. **Splitting** to bounded radius. Two methods, with the same guarantee:
 
-   - *Ordered chains* (``ordered=True``, the LIDAR path, ``_cluster_ordered``): one vectorised
-     pass. A chain within the bound stays whole; every other chain gets a smoothed arc-length
-     coordinate ``s`` (step lengths are moving-window chords, see ``_arc_steps``) and is cut into
+   - *Ordered chains* (``ordered=True``, the LIDAR path, ``_cluster_ordered``): one compiled
+     pass (``clustering_kernels``). A chain within the bound stays whole; every other chain gets a
+     smoothed arc-length coordinate ``s`` (step lengths are moving-window chords, see
+     ``_cluster_ordered``) and is cut into
      ``n = ceil(S / (2 * ORDERED_FILL * max_radius))`` runs of equal ``s``-length, ``S`` being the
      chain's length, so a wall never ends in a sliver. Clusters are contiguous runs of the scan,
      in beam order. Any run still over the bound (a corner, a zig-zag, density skew) is cut in two
@@ -33,10 +34,8 @@ Two stages (docs/perception.md):
 A cluster is reported as its centroid (mean of its member points) and radius (distance from the
 centroid to its farthest member), so the union of the cluster disks covers every point kept.
 
-Over 400 lines because it holds the fast ordered splitter and the general slab splitter side by side:
-they give the same radius guarantee, and the general one (:func:`slab_cluster_labels`) is the reference
-the tests hold the ordered fast path to. The notes on how the tuned constants were measured add about
-20 lines.
+The general slab splitter (:func:`slab_cluster_labels`) is also a reference the tests hold the
+ordered fast path to: both give the same radius guarantee.
 """
 
 from __future__ import annotations
@@ -68,7 +67,7 @@ the runs (in 11 % of the scans) need a cutting round, and there are 5.9 % more c
 general method makes."""
 
 ARC_HALF_WINDOW = 4
-"""Half width (in beams) of the moving chord behind the arc-length coordinate of ``_arc_steps``.
+"""Half width (in beams) of the moving chord behind the arc-length coordinate of ``_cluster_ordered``.
 
 The URG-04LX's range noise (sigma 15 mm, datasheet accuracy +-30 mm read as 2 sigma) is several
 times its beam spacing on a near wall (6 mm at 1 m), so the plain polyline length of a noisy
@@ -208,146 +207,40 @@ def _cluster(
     return labels, cen, rad
 
 
-def _arc_steps(xy: FloatArray, cut: IntArray, lo: IntArray, hi: IntArray) -> FloatArray:
-    """Smoothed length ``l_k`` ``(N-1,)`` of every step ``k -> k+1`` of ordered chains ``xy`` ``(2, N)``.
-
-    ``l_k = |p[e_k] - p[a_k]| / (e_k - a_k)`` with the window ``a_k = max(k - h + 1, lo_k)``,
-    ``e_k = min(k + h, hi_k)``, ``h = ARC_HALF_WINDOW``, clamped to the chain of point ``k``
-    (``lo``, ``hi`` ``(N,)``: first and last index of each point's chain): the mean step length
-    over a chord of up to ``2 h - 1`` steps. On a straight, evenly sampled run that is the step length
-    itself; on a noisy one the noise counts once per chord instead of once per step. The steps
-    that break chains (indices ``cut``) get length 0, so ``s = cumsum(l)`` never decreases.
-    """
-    h = ARC_HALF_WINDOW
-    k = np.arange(xy.shape[1] - 1)
-    a = k - (h - 1)
-    np.maximum(a, lo[:-1], out=a)
-    e = k + h
-    np.minimum(e, hi[:-1], out=e)
-    t = xy.take(e, axis=1)
-    t -= xy.take(a, axis=1)
-    t *= t
-    steps: FloatArray = t[0] + t[1]
-    np.sqrt(steps, out=steps)
-    e -= a
-    e[cut] = 1  # a chain's last point: e_k = k, possibly == a_k
-    steps /= e
-    steps[cut] = 0.0
-    return steps
-
-
-def _run_stats(xy: FloatArray, starts: IntArray) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Counts ``(K,)``, centroids ``(2, K)`` and squared radii ``(K,)`` of the contiguous runs
-    ``starts[j] .. starts[j+1] - 1`` of the points ``xy`` ``(2, N)`` (``starts[0] == 0``, increasing).
-    """
-    cnt = np.empty(starts.shape[0], dtype=np.int64)
-    np.subtract(starts[1:], starts[:-1], out=cnt[:-1])
-    cnt[-1] = xy.shape[1] - starts[-1]
-    cen = np.add.reduceat(xy, starts, axis=1)
-    cen /= cnt
-    off = xy - cen.repeat(cnt, axis=1)
-    off *= off
-    r2: FloatArray = np.maximum.reduceat(off[0] + off[1], starts)
-    return cnt, cen, r2
-
-
-def _cluster_ordered(
-    points: FloatArray, params: ClusteringParams, want_labels: bool = True
-) -> tuple[IntArray | None, FloatArray, FloatArray]:
+def _cluster_ordered(points: FloatArray, params: ClusteringParams) -> tuple[IntArray, FloatArray, FloatArray]:
     """The ordered (beam-order) path: labels ``(N,)`` (-1 = dropped), centroids ``(K, 2)``, radii.
 
     Chains break where ``|p[i+1] - p[i]| > link_distance_m``; a chain whose radius is within
-    ``max_radius`` is one cluster, as in the general method. Along every other chain ``s =
-    cumsum(l)`` (``_arc_steps``); a chain of length ``S = s_last - s_first`` is cut into ``n =
-    ceil(S / L)`` runs of ``s``-length ``S / n <= L = 2 * ORDERED_FILL * max_radius``. A run of
-    true arc length ``Lc`` has all members within ``Lc`` of each other and its centroid in their
-    convex hull, so its radius is at most ``Lc``; the smoothed ``s`` tracks the arc length well
-    enough that the radius is almost always below ``max_radius``, and every run that is not is
+    ``max_radius`` is one cluster, as in the general method. Along every other chain ``s`` is a
+    smoothed arc length: step ``k`` counts as ``|p[e] - p[a]| / (e - a)``, the mean step over the
+    chord from ``a = max(k - h + 1, first)`` to ``e = min(k + h, last)`` (``h = ARC_HALF_WINDOW``,
+    clamped to the chain; 0 across a chain break). A chain of length ``S = s_last - s_first`` is cut
+    into ``n = ceil(S / L)`` runs of ``s``-length ``S / n <= L = 2 * ORDERED_FILL * max_radius``. A
+    run of true arc length ``Lc`` has all members within ``Lc`` of each other and its centroid in
+    their convex hull, so its radius is at most ``Lc``; the smoothed ``s`` tracks the arc length
+    well enough that the radius is almost always below ``max_radius``, and every run that is not is
     split at the point nearest its ``s``-midpoint, kept between its first and last quarter, in
     rounds until none is. Labels are ``0..K-1`` in beam order.
+
+    Two members over ``2 max_r`` apart (with a relative margin far above rounding) prove a chain too
+    big without its statistics (its radius is at least half their distance), which are computed only
+    otherwise. The compiled kernel ``clustering_kernels.ordered_clusters`` (loaded on first use)
+    does it all in one pass; its numpy twin is ``tests/perception/reference_clustering.py``.
     """
-    p = np.asarray(points, dtype=np.float64)
-    n = p.shape[0]
-    if n == 0:
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] == 0:
         return np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0)
-    xy = p.T.copy()  # (2, N)
-    d = xy[:, 1:] - xy[:, :-1]
-    d *= d
-    link = params.link_distance_m
-    brk = d[0] + d[1] > link * link
-    cut = brk.nonzero()[0]
-    chain_lo = np.empty(cut.shape[0] + 1, dtype=np.int64)  # first point of every chain
-    chain_lo[0] = 0
-    np.add(cut, 1, out=chain_lo[1:])
-    keep_idx = None
-    if params.min_points > 1:
-        chain_n = np.diff(chain_lo, append=n)
-        ok = chain_n >= params.min_points
-        if not ok.all():
-            keep_idx = np.flatnonzero(ok.repeat(chain_n))
-            if keep_idx.shape[0] == 0:
-                return np.full(n, -1, dtype=np.int64), np.zeros((0, 2)), np.zeros(0)
-            xy = xy[:, keep_idx]
-            kept_n = chain_n[ok]
-            chain_lo = np.cumsum(kept_n) - kept_n
-            cut = chain_lo[1:] - 1
-    max_r = params.max_cluster_radius_m
-    lim = max_r * max_r
-    m = xy.shape[1]
-    chain_n = np.empty(chain_lo.shape[0], dtype=np.int64)
-    np.subtract(chain_lo[1:], chain_lo[:-1], out=chain_n[:-1])
-    chain_n[-1] = m - chain_lo[-1]
-    chain_hi = chain_lo + (chain_n - 1)
-    # Chains longer than one run (in s) are split unless their radius is within the bound. Their
-    # radius is at least half the distance between any two members (both are within r of the
-    # centroid), so two members over 2 max_r apart (with a relative margin far above rounding)
-    # prove a chain too big without its statistics, which are computed only otherwise.
-    s = np.empty(m)
-    s[0] = 0.0
-    np.add.accumulate(_arc_steps(xy, cut, chain_lo.repeat(chain_n), chain_hi.repeat(chain_n)), out=s[1:])
-    s0 = s.take(chain_lo)
-    length = s.take(chain_hi) - s0
-    n_runs = np.ceil(length * (1.0 / (2.0 * ORDERED_FILL * max_r)))
-    np.maximum(n_runs, 1.0, out=n_runs)
-    multi = n_runs > 1.0
-    if np.count_nonzero(multi):
-        ends = xy.take(chain_hi, axis=1)
-        ends -= xy.take(chain_lo, axis=1)
-        ends *= ends
-        unproven = multi & (ends[0] + ends[1] <= (4.0 + 1e-6) * lim)
-        if np.count_nonzero(unproven):  # the exact test, as the reference does it
-            n_runs[_run_stats(xy, chain_lo)[2] <= lim] = 1.0
-        # a hair over S / n, so that the chain's last point (at S) falls in run n - 1, not n
-        width = length * (1.0 + 1e-9) / n_runs
-        width[length <= 0.0] = 1.0  # coincident points
-        run = s - s0.repeat(chain_n)
-        run /= width.repeat(chain_n)
-        np.floor(run, out=run)
-        new = np.empty(m, dtype=np.bool_)
-        new[0] = True
-        np.not_equal(run[1:], run[:-1], out=new[1:])
-        new[chain_lo] = True
-        starts = new.nonzero()[0]
-    else:
-        starts = chain_lo
-    cnt, cen, r2 = _run_stats(xy, starts)
-    over = (r2 > lim).nonzero()[0]
-    while over.shape[0]:
-        b = starts.take(over)
-        c = cnt.take(over)  # >= 2: a single point has radius 0
-        q = np.maximum(c // 4, 1)
-        mid = s.searchsorted(0.5 * (s.take(b) + s.take(b + c - 1)))
-        starts = np.sort(np.concatenate((starts, np.clip(mid, b + q, b + c - q))))
-        cnt, cen, r2 = _run_stats(xy, starts)
-        over = (r2 > lim).nonzero()[0]
-    if not want_labels:
-        return None, cen.T.copy(), np.sqrt(r2)
-    g = np.arange(starts.shape[0]).repeat(cnt)
-    if keep_idx is not None:
-        labels = np.full(n, -1, dtype=np.int64)
-        labels[keep_idx] = g
-        g = labels
-    return g, cen.T.copy(), np.sqrt(r2)
+    from omniant.perception import clustering_kernels  # first use: compiles or loads numba's cache
+
+    labels, cen, rad = clustering_kernels.ordered_clusters(
+        p,
+        params.link_distance_m,
+        params.max_cluster_radius_m,
+        params.min_points,
+        ORDERED_FILL,
+        ARC_HALF_WINDOW,
+    )
+    return labels, cen, rad
 
 
 def _dispatch(
@@ -355,9 +248,7 @@ def _dispatch(
 ) -> tuple[IntArray, FloatArray, FloatArray]:
     if not ordered:
         return _cluster(points, params, False)
-    g, cen, rad = _cluster_ordered(points, params)
-    assert g is not None
-    return g, cen, rad
+    return _cluster_ordered(points, params)
 
 
 def cluster_labels(points: FloatArray, params: ClusteringParams, ordered: bool = False) -> IntArray:
@@ -390,7 +281,7 @@ def cluster_points(points: FloatArray, params: ClusteringParams, ordered: bool =
     ``has_velocity`` False (proximity alone measures no motion).
     """
     if ordered:
-        _, cen, rad = _cluster_ordered(points, params, want_labels=False)
+        _, cen, rad = _cluster_ordered(points, params)
     else:
         _, cen, rad = _cluster(points, params, False)
     k = rad.shape[0]

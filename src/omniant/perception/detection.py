@@ -6,6 +6,9 @@ consecutive valid beams; ``clustering.cluster_points(..., ordered=True)`` relies
 Frames: the sensor frame has x along the sensor's 0 rad beam and y to its left (REP 103); the
 robot frame has x forward and y left. The sensor's pose in the robot frame is ``mount_pose =
 [x, y, yaw]``.
+
+``detect_lidar`` runs as a compiled kernel (``detection_kernels``, loaded on first use) on the
+beams' cosines and sines, which ``beam_trig`` computes once per scan geometry.
 """
 
 from __future__ import annotations
@@ -16,6 +19,33 @@ import numpy as np
 
 from omniant.core.types import BoolArray, FloatArray, LaserScan
 from omniant.perception.params import DetectionParams
+
+_TRIG: dict[tuple[float, ...], tuple[FloatArray, FloatArray]] = {}
+_TRIG_SIZE = 16
+
+
+def beam_trig(scan: LaserScan, yaw: float | None = None) -> tuple[FloatArray, FloatArray]:
+    """``cos a``, ``sin a`` ``(N,)`` of every beam, ``a = angle_min + angle_increment * i`` (``+ yaw``
+    if given), computed by numpy once per scan geometry and kept (read-only) for the next scans
+    (the same numbers: ``np.cos`` of the same angles)."""
+    n = int(scan.ranges.shape[0])
+    a0, inc = float(scan.angle_min), float(scan.angle_increment)
+    # the signs keep -0.0 apart from 0.0 (equal as keys), whose sums may differ in sign
+    sign = math.copysign(1.0, a0) + 2.0 * math.copysign(1.0, inc)
+    key = (
+        (a0, inc, float(n), sign) if yaw is None else (a0, inc, float(n), sign, yaw, math.copysign(1.0, yaw))
+    )
+    hit = _TRIG.get(key)
+    if hit is None:
+        a = scan.angle_min + scan.angle_increment * np.arange(n)
+        if yaw is not None:
+            a = a + yaw
+        c, s = np.cos(a), np.sin(a)
+        c.flags.writeable = s.flags.writeable = False
+        if len(_TRIG) >= _TRIG_SIZE:
+            _TRIG.clear()
+        hit = _TRIG[key] = (c, s)
+    return hit
 
 
 def _valid_mask(scan: LaserScan, gate: float) -> BoolArray:
@@ -83,8 +113,15 @@ def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParam
     The gate applies to the raw beam range, i.e. the distance from the **sensor** origin (1 m by
     default, the thesis' detection range), not from the robot centre. Returns ``(N, 2)``.
     """
-    mask = _valid_mask(scan, params.range_gate_m)
+    from omniant.perception import detection_kernels  # first use: compiles or loads numba's cache
+
+    r = np.ascontiguousarray(scan.ranges, dtype=np.float64)
+    cos_a, sin_a = beam_trig(scan)
     x, y, yaw = float(mount_pose[0]), float(mount_pose[1]), float(mount_pose[2])
-    if yaw == 0.0:  # the usual mounting: the shift is fused into the point kernel
-        return _points(scan, mask, x, y)
-    return to_robot_frame(_points(scan, mask), mount_pose)
+    turn = yaw != 0.0  # the usual mounting (yaw 0) only shifts
+    c, s = (math.cos(yaw), math.sin(yaw)) if turn else (1.0, 0.0)
+    upper = min(scan.range_max, params.range_gate_m)
+    out: FloatArray = detection_kernels.detect_points(
+        r, cos_a, sin_a, float(scan.range_min), float(upper), x, y, turn, c, s
+    )
+    return out

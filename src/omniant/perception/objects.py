@@ -19,6 +19,7 @@ import numpy as np
 
 from omniant.core.types import Clusters, FloatArray, LaserScan
 from omniant.perception.clustering import link_groups
+from omniant.perception.detection import beam_trig
 
 if TYPE_CHECKING:
     from omniant.perception.tracking import TrackerParams
@@ -30,51 +31,27 @@ def lidar_objects(scan: LaserScan, mount_pose: FloatArray, params: TrackerParams
     """The objects in ``scan`` (the module docstring: segments that stand in front of their sides, no
     larger than ``max_object_radius_m``, within ``object_range_m``), as robot-frame ``Clusters``
     (centroid of the segment's points, radius to the farthest; no velocity). ``mount_pose`` ``(3,)``
-    is the LIDAR's pose in the robot frame. Single-beam segments are dropped (noise)."""
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    n = r.shape[0]
-    if n == 0:
+    is the LIDAR's pose in the robot frame. Single-beam segments are dropped (noise).
+
+    A compiled kernel (``objects_kernels.scan_objects``, loaded on first use) does it in one pass
+    over the beams, whose cosines and sines ``detection.beam_trig`` keeps per scan geometry. What
+    lies beside a segment is its measured range (beyond ``object_range_m`` too), +inf for no return
+    (background); an error (nan) or a return too close (-inf) may hide a foreground: counts as near."""
+    r = np.ascontiguousarray(scan.ranges, dtype=np.float64)
+    if r.shape[0] == 0:
         return Clusters()
-    ok = np.isfinite(r) & (r >= scan.range_min) & (r <= min(scan.range_max, params.object_range_m))
-    # what lies beside a segment: its measured range (beyond object_range_m too), +inf for no return
-    # (background); an error (nan) or a return too close (-inf) may hide a foreground: counts as near
-    rr = np.where(np.isnan(r) | (r < scan.range_min), 0.0, r)
-    a = scan.angle_min + scan.angle_increment * np.arange(n) + float(mount_pose[2])
-    x = float(mount_pose[0]) + np.where(ok, r, 0.0) * np.cos(a)
-    y = float(mount_pose[1]) + np.where(ok, r, 0.0) * np.sin(a)
-    # a break between beams i and i+1 unless both return and their points are within the threshold
-    near = np.minimum(rr[:-1], rr[1:])
-    gap = np.hypot(np.diff(x), np.diff(y))
-    linked = ok[:-1] & ok[1:] & (gap <= params.jump_m + params.jump_per_m * np.where(ok[:-1], near, 0.0))
-    start = np.flatnonzero(ok & ~np.r_[False, linked])
-    end = np.flatnonzero(ok & ~np.r_[linked, False])
-    if start.size == 0:
+    from omniant.perception import objects_kernels  # first use: compiles or loads numba's cache
+
+    cos_a, sin_a = beam_trig(scan, float(mount_pose[2]))
+    cen, rad = objects_kernels.scan_objects(
+        r, cos_a, sin_a, float(mount_pose[0]), float(mount_pose[1]), float(scan.range_min),
+        float(min(scan.range_max, params.object_range_m)), params.jump_m, params.jump_per_m,
+        params.max_object_radius_m,
+    )  # fmt: skip
+    m = rad.shape[0]
+    if m == 0:
         return Clusters()
-    # foreground: each side's outer beam returns nothing, or lies behind by more than the threshold
-    thr_s = params.jump_m + params.jump_per_m * rr[start]
-    thr_e = params.jump_m + params.jump_per_m * rr[end]
-    before = np.where(start > 0, rr[np.maximum(start - 1, 0)], np.inf)
-    after = np.where(end < n - 1, rr[np.minimum(end + 1, n - 1)], np.inf)
-    front = (before > rr[start] + thr_s) & (after > rr[end] + thr_e) & (end > start)
-    start, end = start[front], end[front]
-    if start.size == 0:
-        return Clusters()
-    label = np.full(n, -1, dtype=np.int64)
-    lengths = end - start + 1
-    idx = np.concatenate([np.arange(s0, e0 + 1) for s0, e0 in zip(start.tolist(), end.tolist(), strict=True)])
-    label[idx] = np.repeat(np.arange(start.size), lengths)
-    k = start.size
-    cnt = lengths.astype(np.float64)
-    lab = label[idx]
-    cx = np.bincount(lab, x[idx], minlength=k) / cnt
-    cy = np.bincount(lab, y[idx], minlength=k) / cnt
-    d = np.hypot(x[idx] - cx[lab], y[idx] - cy[lab])
-    rad = np.zeros(k)
-    np.maximum.at(rad, lab, d)
-    cen = np.column_stack((cx, cy))
-    keep = rad <= params.max_object_radius_m
-    m = int(np.count_nonzero(keep))
-    return Clusters(cen[keep], rad[keep], np.zeros((m, 2)), np.zeros(m, dtype=np.bool_))
+    return Clusters(cen, rad, np.zeros((m, 2)), np.zeros(m, dtype=np.bool_))
 
 
 def object_clusters(

@@ -1,0 +1,60 @@
+"""The compiled kernel of ``omniant.perception.detection.detect_lidar``: gate and transform in one pass.
+
+Imported on first use (``omniant.core.jit``). Its numpy reference twin (the implementation before
+this kernel) is ``tests/perception/reference_detection.py``; ``tests/perception/test_perception_kernels.py``
+holds the two equal, bit for bit, on seeded random scans and mountings (the same IEEE operations in
+the same order; a shift of exactly zero is skipped where the reference skips it, so signed zeros
+match too).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omniant.core.jit import njit
+
+
+@njit
+def detect_points(
+    r: np.ndarray,
+    cos_a: np.ndarray,
+    sin_a: np.ndarray,
+    range_min: float,
+    upper: float,
+    x0: float,
+    y0: float,
+    turn: bool,
+    c: float,
+    s: float,
+) -> np.ndarray:
+    """Points ``(K, 2)`` of the beams with ``range_min <= r <= upper`` (finite too, where ``upper`` is
+    not), in beam order: ``r (cos a, sin a)``; then, with ``turn``, ``(c x - s y + x0, s x + c y + y0)``,
+    else ``x + x0``, ``y + y0`` (each shift skipped when it is zero)."""
+    n = r.shape[0]
+    finite_upper = math.isfinite(upper)
+    keep = np.empty(n, dtype=np.bool_)
+    k = 0
+    for i in range(n):
+        ri = r[i]
+        good = ri >= range_min and ri <= upper
+        if not finite_upper:
+            good = good and math.isfinite(ri)
+        keep[i] = good
+        if good:
+            k += 1
+    out = np.empty((k, 2))
+    j = 0
+    for i in range(n):
+        if keep[i]:
+            px = cos_a[i] * r[i]
+            py = sin_a[i] * r[i]
+            if turn:
+                out[j, 0] = c * px - s * py + x0
+                out[j, 1] = s * px + c * py + y0
+            else:
+                out[j, 0] = px + x0 if x0 != 0.0 else px
+                out[j, 1] = py + y0 if y0 != 0.0 else py
+            j += 1
+    return out

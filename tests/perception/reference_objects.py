@@ -1,0 +1,53 @@
+"""The numpy twin of ``omniant.perception.objects.lidar_objects`` (its implementation before the
+compiled kernel, ``objects_kernels.scan_objects``, kept here verbatim as the reference the kernel is
+held to bit for bit in ``test_perception_kernels.py``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from omniant.core.types import Clusters, FloatArray, LaserScan
+from omniant.perception.tracking import TrackerParams
+
+
+def reference_lidar_objects(scan: LaserScan, mount_pose: FloatArray, params: TrackerParams) -> Clusters:
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    n = r.shape[0]
+    if n == 0:
+        return Clusters()
+    ok = np.isfinite(r) & (r >= scan.range_min) & (r <= min(scan.range_max, params.object_range_m))
+    rr = np.where(np.isnan(r) | (r < scan.range_min), 0.0, r)
+    a = scan.angle_min + scan.angle_increment * np.arange(n) + float(mount_pose[2])
+    x = float(mount_pose[0]) + np.where(ok, r, 0.0) * np.cos(a)
+    y = float(mount_pose[1]) + np.where(ok, r, 0.0) * np.sin(a)
+    near = np.minimum(rr[:-1], rr[1:])
+    gap = np.hypot(np.diff(x), np.diff(y))
+    linked = ok[:-1] & ok[1:] & (gap <= params.jump_m + params.jump_per_m * np.where(ok[:-1], near, 0.0))
+    start = np.flatnonzero(ok & ~np.r_[False, linked])
+    end = np.flatnonzero(ok & ~np.r_[linked, False])
+    if start.size == 0:
+        return Clusters()
+    thr_s = params.jump_m + params.jump_per_m * rr[start]
+    thr_e = params.jump_m + params.jump_per_m * rr[end]
+    before = np.where(start > 0, rr[np.maximum(start - 1, 0)], np.inf)
+    after = np.where(end < n - 1, rr[np.minimum(end + 1, n - 1)], np.inf)
+    front = (before > rr[start] + thr_s) & (after > rr[end] + thr_e) & (end > start)
+    start, end = start[front], end[front]
+    if start.size == 0:
+        return Clusters()
+    label = np.full(n, -1, dtype=np.int64)
+    lengths = end - start + 1
+    idx = np.concatenate([np.arange(s0, e0 + 1) for s0, e0 in zip(start.tolist(), end.tolist(), strict=True)])
+    label[idx] = np.repeat(np.arange(start.size), lengths)
+    k = start.size
+    cnt = lengths.astype(np.float64)
+    lab = label[idx]
+    cx = np.bincount(lab, x[idx], minlength=k) / cnt
+    cy = np.bincount(lab, y[idx], minlength=k) / cnt
+    d = np.hypot(x[idx] - cx[lab], y[idx] - cy[lab])
+    rad = np.zeros(k)
+    np.maximum.at(rad, lab, d)
+    cen = np.column_stack((cx, cy))
+    keep = rad <= params.max_object_radius_m
+    m = int(np.count_nonzero(keep))
+    return Clusters(cen[keep], rad[keep], np.zeros((m, 2)), np.zeros(m, dtype=np.bool_))
