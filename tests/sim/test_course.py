@@ -282,7 +282,7 @@ def test_missing_file(tmp_path: Path) -> None:
         ("moving_obstacles: [{shape: {type: circle, radius: 0.1}, path: [[1, 1], [1, -1]], speed_mps: 0.1,"
          " mode: bounse}]\n", "did you mean 'bounce'"),
         ("moving_obstacles: [{shape: {type: circle, radius: 0.1}, path: [[1, 1], [1, -1]], speed_mps: 0.1,"
-         " trajectory: [{t: 0, x: 1, y: 1}]}]\n", "not both"),
+         " trajectory: [{t: 0, x: 1, y: 1}]}]\n", "not 'path' and 'trajectory'"),
         ("moving_obstacles: [{shape: {type: circle, radius: 0.1}, trajectory: [{t: 1, x: 1, y: 1},"
          " {t: 1, x: 1, y: 0}]}]\n", "increase strictly"),
         ("moving_obstacles: [{shape: {type: circle, radius: 0.1}, path: [[0.1, 0], [1, 0]],"

@@ -46,7 +46,7 @@ def draw_comparison(c: Comparison, path: Path) -> None:
         t_end = max(float(c.log_t[-1]), float(c.sim_t[-1]), 1e-3)
         times = np.linspace(0.0, t_end, 200)
         for k, m in enumerate(world.moving):
-            track = np.array([m.motion.position(float(t)) for t in times]).reshape(-1, 2)
+            track = np.array([m.motion.position(float(t)) for t in times if m.alive(float(t))]).reshape(-1, 2)
             label = "moving obstacle track" if k == 0 else None
             ax.plot(track[:, 0], track[:, 1], color=MOVING_COLOR, lw=1.2, ls=":", label=label)
         for t in np.linspace(0.0, t_end, 5)[1:]:

@@ -34,6 +34,7 @@ from omniant.sim.params import LidarParams, PlantParams
 from omniant.sim.radar import RadarParams
 from omniant.sim.world import (
     Circle,
+    Lifetime,
     MovingObstacle,
     PathMotion,
     Polygon,
@@ -254,16 +255,35 @@ def _shape(doc: _Doc, value: Any, path: str, *, relative: bool) -> Shape:
     return rectangle(center, size, math.radians(angle))
 
 
-def _moving(doc: _Doc, value: Any, path: str) -> MovingObstacle:
-    keys = ("shape", "path", "speed_mps", "mode", "start_time_s", "trajectory")
-    m = _mapping(doc, value, path, keys, ("shape",))
+def _moving(doc: _Doc, value: Any, path: str, base: Path | None) -> MovingObstacle:
+    keys = ("shape", "path", "speed_mps", "mode", "start_time_s", "trajectory", "trajectory_file")
+    m = _mapping(doc, value, path, (*keys, "appear_s", "leave_s"), ("shape",))
     shape = _shape(doc, m["shape"], f"{path}.shape", relative=True)
-    if ("path" in m) == ("trajectory" in m):
-        raise doc.error(path, "give either 'path' (with speed_mps) or 'trajectory', not both or neither")
-    if "trajectory" in m:
+    motion = _motion(doc, m, path, base)
+    appear = _number(doc, m.get("appear_s", 0.0), f"{path}.appear_s", minimum=0.0)
+    leave = _number(doc, m["leave_s"], f"{path}.leave_s") if "leave_s" in m else math.inf
+    if not leave > appear:
+        raise doc.error(f"{path}.leave_s", f"must be later than appear_s ({appear}), got {leave}")
+    if "appear_s" in m or "leave_s" in m:
+        return MovingObstacle(shape, Lifetime(motion, appear, leave))
+    return MovingObstacle(shape, motion)
+
+
+def _motion(doc: _Doc, m: Mapping[str, Any], path: str, base: Path | None) -> PathMotion | TrajectoryMotion:
+    given = [k for k in ("path", "trajectory", "trajectory_file") if k in m]
+    if len(given) != 1:
+        raise doc.error(
+            path, "give one of 'path' (with speed_mps), 'trajectory' or 'trajectory_file', "
+            f"not {' and '.join(map(repr, given)) if given else 'none'}",
+        )  # fmt: skip
+    if given[0] != "path":
         extra = [k for k in ("speed_mps", "mode", "start_time_s") if k in m]
         if extra:
-            raise doc.error(f"{path}.{extra[0]}", f"{extra[0]!r} applies to 'path' motions, not 'trajectory'")
+            raise doc.error(f"{path}.{extra[0]}", f"{extra[0]!r} applies to 'path' motions, not {given[0]!r}")
+    if "trajectory_file" in m:
+        arr = _trajectory_file(doc, m["trajectory_file"], f"{path}.trajectory_file", base)
+        return TrajectoryMotion(arr[:, 0], arr[:, 1:])
+    if "trajectory" in m:
         samples = m["trajectory"]
         if not isinstance(samples, list) or not samples:
             raise doc.error(f"{path}.trajectory", f"expected a list of {{t, x, y}}, got {quote(samples)}")
@@ -277,7 +297,7 @@ def _moving(doc: _Doc, value: Any, path: str) -> MovingObstacle:
                     f"{sp}.t", f"times must increase strictly, got {rows[-2][0]} then {rows[-1][0]}"
                 )
         arr = np.array(rows)
-        return MovingObstacle(shape, TrajectoryMotion(arr[:, 0], arr[:, 1:]))
+        return TrajectoryMotion(arr[:, 0], arr[:, 1:])
     if "speed_mps" not in m:
         raise doc.error(path, "missing required key 'speed_mps' for a 'path' motion")
     pts = _points(doc, m["path"], f"{path}.path", min_count=2)
@@ -292,7 +312,39 @@ def _moving(doc: _Doc, value: Any, path: str) -> MovingObstacle:
         )
     speed = _number(doc, m["speed_mps"], f"{path}.speed_mps", positive=True)
     start = _number(doc, m.get("start_time_s", 0.0), f"{path}.start_time_s", minimum=0.0)
-    return MovingObstacle(shape, PathMotion(pts, speed, mode, start))
+    return PathMotion(pts, speed, mode, start)
+
+
+def _trajectory_file(doc: _Doc, value: Any, path: str, base: Path | None) -> FloatArray:
+    """``(T, 3)`` samples ``t, x, y`` of a CSV trajectory file (docs/courses.md), its path relative
+    to the course file's folder; errors name the file and its line."""
+    if not isinstance(value, str) or not value.strip():
+        raise doc.error(path, f"expected the path of a CSV file of t,x,y rows, got {quote(value)}")
+    file = Path(value)
+    if not file.is_absolute():
+        if base is None:
+            raise doc.error(path, f"{value!r} is relative, and a course given as text has no folder")
+        file = base / file
+    text = read_text_capped(file, "trajectory file")
+    rows: list[list[float]] = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        cells = [c.strip() for c in line.split("#", 1)[0].split(",")]
+        if cells == [""]:
+            continue
+        if not rows and [c.lower() for c in cells] == ["t", "x", "y"]:
+            continue  # the header
+        try:
+            row = [float(c) for c in cells]
+        except ValueError:
+            row = []
+        if len(row) != 3 or not all(map(math.isfinite, row)):
+            raise ConfigError(f"{file}:{n}", f"expected three finite numbers t,x,y, got {line.strip()!r}")
+        if rows and row[0] <= rows[-1][0]:
+            raise ConfigError(f"{file}:{n}", f"times must increase strictly, got {rows[-1][0]} then {row[0]}")
+        rows.append(row)
+    if not rows:
+        raise ConfigError(str(file), "the trajectory file holds no t,x,y rows")
+    return np.array(rows, dtype=np.float64)
 
 
 def _arena(doc: _Doc, value: Any) -> tuple[float, float, float, float]:
@@ -367,6 +419,7 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
             "format", f"unsupported course format {quote(fmt)}; this version reads format {FORMAT_VERSION}"
         )
     stem = Path(source).stem
+    base = None if source == "<string>" else Path(source).parent  # relative trajectory files
     name, description = top.get("name", stem), top.get("description", "")
     for key, v in (("name", name), ("description", description)):
         if not isinstance(v, str) or (key == "name" and not v.strip()):
@@ -409,7 +462,7 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
         static=tuple(
             _shape(doc, s, f"static_obstacles[{i}]", relative=False) for i, s in enumerate(static_list)
         ),
-        moving=tuple(_moving(doc, m, f"moving_obstacles[{i}]") for i, m in enumerate(moving_list)),
+        moving=tuple(_moving(doc, m, f"moving_obstacles[{i}]", base) for i, m in enumerate(moving_list)),
         start_pose=start,
         waypoints=_points(doc, top["waypoints"], "waypoints"),
         goal_tolerance_m=_number(doc, top.get("goal_tolerance_m", 0.1), "goal_tolerance_m", positive=True),

@@ -1,7 +1,8 @@
 """Motions of moving obstacles: where an obstacle's origin is, and how fast it goes, at a time ``t``.
 
 :class:`PathMotion` runs along a polyline at constant speed (looping or bouncing);
-:class:`TrajectoryMotion` interpolates timestamped samples linearly. A :class:`MovingObstacle` is a
+:class:`TrajectoryMotion` interpolates timestamped samples linearly; :class:`Lifetime` limits either
+to the time between an obstacle's appearing and its leaving. A :class:`MovingObstacle` is a
 shape given relative to its own origin plus one of these motions; obstacles translate, they never
 rotate.
 
@@ -257,7 +258,81 @@ class TrajectoryMotion:
         return np.array([vx, vy])
 
 
-Motion: TypeAlias = PathMotion | TrajectoryMotion
+PARKED_XY = (1.0e4, 1.0e4)
+"""Where an obstacle is outside its lifetime: 10 km away, beyond every sensor and every course."""
+
+
+@dataclass(frozen=True, eq=False)
+class Lifetime:
+    """``motion`` while ``appear_s <= t < leave_s``; outside that the obstacle is gone: parked at
+    :data:`PARKED_XY`, still. A walker that enters a scene and leaves it, or a door that opens.
+
+    The jump in and out is not a motion with a bounded speed: :meth:`jumps` tells the world's
+    distance culling (which bounds how far an obstacle can go in a time) where it must not trust
+    ``max_speed_mps``."""
+
+    motion: PathMotion | TrajectoryMotion
+    appear_s: float = 0.0
+    leave_s: float = float("inf")
+
+    def __post_init__(self) -> None:
+        if not (self.appear_s >= 0.0 and self.leave_s > self.appear_s):
+            raise ValueError(f"Lifetime needs 0 <= appear_s < leave_s, got {self.appear_s}, {self.leave_s}")
+
+    @property
+    def points(self) -> FloatArray:
+        """The inner motion's path points or trajectory samples (where the obstacle can be)."""
+        return self.motion.points
+
+    @property
+    def max_speed_mps(self) -> float:
+        """The inner motion's speed bound (between the jumps)."""
+        return self.motion.max_speed_mps
+
+    def jumps(self, t0: float, t1: float) -> bool:
+        """Whether the obstacle appears or leaves at some time in ``[t0, t1]``."""
+        return t0 <= self.appear_s <= t1 or t0 <= self.leave_s <= t1
+
+    def alive(self, t: float) -> bool:
+        """Whether the obstacle is in the scene at time ``t``."""
+        return self.appear_s <= t < self.leave_s
+
+    def positions_xy(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Origin coordinates ``x``, ``y`` ``(n,)`` at ``times`` ``(n,)``; parked outside the lifetime."""
+        x, y = self.motion.positions_xy(times)
+        gone = (times < self.appear_s) | (times >= self.leave_s)
+        return np.where(gone, PARKED_XY[0], x), np.where(gone, PARKED_XY[1], y)
+
+    def positions(self, times: ArrayLike) -> FloatArray:
+        """Origin positions ``(n, 2)`` at ``times`` ``(n,)``."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
+        x, y = self.positions_xy(t)
+        return np.stack([x, y], axis=-1)
+
+    def velocities(self, times: ArrayLike) -> FloatArray:
+        """Origin velocities ``(n, 2)``; zero outside the lifetime."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
+        gone = (t < self.appear_s) | (t >= self.leave_s)
+        return np.where(gone[:, None], 0.0, self.motion.velocities(t))
+
+    def state(self, t: float) -> State:
+        """``(x, y, vx, vy)`` at one time ``t``."""
+        if self.appear_s <= t < self.leave_s:
+            return self.motion.state(t)
+        return (*PARKED_XY, 0.0, 0.0)
+
+    def position(self, t: float) -> FloatArray:
+        """Origin position ``(2,)`` at time ``t``."""
+        x, y, _, _ = self.state(float(t))
+        return np.array([x, y])
+
+    def velocity(self, t: float) -> FloatArray:
+        """Origin velocity ``(2,)`` at time ``t``."""
+        _, _, vx, vy = self.state(float(t))
+        return np.array([vx, vy])
+
+
+Motion: TypeAlias = PathMotion | TrajectoryMotion | Lifetime
 
 
 @dataclass(frozen=True, eq=False)
@@ -270,6 +345,10 @@ class MovingObstacle:
     def shape_at(self, t: float) -> Shape:
         """The shape in world coordinates at time ``t``."""
         return self.shape.translated(self.motion.position(t))
+
+    def alive(self, t: float) -> bool:
+        """Whether the obstacle is in the scene at time ``t`` (always, without a :class:`Lifetime`)."""
+        return not isinstance(self.motion, Lifetime) or self.motion.alive(t)
 
 
 @dataclass(frozen=True, eq=False)

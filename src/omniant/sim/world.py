@@ -23,7 +23,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omniant.core.types import BoolArray, FloatArray, IntArray, Scene
-from omniant.sim.motion import Motion, MotionBatch, MovingObstacle, PathMotion, State, TrajectoryMotion
+from omniant.sim.motion import (
+    Lifetime,
+    Motion,
+    MotionBatch,
+    MovingObstacle,
+    PathMotion,
+    State,
+    TrajectoryMotion,
+)
 from omniant.sim.shapes import (
     Circle,
     Polygon,
@@ -37,6 +45,7 @@ from omniant.sim.shapes import (
 
 __all__ = [
     "Circle",
+    "Lifetime",
     "Motion",
     "MotionBatch",
     "MovingObstacle",
@@ -216,8 +225,9 @@ class World:
         )
 
     def moving_shapes_at(self, t: float) -> list[Shape]:
-        """The moving obstacles' shapes in world coordinates at time ``t`` (for plotting)."""
-        return [m.shape_at(t) for m in self.moving]
+        """The shapes in world coordinates of the moving obstacles in the scene at time ``t`` (for
+        plotting: not those outside their lifetime)."""
+        return [m.shape_at(t) for m in self.moving if m.alive(t)]
 
     # -- signed distance ---------------------------------------------------------------------------
     def distance_static(self, points: ArrayLike, *, cull: bool = True) -> FloatArray:
@@ -359,6 +369,10 @@ class World:
         may_contain = False
         for motion, (bx, by, b, v) in zip(self._motions, self._moving_bounds, strict=True):
             x, y, _, _ = motion.state(tm)
+            if isinstance(motion, Lifetime) and motion.jumps(t0, t1):  # no speed bound across a jump
+                kept_list.append(True)
+                may_contain = True
+                continue
             lower = math.hypot(cx - x - bx, cy - y - by) - b - v * half - radius  # over all points
             kept_list.append(lower <= static_bound + CULL_EPS_M)
             may_contain = may_contain or lower <= CULL_EPS_M
