@@ -44,16 +44,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from omniant.avoidance.mdvo import Choice, candidate_offsets, decide, fov_table
+from omniant.avoidance.mdvo import candidate_offsets, fov_table
 from omniant.avoidance.memory import Coverage, ObstacleMemory
 from omniant.avoidance.params import AvoidanceParams
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SensorFov
 from omniant.core.types import Clusters, FloatArray
+
+if TYPE_CHECKING:
+    from omniant.avoidance.mdvo_kernels import Decided
 
 Mode = Literal["clear", "avoid", "look", "reverse", "evade", "stopped"]
 
@@ -115,7 +118,8 @@ class AvoidanceController:
         self.params = params
         self.robot_radius_m = float(robot_radius_m)
         self.fovs = tuple(fovs)
-        self._fov_rows = fov_table(self.fovs).tolist()
+        self._fov_array = fov_table(self.fovs)
+        self._fov_rows = self._fov_array.tolist()
         self._offsets = candidate_offsets(params.n_candidates)
         self._abs_offsets = np.abs(self._offsets)
         self._margins: dict[float, AvoidanceParams] = {}
@@ -206,20 +210,23 @@ class AvoidanceController:
             self._reversing = False
             return Decision(np.zeros(2), "stopped", True, 0, 0.0)
         p = self.params if margin_m is None else self._with_margin(margin_m)
-        blind = None if self._coverage is None else self._coverage.blind(px, py, pose)
-        unseen = None if self._coverage is None else self._coverage.blind(px, py)
+        blind = unseen = None
+        if self._coverage is not None:
+            unseen, blind = self._coverage.blind_now_and_recently(px, py, pose)
         if blind is not None and not blind[0] and px >= 0.0:
             blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
         behind = blind is not None  # the goal lies behind the robot or out of view: look first
-        ch = decide(
-            px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows,
-            self._offsets, self._abs_offsets, self._cos, self._sin, p, remembered, blind, unseen,
-        )
+        g = None if goal is None or pose is None else _to_robot(goal, pose)
+        from omniant.avoidance import mdvo_kernels  # first use: compiles or loads numba's cache
+
+        ch = mdvo_kernels.decide_step(
+            px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows, self._fov_array,
+            self._offsets, self._abs_offsets, self._cos, self._sin, p, remembered, blind, unseen, g,
+        )  # fmt: skip
         improved = unsafe = False
-        if goal is not None and pose is not None:
-            g = _to_robot(goal, pose)
-            unsafe = ch.obstacles is not None and ch.obstacles.contains(g)
-            improved = self._track(goal, math.hypot(float(g[0]), float(g[1])))
+        if goal is not None and g is not None:
+            unsafe = ch.unsafe
+            improved = self._track(goal, math.hypot(g[0], g[1]))
             if unsafe and 0 < self._stall_limit <= self._stall:
                 self._unreachable = True
             if self._unreachable:
@@ -290,7 +297,7 @@ class AvoidanceController:
             cached = self._margins[m] = replace(self.params, safety_margin_m=m)
         return cached
 
-    def _evade(self, ch: Choice) -> int:
+    def _evade(self, ch: Decided) -> int:
         """With every candidate blocked and no reverse: the covered candidate whose ray enters a
         widened disk last, if that is at least ``reverse_min_steps`` periods away (else -1)."""
         if ch.obstacles is None or ch.candidates is None or self._coverage is None:
@@ -314,7 +321,7 @@ class AvoidanceController:
 
 
 def _decision(
-    velocity: FloatArray, mode: Mode, feasible: bool, dev: float, ch: Choice, unsafe: bool,
+    velocity: FloatArray, mode: Mode, feasible: bool, dev: float, ch: Decided, unsafe: bool,
     *, unreachable: bool = False, look_rad: float = 0.0,
 ) -> Decision:
     """A ``Decision`` with the counts of ``ch``."""
@@ -324,8 +331,8 @@ def _decision(
     )
 
 
-def _to_robot(point: FloatArray, pose: FloatArray) -> FloatArray:
+def _to_robot(point: FloatArray, pose: FloatArray) -> tuple[float, float]:
     """World ``point`` ``(2,)`` in the robot frame of ``pose`` ``[x, y, theta]``: ``R(theta)^T (p - x)``."""
     dx, dy = float(point[0]) - float(pose[0]), float(point[1]) - float(pose[1])
     c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
-    return np.array((c * dx + s * dy, -s * dx + c * dy))
+    return c * dx + s * dy, -s * dx + c * dy

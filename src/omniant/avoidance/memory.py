@@ -63,13 +63,15 @@ class Coverage:
         max_poses: int = 40,
     ) -> None:
         self._rows = fov_rows
+        self._row_array: FloatArray = np.asarray(fov_rows, dtype=np.float64).reshape(-1, 5)
         self.distance = float(distance)
         self.history_steps = int(history_steps)
         self._stride = max(1, math.ceil(self.history_steps / max(1, max_poses)))
         self._keep = math.ceil(self.history_steps / self._stride) if self.history_steps > 0 else 0
         self._count = 0
         self._offsets = candidate_offsets(n_candidates)
-        self._poses: FloatArray = np.zeros((0, 3))
+        self._buf: FloatArray = np.zeros((self._keep + 1 if self.history_steps > 0 else 0, 3))
+        self._n = 0
         m = max(1, math.ceil(2.0 * math.pi / n_candidates / max_step_rad))
         self.n_directions = n = n_candidates * m
         ang = np.arange(n) * (2.0 * math.pi / n)
@@ -86,36 +88,58 @@ class Coverage:
 
     def clear(self) -> None:
         """Forget the pose history."""
-        self._poses = np.zeros((0, 3))
+        self._n = 0
         self._count = 0
+
+    @property
+    def _poses(self) -> FloatArray:
+        """The recorded poses ``(H, 3)``, oldest first."""
+        return self._buf[: self._n]
 
     def record(self, pose: FloatArray) -> None:
         """Add the step's pose estimate ``[x, y, theta]`` to the history: the newest always, older
         ones every ``stride`` steps, covering the last ``history_steps``."""
         if self.history_steps <= 0:
             return
-        p = np.asarray(pose, dtype=np.float64).reshape(1, 3)
-        if self._count % self._stride and self._poses.shape[0]:
-            self._poses[-1] = p[0]  # between kept steps: the newest replaces the last
-        else:
-            self._poses = np.concatenate((self._poses, p))[-(self._keep + 1) :]
+        row = (float(pose[0]), float(pose[1]), float(pose[2]))
+        n, buf = self._n, self._buf
+        if self._count % self._stride and n:
+            buf[n - 1] = row  # between kept steps: the newest replaces the last
+        elif n < buf.shape[0]:
+            buf[n] = row
+            self._n = n + 1
+        else:  # full: the oldest leaves
+            buf[:-1] = buf[1:]
+            buf[-1] = row
         self._count += 1
 
     def blind(self, px: float, py: float, pose: FloatArray | None = None) -> BoolArray:
         """Mask ``(C,)`` of the candidates about the preferred direction ``(px, py)`` (non-zero) that
         no active sensor covers now nor, from the recorded poses, recently (``pose``: the current
         estimate; None: now only)."""
+        return self.blind_now_and_recently(px, py, pose)[1]
+
+    def blind_now_and_recently(
+        self, px: float, py: float, pose: FloatArray | None
+    ) -> tuple[BoolArray, BoolArray]:
+        """``(blind(px, py), blind(px, py, pose))`` in one lookup (the two may be the same array)."""
         th = math.atan2(py, px)
         b0 = round(th * self._per_rad)
-        idx = self._bins + b0
-        idx %= self.n_directions
-        out: BoolArray = self.table[idx]
-        if pose is None or self._poses.shape[0] == 0 or not np.logical_or.reduce(out):
-            return out
-        k = np.flatnonzero(out)
-        out = out.copy()
-        out[k[self._seen_recently(pose, self._offsets[k] + (th + float(pose[2])))]] = False
-        return out
+        n = 0 if pose is None else self._n
+        t = 0.0 if pose is None else th + float(pose[2])
+        x, y = (0.0, 0.0) if pose is None else (float(pose[0]), float(pose[1]))
+        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+
+        status, now, out = memory_kernels.blind_masks(
+            self.table, self._bins, b0, t, self._offsets, x, y, self.distance, self._buf[:n],
+            self._row_array,
+        )  # fmt: skip
+        if status == memory_kernels.UNSURE:  # a point on the edge of a field of view: numpy decides
+            assert pose is not None
+            k = np.flatnonzero(now)
+            out = now.copy()
+            out[k[self._seen_recently(pose, self._offsets[k] + t)]] = False
+        return now, out
 
     def _seen_recently(self, pose: FloatArray, world_angles: FloatArray) -> BoolArray:
         """Mask ``(n,)``: both points of each world-frame direction from ``pose`` were in view from
@@ -177,6 +201,7 @@ class ObstacleMemory:
         self.zone_m = float(zone_m)
         self.horizon_steps = int(horizon_steps)
         self.capacity = int(capacity)
+        self._row_array: FloatArray = np.asarray(fov_rows, dtype=np.float64).reshape(-1, 5)
         if self.capacity < 1:  # a slice [-0:] would keep everything, not nothing
             raise ValueError(f"ObstacleMemory capacity must be at least 1, got {capacity!r}")
         self.clear()
@@ -200,6 +225,23 @@ class ObstacleMemory:
         m, k = self._r.shape[0], self._last_r.shape[0]
         if m + k == 0:
             return self._xy, self._r
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+
+        status, rel, xy, r, born = memory_kernels.recall(
+            self._xy, self._r, self._born, self._last_xy, self._last_r, self._step, self.horizon_steps,
+            x, y, math.cos(th), math.sin(th), self._row_array, self.zone_m, self.capacity, DEDUP_M,
+        )  # fmt: skip
+        if status == memory_kernels.UNSURE:  # a disk on the edge of a field of view: numpy decides
+            return self._recall_numpy(pose)
+        if k:
+            self._last_xy, self._last_r = self._last_xy[:0], self._last_r[:0]
+        self._xy, self._r, self._born = xy, r, born
+        return rel, r.copy()
+
+    def _recall_numpy(self, pose: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``recall`` in numpy (``m + k > 0``): the kernel's reference, and its fallback."""
+        m, k = self._r.shape[0], self._last_r.shape[0]
         xy = self._xy if k == 0 else np.concatenate((self._xy, self._last_xy))
         r = self._r if k == 0 else np.concatenate((self._r, self._last_r))
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
@@ -238,11 +280,10 @@ class ObstacleMemory:
         cen, rad = clusters.centroid, clusters.radius
         if cen.shape[0] == 0 or self.horizon_steps <= 0:
             return
-        near = np.hypot(cen[:, 0], cen[:, 1]) - rad <= self.zone_m
-        cen, rad = cen[near], rad[near]
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        c, s = math.cos(th), math.sin(th)
-        world = np.empty_like(cen)
-        world[:, 0] = x + c * cen[:, 0] - s * cen[:, 1]
-        world[:, 1] = y + s * cen[:, 0] + c * cen[:, 1]
-        self._last_xy, self._last_r = world, rad
+        th = float(pose[2])
+        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+
+        self._last_xy, self._last_r = memory_kernels.store(
+            np.asarray(cen, dtype=np.float64), np.asarray(rad, dtype=np.float64), self.zone_m,
+            float(pose[0]), float(pose[1]), math.cos(th), math.sin(th),
+        )  # fmt: skip

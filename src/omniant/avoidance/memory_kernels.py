@@ -1,0 +1,232 @@
+"""Compiled kernels of the obstacle memory and the coverage rule (``omniant.avoidance.memory``):
+``ObstacleMemory.recall`` / ``store`` and ``Coverage.blind``'s "seen recently".
+
+The same operations in the same order as the numpy code they replace, with the field-of-view tests
+of ``mdvo_kernels`` (three-valued, certified against numpy's ``arctan2`` / ``arcsin``; see there):
+a kernel that meets an ``UNSURE`` test returns ``UNSURE`` and the caller runs the numpy code, which
+stays in ``memory`` (the fallback). ``hypot``, ``sqrt``, ``cos`` and ``sin`` are the C library's in
+numpy and in a kernel alike; the cosines and sines of the "seen recently" directions are numpy's,
+computed by the caller.
+
+Imported on first use (``omniant.core.jit``); ``tests/avoidance/test_step_kernels.py`` compares them
+with the numpy code on seeded random sequences.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omniant.avoidance.mdvo_kernels import COS_TOL, FALSE, TRUE, UNSURE, view_trig, wholly_one
+from omniant.core.jit import njit
+
+__all__ = ["TRUE", "UNSURE", "blind_masks", "recall", "store"]
+
+
+@njit
+def recall(
+    xy: np.ndarray, r: np.ndarray, born: np.ndarray, last_xy: np.ndarray, last_r: np.ndarray,
+    step: int, horizon: int, x: float, y: float, c: float, s: float, rows: np.ndarray, zone: float,
+    capacity: int, dedup: float,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """``ObstacleMemory.recall`` on its state (``m + k > 0`` entries): ``(status, rel, xy, r, born)``,
+    the robot-frame centroids ``rel`` of what is remembered and the new state, which is the old one
+    (the same arrays) when nothing changed; ``status`` ``TRUE``, or ``UNSURE`` (nothing computed)."""
+    m = r.shape[0]
+    k = last_r.shape[0]
+    n = m + k
+    axy = np.empty((n, 2))
+    ar = np.empty(n)
+    axy[:m] = xy
+    axy[m:] = last_xy
+    ar[:m] = r
+    ar[m:] = last_r
+    rel = np.empty((n, 2))
+    keep = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        dx = axy[i, 0] - x
+        dy = axy[i, 1] - y
+        rel[i, 0] = c * dx + s * dy
+        rel[i, 1] = -s * dx + c * dy
+        if i < m:
+            keep[i] = step - born[i] <= horizon
+    if rows.shape[0] > 0:
+        trig = view_trig(rows)
+        for i in range(n):
+            if keep[i] and math.hypot(rel[i, 0], rel[i, 1]) - ar[i] <= zone:
+                t = wholly_one(rel[i, 0], rel[i, 1], ar[i], rows, trig)
+                if t == UNSURE:
+                    return UNSURE, rel, xy, r, born
+                if t == TRUE:
+                    keep[i] = False
+    if k > 0 and m > 0:  # an older entry that a newly remembered one covers is the same thing
+        for i in range(m):
+            if not keep[i]:
+                continue
+            for j in range(m, n):
+                if keep[j]:
+                    gap = math.hypot(axy[i, 0] - axy[j, 0], axy[i, 1] - axy[j, 1])
+                    gap += ar[i]
+                    gap -= ar[j]
+                    if gap <= dedup:
+                        keep[i] = False
+                        break
+    n_keep = 0
+    for i in range(n):
+        if keep[i]:
+            n_keep += 1
+    if k == 0 and n_keep == n:
+        return TRUE, rel, xy, r, born
+    skip = max(0, n_keep - capacity)  # the newest ``capacity`` kept entries
+    n_out = n_keep - skip
+    oxy = np.empty((n_out, 2))
+    orr = np.empty(n_out)
+    ob = np.empty(n_out, dtype=np.int64)
+    orel = np.empty((n_out, 2))
+    o = -skip
+    for i in range(n):
+        if not keep[i]:
+            continue
+        if o >= 0:
+            oxy[o, 0] = axy[i, 0]
+            oxy[o, 1] = axy[i, 1]
+            orr[o] = ar[i]
+            ob[o] = born[i] if i < m else step - 1
+            orel[o, 0] = rel[i, 0]
+            orel[o, 1] = rel[i, 1]
+        o += 1
+    return TRUE, orel, oxy, orr, ob
+
+
+@njit
+def store(
+    cen: np.ndarray, rad: np.ndarray, zone: float, x: float, y: float, c: float, s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``ObstacleMemory.store``: the clusters ``(K, 2)``, ``(K,)`` (robot frame) inside the zone, in
+    the world frame of the pose ``(x, y)`` with ``c, s = cos, sin`` of its heading, and their radii."""
+    n = 0
+    near = np.zeros(rad.shape[0], dtype=np.bool_)
+    for j in range(rad.shape[0]):
+        if math.hypot(cen[j, 0], cen[j, 1]) - rad[j] <= zone:
+            near[j] = True
+            n += 1
+    world = np.empty((n, 2))
+    rr = np.empty(n)
+    o = 0
+    for j in range(rad.shape[0]):
+        if near[j]:
+            cx, cy = cen[j, 0], cen[j, 1]
+            world[o, 0] = x + c * cx - s * cy
+            world[o, 1] = y + s * cx + c * cy
+            rr[o] = rad[j]
+            o += 1
+    return world, rr
+
+
+POS_TOL = 1e-13
+"""Allowance, relative to the coordinates' magnitude (plus 1 m), for a point computed from C-library
+cosines and sines where numpy's may differ by an ulp or so (4.4e-16 would do)."""
+
+
+@njit
+def _seen_point(x: float, y: float, e: float, rows: np.ndarray, trig: np.ndarray) -> int:
+    """``mdvo._seen`` of a point (zero radius) known within ``e`` in each coordinate, three-valued."""
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return UNSURE
+    out = FALSE
+    for f in range(rows.shape[0]):
+        fx, fy, half, reach = rows[f, 0], rows[f, 1], rows[f, 3], rows[f, 4]
+        rx = x - fx if fx != 0.0 else x
+        ry = y - fy if fy != 0.0 else y
+        d = rx * rx
+        d += ry * ry
+        d = math.sqrt(d)
+        if d <= 8.0 * e:  # at the sensor (seen), or too near to tell
+            if e == 0.0:
+                return TRUE
+            out = UNSURE
+            continue
+        if d > reach + 2.0 * e:
+            continue
+        t = UNSURE
+        if half >= math.pi:
+            t = TRUE
+        else:
+            tol = COS_TOL + 2.0 * e / d  # moved by e (each coordinate), it turns by less than 2 e / d
+            cb = (rx * trig[f, 0] + ry * trig[f, 1]) / d
+            if trig[f, 3] > tol:
+                if cb >= trig[f, 2] + tol:
+                    t = TRUE
+                elif cb <= trig[f, 2] - tol:
+                    t = FALSE
+        if t == TRUE and e > 0.0 and not (d < reach - 2.0 * e):
+            t = UNSURE
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
+            out = UNSURE
+    return out
+
+
+@njit
+def blind_masks(
+    table: np.ndarray, bins: np.ndarray, b0: int, t: float, offsets: np.ndarray, x: float, y: float,
+    distance: float, poses: np.ndarray, rows: np.ndarray,
+) -> tuple[int, np.ndarray, np.ndarray]:  # fmt: skip
+    """``Coverage.blind_now_and_recently``: ``(status, now, recently)``; ``now = table[(bins + b0) %
+    N]`` and, if ``poses`` ``(H, 3)`` is non-empty, ``recently`` is ``now`` without the candidates
+    whose two points (``distance / 2`` and ``distance`` from ``(x, y)`` along the world direction
+    ``offsets[i] + t``) were in view from some recorded pose (else the same array). ``status``:
+    ``TRUE``, or ``UNSURE`` (``recently`` not computed)."""
+    nd = table.shape[0]
+    nc = bins.shape[0]
+    now = np.empty(nc, dtype=np.bool_)
+    n_blind = 0
+    for i in range(nc):
+        now[i] = table[(bins[i] + b0) % nd]
+        if now[i]:
+            n_blind += 1
+    if poses.shape[0] == 0 or n_blind == 0:
+        return TRUE, now, now
+    trig = view_trig(rows)
+    nh = poses.shape[0]
+    pc = np.empty(nh)
+    ps = np.empty(nh)
+    for h in range(nh):
+        pc[h] = math.cos(poses[h, 2])
+        ps[h] = math.sin(poses[h, 2])
+    out = now.copy()
+    half = 0.5 * distance
+    for i in range(nc):
+        if not now[i]:
+            continue
+        wa = offsets[i] + t
+        ca, sa = math.cos(wa), math.sin(wa)
+        both = TRUE
+        for p in range(2):
+            lp = half if p == 0 else distance
+            qx = x + lp * ca
+            qy = y + lp * sa
+            seen = FALSE
+            for h in range(nh):
+                c, s = pc[h], ps[h]
+                dx = qx - poses[h, 0]
+                dy = qy - poses[h, 1]
+                e = POS_TOL * (1.0 + abs(x) + abs(y) + lp + abs(dx) + abs(dy))
+                u = _seen_point(c * dx + s * dy, -s * dx + c * dy, e, rows, trig)
+                if u == TRUE:
+                    seen = TRUE
+                    break
+                if u == UNSURE:
+                    seen = UNSURE
+            if seen == FALSE:
+                both = FALSE
+                break
+            if seen == UNSURE:
+                both = UNSURE
+        if both == UNSURE:
+            return UNSURE, now, out
+        if both == TRUE:
+            out[i] = False
+    return TRUE, now, out
