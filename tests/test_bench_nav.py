@@ -64,8 +64,7 @@ def test_the_presets_run_on_the_same_worlds_with_their_own_settings(tmp_path: Pa
     code, doc = _bench(tmp_path / "b")
     assert code == 0
     by = {
-        c: [(r["world"], r["seed"]) for r in doc["runs"] if r["planner"] == c]
-        for c in ("omniant", "thesis")
+        c: [(r["world"], r["seed"]) for r in doc["runs"] if r["planner"] == c] for c in ("omniant", "thesis")
     }
     assert by["omniant"] == by["thesis"] and len(by["omniant"]) == 2
     new, thesis = (doc["planners"][c]["config"] for c in ("omniant", "thesis"))
@@ -179,3 +178,35 @@ def test_summary_counts_medians_of_successes_and_the_wilson_interval() -> None:
     assert (thesis["collisions"], thesis["stalls"], thesis["gave_up"], thesis["successes"]) == (1, 1, 1, 0)
     assert thesis["median_time_s"] is None and thesis["success_ci95"][0] == 0.0
     assert "| thesis | 3 | 0.0 % (0) |" in summary_table([current, thesis])
+
+
+def test_crowd_scenes_with_the_straight_baseline_and_the_kind_of_each_collision(tmp_path: Path) -> None:
+    """Crowd scenes: the baseline drives straight at the goal (at cruise, 0.2 m/s, so its path is as
+    long as its time says) and is walked into or walks into someone; the kind of each collision is
+    one of the stated ones; the settings are recorded."""
+    pytest.importorskip("pyrvo")
+    out = tmp_path / "c"
+    code = main(["bench-nav", "--scenes", "crowds", "--worlds", "3", "--timeout", "60", "--jobs", "1",
+                 "--planner", "straight", "--planner", "thesis", "--walker-speed", "1.2", "1.4",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert doc["scenes"] == "crowds" and doc["walker_speed_mps"] == [1.2, 1.4]
+    assert doc["planners"]["straight"]["config"]["navigation"]["planner"] == "thesis"
+    straight = [r for r in doc["runs"] if r["planner"] == "straight"]
+    assert [r["world"] for r in straight] == ["crowd-0000", "crowd-0001", "crowd-0002"]
+    for r in straight:
+        assert r["path_length_m"] == pytest.approx(0.2 * r["time_s"], rel=0.05, abs=0.05)
+    assert sum(r["collided"] for r in straight) >= 2  # fast walkers, no avoidance
+    for r in doc["runs"]:
+        assert (r["collision"] is None) == (not r["collided"])
+        assert r["collision"] in (None, "towards", "unseen", "walked_into", "static")
+    rows = {r["planner"]: r for r in doc["summary"]}
+    assert sum(rows["straight"]["collisions_by_kind"].values()) == rows["straight"]["collisions"]
+
+
+def test_walker_speeds_out_of_range_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "w"
+    assert main([*TINY, "--scenes", "crowds", "--walker-speed", "1.0", "0.5", "--out", str(out)]) == 2
+    assert "--walker-speed: expected 0 < MIN <= MAX <= 3 m/s, got 1 0.5" in _one_line_error(capsys)
+    assert not out.exists()

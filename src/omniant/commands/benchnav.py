@@ -1,11 +1,13 @@
-"""``omniant bench-nav``: the navigation benchmark on generated cluttered worlds (docs/avoidance.md,
-"Navigation benchmark").
+"""``omniant bench-nav``: the navigation benchmark on generated cluttered worlds and crowd scenes
+(docs/avoidance.md, "Navigation benchmark").
 
 Each run is one ``simulate`` of a navigation preset (``navigation.planner``: ``thesis``, ``reactive``,
 ``omniant``; docs/navigation.md) on one of ``cluttered_worlds(--worlds, WORLD_SEED)`` (BARN-style,
-start (0, 0), goal 10 m ahead) for one seed of the simulation's noise, static obstacles,
-``loop.timeout_s`` = ``--timeout``. Runs go to worker processes as ``omniant trials``' do; results do
-not depend on how many.
+start (0, 0), goal 10 m ahead, static obstacles) or, with ``--scenes crowds``, of
+``crowd_scenes(--worlds, WORLD_SEED)`` (walkers crossing and approaching the path), for one seed of
+the simulation's noise, ``loop.timeout_s`` = ``--timeout``. ``--planner straight`` is the baseline
+with no avoidance: the thesis controller blind to every obstacle, driving straight at the goal.
+Runs go to worker processes as ``omniant trials``' do; results do not depend on how many.
 
 Wiring into ``omniant.cli`` (one line each): ``add_bench_nav_parser(sub)`` in ``_parser`` and
 ``if args.command == "bench-nav": return run_bench_nav(args)`` in ``_dispatch``. Exit codes: 0 the
@@ -38,9 +40,14 @@ MAX_WORLDS = 10_000
 MAX_SEEDS = 10_000
 DEFAULT_PLANNERS: tuple[str, ...] = ("thesis", "omniant")
 """The presets compared when no ``--planner`` is given: the thesis' method and the new stack."""
+BASELINE = "straight"
+"""``--planner straight``: no avoidance (a baseline, not a navigation preset)."""
+SCENES = ("cluttered", "crowds")
 RUN_KEYS = ("world", "seed", "planner", "end_reason", "success", "time_s", "path_length_m",
-            "min_distance_m", "collided")  # fmt: skip
+            "min_distance_m", "collided", "collision")  # fmt: skip
 """The keys of each run in ``results.json``."""
+COLLISION_KINDS = ("towards", "unseen", "walked_into")
+"""How a collision with a walker happened (``collision_kind``)."""
 
 EXAMPLES = """\
 examples:
@@ -67,10 +74,25 @@ def add_bench_nav_parser(subparsers: Any) -> None:
         "--planner",
         dest="planners",
         action="append",
-        choices=PLANNERS,
+        choices=(*PLANNERS, BASELINE),
         default=None,
         help="navigation preset to run (repeatable; default: thesis and omniant); it wins over a "
-        "--set navigation.planner",
+        "--set navigation.planner; 'straight' is the baseline with no avoidance",
+    )
+    p.add_argument(
+        "--scenes",
+        choices=SCENES,
+        default="cluttered",
+        help="cluttered: BARN-style static worlds; crowds: walkers crossing and approaching the path "
+        "(needs the crowds extra) (default: cluttered)",
+    )
+    p.add_argument(
+        "--walker-speed",
+        type=float,
+        nargs=2,
+        default=(0.3, 1.4),
+        metavar=("MIN", "MAX"),
+        help="walkers' speeds in crowd scenes, m/s (default: 0.3 1.4)",
     )
     p.add_argument(
         "--timeout", type=float, default=100.0, metavar="S", help="end a run after S s (default: 100)"
@@ -104,6 +126,7 @@ class Job:
     overrides: Mapping[str, Mapping[str, Any]]
     sensors: str
     plant: str
+    moving: bool = False
 
 
 def _run_job(job: Job) -> dict[str, Any]:
@@ -115,11 +138,65 @@ def _run_job(job: Job) -> dict[str, Any]:
     from omniant.trials.runner import simulate
 
     config = resolve_config(job.course, job.plant, job.overrides)
-    trace = simulate(job.course, config, moving=False, seed=job.seed, sensors=job.sensors)
+    drive = _blind if job.planner == BASELINE else None
+    trace = simulate(job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive)
     goal = np.asarray(job.course.waypoints, dtype=np.float64)[-1]
     m = compute_metrics(trace, config.robot.body_radius_m, goal)
-    row = {"world": job.course.name, "seed": job.seed, "planner": job.planner, **m}
+    collision = _collision_kind(job, config, trace) if m["collided"] else None
+    row = {"world": job.course.name, "seed": job.seed, "planner": job.planner, **m, "collision": collision}
     return {k: row[k] for k in RUN_KEYS}
+
+
+class _Blind:
+    """The baseline: a controller that gets no sensor data, so no obstacle (``--planner straight``)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+
+    def step(self, counts: Any, scan: Any = None, cloud: Any = None) -> Any:
+        return self.inner.step(counts, None, None)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+def _blind(build: Any, period_s: float) -> _Blind:
+    return _Blind(build())
+
+
+def _collision_kind(job: Job, config: Any, trace: Any) -> str:
+    """How the run's collision happened: ``static`` (an obstacle that does not move), or with the
+    walker nearest the robot then: ``towards`` (the robot's commanded velocity had a component
+    towards the walker's centre), ``unseen`` (else: it moved into a direction outside every active
+    sensor's field of view) or ``walked_into`` (it was still or moving away, and the walker came)."""
+    import math
+
+    from omniant.trials.config import control_config
+
+    t = float(trace.end_time_s)
+    x, y, th = (float(v) for v in trace.phys_pose[-1])
+    world = job.course.world(job.moving)
+    if world.distance_static([[x, y]])[0] <= float(trace.phys_distance[-1]) + 1e-9:
+        return "static"
+    alive = [m for m in world.moving if m.alive(t)]
+    if not alive:
+        return "static"
+    nearest = min(alive, key=lambda m: math.dist((x, y), m.motion.position(t)))
+    cx, cy = (float(v) for v in nearest.motion.position(t))
+    vx, vy = (float(v) for v in trace.cmd_velocity[-1])  # robot frame
+    speed = math.hypot(vx, vy)
+    wx, wy = math.cos(th) * vx - math.sin(th) * vy, math.sin(th) * vx + math.cos(th) * vy
+    if speed > 1e-3 and wx * (cx - x) + wy * (cy - y) > 0.0:
+        return "towards"
+    if speed > 1e-3:
+        bearing = math.atan2(vy, vx)
+        fovs = control_config(config).layout.fovs(job.sensors)
+        seen = any(
+            abs((bearing - f.yaw + math.pi) % (2 * math.pi) - math.pi) <= f.half_angle_rad for f in fovs
+        )
+        if not seen:
+            return "unseen"
+    return "walked_into"
 
 
 def _wilson(successes: int, runs: int) -> tuple[float, float]:
@@ -146,6 +223,9 @@ def summary_rows(runs: Sequence[Mapping[str, Any]], planners: Sequence[str]) -> 
                 "success_rate": len(ok) / len(mine) if mine else 0.0,
                 "success_ci95": [low, high],
                 "collisions": sum(bool(r["collided"]) for r in mine),
+                "collisions_by_kind": {
+                    k: sum(r.get("collision") == k for r in mine) for k in (*COLLISION_KINDS, "static")
+                },
                 "timeouts": sum(r["end_reason"] == "timeout" for r in mine),
                 "stalls": sum(r["end_reason"] == "stalled" for r in mine),
                 "gave_up": sum(r["end_reason"] == "goal_unreachable" for r in mine),
@@ -163,15 +243,18 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
         return "–" if v is None else f"{v:.1f} {unit}" if unit == "s" else f"{v:.2f} {unit}"
 
     lines = [
-        "| planner | runs | success | 95 % CI (Wilson) | collisions | timeouts | stalls | gave up "
-        "| median time to goal | median path length |",
-        "|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
+        "| planner | runs | success | 95 % CI (Wilson) | collisions "
+        "| towards · unseen · walked into · static "
+        "| timeouts | stalls | gave up | median time to goal | median path length |",
+        "|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
     ]
     for r in rows:
         low, high = r["success_ci95"]
         lines.append(
             f"| {r['planner']} | {r['runs']} | {100 * r['success_rate']:.1f} % ({r['successes']}) "
-            f"| {100 * low:.1f}–{100 * high:.1f} % | {r['collisions']} | {r['timeouts']} | {r['stalls']} "
+            f"| {100 * low:.1f}–{100 * high:.1f} % | {r['collisions']} "
+            f"| {' · '.join(str(v) for v in r['collisions_by_kind'].values())} "
+            f"| {r['timeouts']} | {r['stalls']} "
             f"| {r['gave_up']} | {median(r['median_time_s'], 's')} "
             f"| {median(r['median_path_length_m'], 'm')} |"
         )
@@ -185,6 +268,9 @@ def _check_args(args: argparse.Namespace) -> int:
         raise OmniantError(f"--seeds: expected 1 to {MAX_SEEDS} seeds per world, got {args.seeds}")
     if not (math.isfinite(args.timeout) and 0.1 <= args.timeout <= 3600.0):
         raise OmniantError(f"--timeout: expected 0.1 to 3600 s, got {args.timeout}")
+    lo, hi = args.walker_speed
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi <= 3.0):
+        raise OmniantError(f"--walker-speed: expected 0 < MIN <= MAX <= 3 m/s, got {lo:g} {hi:g}")
     from omniant.trials.matrix import default_jobs
 
     jobs = default_jobs() if args.jobs is None else args.jobs
@@ -209,13 +295,21 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     user = parse_set_options(args.overrides)
     timeout = {"loop": {"timeout_s": float(args.timeout)}}
     planners = tuple(dict.fromkeys(args.planners or DEFAULT_PLANNERS))
-    layers = {c: merge_overrides(user, timeout, {"navigation": {"planner": c}}) for c in planners}
-    worlds = cluttered_worlds(args.worlds, WORLD_SEED)
+    preset = {c: "thesis" if c == BASELINE else c for c in planners}
+    layers = {c: merge_overrides(user, timeout, {"navigation": {"planner": preset[c]}}) for c in planners}
+    moving = args.scenes == "crowds"
+    if moving:
+        from omniant.sim.crowds import CrowdParams, crowd_scenes
+
+        lo, hi = args.walker_speed
+        worlds = crowd_scenes(args.worlds, WORLD_SEED, CrowdParams(min_speed_mps=lo, max_speed_mps=hi))
+    else:
+        worlds = cluttered_worlds(args.worlds, WORLD_SEED)
     configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in planners}
     check_output_dir(args.out, "--out")
 
     work = [
-        Job(world, seed, c, layers[c], args.sensors, args.plant)
+        Job(world, seed, c, layers[c], args.sensors, args.plant, moving)
         for world in worlds
         for seed in range(args.seeds)
         for c in planners
@@ -238,16 +332,24 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     runs = [r for r in rows if r is not None]
     summary = summary_rows(runs, planners)
     table = summary_table(summary)
+    what = (
+        f"{args.worlds} crowd scenes (crowd_scenes(n, seed={WORLD_SEED}), walkers "
+        f"{args.walker_speed[0]:g}-{args.walker_speed[1]:g} m/s)"
+        if moving
+        else f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED}))"
+    )
     settings = (
-        f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED})) x {args.seeds} seeds, "
+        f"{what} x {args.seeds} seeds, "
         f"sensors {args.sensors}, plant {args.plant}, timeout {args.timeout:g} s"
         + (f", --set {' '.join(args.overrides)}" if args.overrides else "")
     )
     document = {
         "omniant_version": __version__,
         "benchmark": "bench-nav",
+        "scenes": args.scenes,
         "worlds": args.worlds,
         "world_seed": WORLD_SEED,
+        "walker_speed_mps": list(args.walker_speed) if moving else None,
         "seeds": args.seeds,
         "sensors": args.sensors,
         "plant": args.plant,

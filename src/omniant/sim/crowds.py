@@ -1,0 +1,204 @@
+"""Seeded crowd scenes: walkers that cross and approach the robot's path (docs/courses.md,
+"Generated crowd scenes").
+
+A scene is an open floor (no walls), the robot starting at the origin facing +x with its goal
+10 m ahead at (10, 0), as in the cluttered worlds, and 5-20 walkers. Each walker appears at some
+time, walks from its start to its goal and leaves there (a ``Lifetime`` round a
+``TrajectoryMotion``):
+
+- **crossing** walkers (``1 - approach_share`` of them) start 3-5 m to one side of the robot's
+  path and walk to 3-5 m beyond its other side, crossing it between x = 1.5 and 9 m;
+- **approaching** walkers start 11-14 m ahead and walk towards the start, along the path (within
+  0.8 m of it), head-on.
+
+Timing: a walker appears when it would reach the robot's path within ``timing_spread_s`` of the
+time the robot, at ``ROBOT_SPEED_MPS``, would be there (the crossing point, or a meeting point
+between x = 2 and 8 m for an approaching walker), so most walkers meet the robot rather than pass
+long before or after it. Walkers avoid each other with ORCA (J. van den Berg, S. J. Guy, M. Lin,
+D. Manocha, "Reciprocal n-body collision avoidance", ISRR 2009) through RVO2's Python bindings
+(``pyrvo``, the optional ``crowds`` extra); they do not react to the robot: the scene is a
+replay, the same whatever the robot does (a robot that stands still is walked into, as in the
+recorded-pedestrian benchmarks this follows).
+
+Sources and assumptions:
+
+- Walker radius 0.25 m: J. J. Fruin, *Pedestrian Planning and Design* (1971), body ellipse of
+  0.61 m x 0.46 m (shoulder breadth by depth); a disk of 0.25 m holds most of the shoulders'
+  half-breadth (0.305 m) less the arms' swing inwards. *Assumption* beyond that.
+- Speeds 0.3-1.4 m/s (the issue's range; 1.2-1.4 m/s is a normal walking pace, Fruin's free-flow
+  mean is about 1.35 m/s).
+- ORCA settings: neighbour distance 3 m, 10 neighbours, time horizon 2 s: RVO2's own examples
+  use 15 m / 10 / 10 s for its circle scenario at 2 m/s; a 2 s horizon at walking speed (2-3 m of
+  look-ahead) is *assumption*, so that walkers swerve late, as people do.
+- ``ROBOT_SPEED_MPS`` = 0.2 m/s: the avoidance's default cruise speed (docs/avoidance.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omniant.core.errors import ConfigError
+from omniant.robot.params import RobotParams
+from omniant.sim.course import Course
+from omniant.sim.motion import Lifetime, TrajectoryMotion
+from omniant.sim.params import LidarParams
+from omniant.sim.shapes import Circle
+from omniant.sim.world import MovingObstacle
+
+__all__ = ["ROBOT_SPEED_MPS", "CrowdParams", "crowd_scene", "crowd_scenes"]
+
+GOAL_DISTANCE_M = 10.0
+"""The robot's goal lies this far ahead of its start, as in the cluttered worlds."""
+
+ROBOT_SPEED_MPS = 0.2
+"""The speed at which the timing expects the robot (the avoidance's default cruise)."""
+
+_PARK_SPACING_M = 50.0
+"""Walkers not yet in the scene wait this far apart in ORCA's simulation, out of each other's reach."""
+
+
+@dataclass(frozen=True, slots=True)
+class CrowdParams:
+    """How crowd scenes are drawn (see the module docstring)."""
+
+    min_walkers: int = 5
+    max_walkers: int = 20
+    min_speed_mps: float = 0.3
+    max_speed_mps: float = 1.4
+    radius_m: float = 0.25
+    approach_share: float = 0.3
+    timing_spread_s: float = 6.0
+    duration_s: float = 100.0
+    sample_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        checks = [
+            (1 <= self.min_walkers <= self.max_walkers, "need 1 <= min_walkers <= max_walkers"),
+            (0.0 < self.min_speed_mps <= self.max_speed_mps, "need 0 < min_speed_mps <= max_speed_mps"),
+            (0.0 < self.radius_m <= 1.0, "radius_m must be in (0, 1] m"),
+            (0.0 <= self.approach_share <= 1.0, "approach_share must be in [0, 1]"),
+            (self.timing_spread_s >= 0.0, "timing_spread_s must be >= 0"),
+            (self.duration_s > 0.0 and 0.0 < self.sample_s <= 1.0, "need duration_s > 0, 0 < sample_s <= 1"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError("crowd", f"{message}, got {self}")
+
+
+@dataclass(frozen=True, slots=True)
+class _Walker:
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    speed: float
+    appear_s: float
+
+
+def _draw_walkers(rng: np.random.Generator, p: CrowdParams) -> list[_Walker]:
+    walkers = []
+    for _ in range(int(rng.integers(p.min_walkers, p.max_walkers + 1))):
+        v = float(rng.uniform(p.min_speed_mps, p.max_speed_mps))
+        if rng.random() < p.approach_share:  # head-on, along the path
+            start = (float(rng.uniform(11.0, 14.0)), float(rng.uniform(-0.8, 0.8)))
+            goal = (float(rng.uniform(-4.0, -1.0)), float(rng.uniform(-0.8, 0.8)))
+            meet = float(rng.uniform(2.0, 8.0))
+            t_robot, t_walker = meet / ROBOT_SPEED_MPS, (start[0] - meet) / v
+        else:  # across the path
+            side = 1.0 if rng.random() < 0.5 else -1.0
+            cross = float(rng.uniform(1.5, 9.0))
+            start = (cross + float(rng.uniform(-1.5, 1.5)), side * float(rng.uniform(3.0, 5.0)))
+            goal = (cross + float(rng.uniform(-1.5, 1.5)), -side * float(rng.uniform(3.0, 5.0)))
+            f = start[1] / (start[1] - goal[1])  # where the straight walk crosses y = 0
+            at = (start[0] + f * (goal[0] - start[0]), 0.0)
+            t_robot, t_walker = at[0] / ROBOT_SPEED_MPS, math.dist(start, at) / v
+        spread = float(rng.uniform(-p.timing_spread_s, p.timing_spread_s))
+        appear = max(0.0, t_robot - t_walker + spread)
+        walkers.append(_Walker(start, goal, v, round(appear / p.sample_s) * p.sample_s))
+    return walkers
+
+
+def _walk(walkers: list[_Walker], p: CrowdParams) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+    """ORCA among the walkers: per walker its sample times, positions, appear and leave times."""
+    try:
+        import pyrvo
+    except ImportError:
+        raise ConfigError(
+            "crowd", "crowd scenes need RVO2's bindings: pip install 'omniant[crowds]' (pyrvo)"
+        ) from None
+    vmax = max(w.speed for w in walkers)
+    sim = pyrvo.RVOSimulator(p.sample_s, 3.0, 10, 2.0, 2.0, p.radius_m, vmax)
+    park = [(1.0e4 + _PARK_SPACING_M * k, 1.0e4) for k in range(len(walkers))]
+    ids = [sim.add_agent(list(xy)) for xy in park]
+    for i, w in zip(ids, walkers, strict=True):
+        sim.set_agent_max_speed(i, w.speed)
+    steps = round(p.duration_s / p.sample_s)
+    active = [False] * len(walkers)
+    done = [False] * len(walkers)
+    tracks: list[list[tuple[float, float, float]]] = [[] for _ in walkers]
+    leave = [p.duration_s] * len(walkers)
+    for k in range(steps + 1):
+        t = k * p.sample_s
+        for n, (i, w) in enumerate(zip(ids, walkers, strict=True)):
+            if not active[n] and not done[n] and t >= w.appear_s - 1e-9:
+                active[n] = True
+                sim.set_agent_position(i, list(w.start))
+            if active[n]:
+                x, y = sim.get_agent_position(i).to_tuple()
+                tracks[n].append((t, float(x), float(y)))
+                gx, gy = w.goal[0] - x, w.goal[1] - y
+                d = math.hypot(gx, gy)
+                if d < 0.1 or k == steps:
+                    active[n], done[n], leave[n] = False, True, t
+                    sim.set_agent_position(i, list(park[n]))
+                    sim.set_agent_pref_velocity(i, [0.0, 0.0])
+                else:
+                    s = min(w.speed, d / p.sample_s)
+                    sim.set_agent_pref_velocity(i, [gx / d * s, gy / d * s])
+        sim.do_step()
+    out = []
+    for n, w in enumerate(walkers):
+        arr = np.array(tracks[n], dtype=np.float64).reshape(-1, 3)
+        if arr.shape[0] < 2:
+            continue  # appeared at the very end: never in the scene
+        out.append((arr[:, 0], arr[:, 1:], w.appear_s, leave[n]))
+    return out
+
+
+def crowd_scene(index: int, seed: int = 0, params: CrowdParams | None = None) -> Course:
+    """Crowd scene ``index`` of the set drawn with ``seed`` (the same arguments, the same scene)."""
+    p = params or CrowdParams()
+    rng = np.random.default_rng([seed, index])
+    walkers = _draw_walkers(rng, p)
+    moving = []
+    for times, points, appear, leave in _walk(walkers, p):
+        if leave <= appear:
+            continue
+        motion = Lifetime(TrajectoryMotion(times, points), appear, leave)
+        moving.append(MovingObstacle(Circle(np.zeros(2), p.radius_m), motion))
+    speeds = [w.speed for w in walkers]
+    return Course(
+        name=f"crowd-{index:04d}",
+        description=(
+            f"crowd scene: seed {seed}, {len(moving)} walkers at {min(speeds):.2f}-{max(speeds):.2f} m/s "
+            "crossing and approaching the path, ORCA among themselves, not reacting to the robot"
+        ),
+        source=f"omniant.sim.crowds.crowd_scene({index}, seed={seed})",
+        walls=np.zeros((0, 4)),
+        static=(),
+        moving=tuple(moving),
+        start_pose=np.zeros(3),
+        waypoints=np.array([[GOAL_DISTANCE_M, 0.0]]),
+        goal_tolerance_m=0.1,
+        robot=RobotParams(),
+        plant_overrides={},
+        lidar=LidarParams(),
+        radar_overrides={},
+        arena=None,
+    )
+
+
+def crowd_scenes(n: int, seed: int = 0, params: CrowdParams | None = None) -> list[Course]:
+    """Scenes ``0 .. n-1`` of the set drawn with ``seed``."""
+    return [crowd_scene(i, seed, params) for i in range(n)]
