@@ -1,0 +1,422 @@
+"""Compiled kernels of the tracker (``omniant.perception.tracking.Tracker``): prediction, gating,
+the Kalman updates (positions and RADAR radial velocities) and track management.
+
+Imported on first use (``omniant.core.jit``). The numpy reference twin (the tracker before these
+kernels) is ``tests/perception/reference_tracking.py``; ``tests/perception/test_tracking_kernels.py``
+holds the two equal, bit for bit, on seeded random runs with LIDAR and RADAR measurements, so every
+product is done the way numpy does it there (the primitives at the top of this module).
+
+Which order numpy sums in is not one order for all:
+
+- ``@`` of two matrices is BLAS ``dgemm``: OpenBLAS sums each element from +0 by fused
+  multiply-adds in ``k`` order (``mm``). A vector times a matrix is ``dgemv``: two products as
+  ``fma(a0, b0, a1 b1)``, four as ``(p0 + p2) + (p1 + p3)``, added to +0 (``gemv2``, ``gemv4``);
+  a row times a column is ``ddot`` (an fma chain from +0); a column times a row multiplies only.
+- ``np.linalg.inv`` of a 2x2 is LAPACK ``dgesv`` (``inv2``): LU with partial pivoting, reciprocal
+  pivots, fma in the back substitution; an exact zero pivot is numpy's ``LinAlgError``.
+- ``np.einsum`` adds the terms from +0 in index order, except that when its iterator's inner loop
+  is the summed axis it first sums that axis on its own (``quad``): for ``tmi,tij,tmj->tm`` that
+  happens when ``M == 2`` or ``T == M == 1``, for ``ni,nij,nj->n`` when ``n == 1``.
+
+These are the arithmetic of numpy 2.4 with its OpenBLAS 0.3 on x86-64 with FMA, found by
+experiment and held to numpy by ``tests/perception/test_tracking_kernels.py``, which tells when an
+upgrade (or another machine's BLAS) sums otherwise.
+
+Over 400 lines because the primitives and the kernels calling them share one file: numba's cache
+of a kernel notices edits of the kernel's own file only, not of another module it calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, cast
+
+import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
+
+from omniant.core.jit import njit
+
+
+def _fma_intrinsic(typingctx: Any, a: Any, b: Any, c: Any) -> tuple[Any, Any]:
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        from llvmlite import ir  # type: ignore[import-untyped]  # numba's code generator, no stubs
+
+        d = ir.DoubleType()
+        fn = builder.module.globals.get("llvm.fma.f64")
+        if fn is None:
+            fn = ir.Function(builder.module, ir.FunctionType(d, [d, d, d]), name="llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+fma = cast(Callable[[float, float, float], float], intrinsic(_fma_intrinsic))
+"""``fma(a, b, c)``: ``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``: the FMA instruction, or
+libm's ``fma`` where there is none; the same number either way)."""
+
+
+@njit
+def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray, b_t: bool) -> None:
+    """``out = a @ b`` (``a @ b.T`` with ``b_t``) as dgemm sums it."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                acc = fma(a[i, k], b[j, k] if b_t else b[k, j], acc)
+            out[i, j] = acc
+
+
+@njit
+def gemv2(a0: float, a1: float, b0: float, b1: float) -> float:
+    return 0.0 + fma(a0, b0, a1 * b1)
+
+
+@njit
+def gemv4(a: np.ndarray, b: np.ndarray) -> float:
+    r: float = 0.0 + ((a[0] * b[0] + a[2] * b[2]) + (a[1] * b[1] + a[3] * b[3]))
+    return r
+
+
+@njit
+def inv2(m: np.ndarray, out: np.ndarray) -> bool:
+    """``out = inv(m)`` of a 2x2 as LAPACK dgesv; False (nothing written) if an exact zero pivot
+    makes ``m`` singular."""
+    a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+    swap = abs(c) > abs(a)
+    if swap:
+        a, b, c, d = c, d, a, b
+    if a == 0.0:
+        return False
+    rp = 1.0 / a
+    lo = c * rp
+    u22 = d - lo * b
+    if u22 == 0.0:
+        return False
+    ru = 1.0 / u22
+    for j in range(2):  # column j of P I, forward then back substitution
+        y0 = 1.0 if (j == 1) == swap else 0.0
+        y1 = (1.0 if (j == 0) == swap else 0.0) - lo * y0
+        x1 = y1 * ru
+        out[0, j] = fma(-b, x1, y0) * rp
+        out[1, j] = x1
+    return True
+
+
+@njit
+def quad(a0: float, a1: float, m: np.ndarray, b0: float, b1: float, inner: bool) -> float:
+    """``einsum`` of ``a_i m_ij b_j`` (terms ``(a_i m_ij) b_j``), with ``inner``: summed over ``j``
+    first."""
+    p00: float = (a0 * m[0, 0]) * b0
+    p01: float = (a0 * m[0, 1]) * b1
+    p10: float = (a1 * m[1, 0]) * b0
+    p11: float = (a1 * m[1, 1]) * b1
+    if inner:
+        return (0.0 + ((0.0 + p00) + p01)) + ((0.0 + p10) + p11)
+    return (((0.0 + p00) + p01) + p10) + p11
+
+
+@njit
+def transform(
+    pts: np.ndarray, c: float, s: float, ox: float, oy: float, shift: bool, out: np.ndarray
+) -> None:
+    """``out = pts @ rot.T (+ [ox, oy])`` with ``rot = [[c, -s], [s, c]]``, as numpy's matmul sums it."""
+    n = pts.shape[0]
+    r00, r01, r10, r11 = c, -s, s, c
+    for i in range(n):
+        a0, a1 = pts[i, 0], pts[i, 1]
+        if n == 1:  # a vector times a matrix: dgemv
+            out[i, 0] = gemv2(a0, a1, r00, r01)
+            out[i, 1] = gemv2(a0, a1, r10, r11)
+        else:
+            out[i, 0] = fma(a1, r01, fma(a0, r00, 0.0))
+            out[i, 1] = fma(a1, r11, fma(a0, r10, 0.0))
+        if shift:
+            out[i, 0] += ox
+            out[i, 1] += oy
+
+
+@njit
+def _predict(
+    x: np.ndarray, p: np.ndarray, dt: float, qa: float, qb: float, qc: float, work: np.ndarray
+) -> None:
+    """Constant-velocity prediction by ``dt`` in place: ``x = x @ f.T``, ``p = f @ p @ f.T + Q``
+    with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb, 0, qc, 0], [0, qb, 0, qc]]``."""
+    f, q, fp, row = work[0], work[1], work[2], work[3, :1]
+    f[:, :] = 0.0
+    q[:, :] = 0.0
+    for i in range(4):
+        f[i, i] = 1.0
+    f[0, 2] = f[1, 3] = dt
+    q[0, 0] = q[1, 1] = qa
+    q[0, 2] = q[1, 3] = q[2, 0] = q[3, 1] = qb
+    q[2, 2] = q[3, 3] = qc
+    n = x.shape[0]
+    for t in range(n):
+        if n == 1:  # a vector times a matrix: dgemv
+            for i in range(4):
+                row[0, i] = gemv4(x[0], f[i])
+        else:
+            mm(x[t : t + 1], f, row, True)
+        x[t] = row[0]
+    for t in range(n):
+        mm(f, p[t], fp, False)
+        mm(fp, f, p[t], True)
+        for i in range(4):
+            for j in range(4):
+                p[t, i, j] += q[i, j]
+
+
+@njit
+def _gate(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: float, d2: np.ndarray, work: np.ndarray) -> bool:
+    """``d2`` ``(T, M)``: squared Mahalanobis distances of points ``z`` to the tracks' positions
+    with measurement variance ``var``; False if an innovation covariance is singular."""
+    nt, nz = x.shape[0], z.shape[0]
+    s, inv = work[0, :2, :2], work[0, 2:, 2:]
+    inner = nz == 2 or (nt == 1 and nz == 1)
+    for t in range(nt):
+        s[0, 0] = p[t, 0, 0] + var
+        s[0, 1] = p[t, 0, 1] + 0.0
+        s[1, 0] = p[t, 1, 0] + 0.0
+        s[1, 1] = p[t, 1, 1] + var
+        if not inv2(s, inv):
+            return False
+        for m in range(nz):
+            n0, n1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
+            d2[t, m] = quad(n0, n1, inv, n0, n1, inner)
+    return True
+
+
+@njit
+def front(
+    x: np.ndarray, p: np.ndarray, cen: np.ndarray, z: np.ndarray, cost: np.ndarray, work: np.ndarray,
+    dt: float, qa: float, qb: float, qc: float, c: float, s: float, px: float, py: float, var: float,
+    gate_chi2: float, infeasible: float,
+) -> bool:  # fmt: skip
+    """The cycle up to the assignment: the prediction by ``dt`` (if positive; ``qa``, ``qb``, ``qc``
+    as in ``_predict``), the robot-frame centroids ``cen`` in the world (``z``, pose ``c``, ``s``,
+    ``px``, ``py``) and, if there are tracks and clusters, the assignment ``cost`` ``(T, M)``: the
+    gated squared distance, ``infeasible`` outside the gate. False if a covariance is singular."""
+    if dt > 0.0 and x.shape[0]:
+        _predict(x, p, dt, qa, qb, qc, work)
+    transform(cen, c, s, px, py, True, z)
+    if x.shape[0] == 0 or z.shape[0] == 0:
+        return True
+    if not _gate(x, p, z, var, cost, work):
+        return False
+    for t in range(cost.shape[0]):
+        for m in range(cost.shape[1]):
+            if not cost[t, m] <= gate_chi2:
+                cost[t, m] = infeasible
+    return True
+
+
+@njit
+def update_positions(
+    x: np.ndarray, p: np.ndarray, radius: np.ndarray, hit: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+    z: np.ndarray, z_radius: np.ndarray, var: float, work: np.ndarray,
+) -> bool:  # fmt: skip
+    """The Kalman update of tracks ``rows`` by positions ``z[cols]``, ``H = [I 0]``, ``R = var I``,
+    the covariance in Joseph form; each such track takes its cluster's radius and is ``hit``.
+    False if an innovation covariance is singular."""
+    ikh, a, b, c = work[0], work[1], work[2], work[3]
+    ph, k, kr = work[4, :, :2], work[5, :, :2], work[6, :, :2]
+    s, inv, r = work[7, :2, :2], work[7, 2:, 2:], work[8, :2, :2]
+    h, dx = work[9, :2], work[9, 2]
+    h[:, :] = 0.0
+    h[0, 0] = h[1, 1] = 1.0
+    r[0, 0], r[0, 1], r[1, 0], r[1, 1] = var, 0.0, 0.0, var
+    for n in range(rows.shape[0]):
+        t, m = rows[n], cols[n]
+        pt = p[t]
+        mm(pt, h, ph, True)
+        mm(h, ph, s, False)
+        for i in range(2):
+            for j in range(2):
+                s[i, j] += r[i, j]
+        if not inv2(s, inv):
+            return False
+        mm(ph, inv, k, False)
+        nu0, nu1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
+        for i in range(4):
+            dx[i] = (0.0 + k[i, 0] * nu0) + k[i, 1] * nu1
+        for i in range(4):
+            x[t, i] += dx[i]
+        mm(k, h, ikh, False)
+        for i in range(4):
+            for j in range(4):
+                ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
+        mm(ikh, pt, a, False)
+        mm(a, ikh, b, True)
+        mm(k, r, kr, False)
+        mm(kr, k, c, True)
+        for i in range(4):
+            for j in range(4):
+                pt[i, j] = b[i, j] + c[i, j]
+        radius[t] = z_radius[m]
+        hit[t] = True
+    return True
+
+
+@njit
+def _update_radial(
+    x: np.ndarray,
+    p: np.ndarray,
+    rows: np.ndarray,
+    u: np.ndarray,
+    vr: np.ndarray,
+    var: float,
+    work: np.ndarray,
+) -> bool:
+    """The Kalman update of tracks ``rows`` by radial velocities ``vr`` along unit ``u`` (world
+    axes), ``H = [0 0 ux uy]``, ``R = var``, Joseph form; False if ``H P H' + R`` is zero."""
+    ikh, a, b = work[0], work[1], work[2]
+    h, ph, k, kr = work[3, 0], work[3, 1], work[3, 2], work[3, 3]
+    h[:] = 0.0
+    for n in range(rows.shape[0]):
+        t = rows[n]
+        pt = p[t]
+        h[2], h[3] = u[n, 0], u[n, 1]
+        nu = vr[n] - ((((0.0 + h[0] * x[t, 0]) + h[1] * x[t, 1]) + h[2] * x[t, 2]) + h[3] * x[t, 3])
+        for i in range(4):
+            ph[i] = gemv4(pt[i], h)
+        s = 0.0
+        for i in range(4):
+            s = fma(h[i], ph[i], s)
+        s = (0.0 + s) + var
+        if s == 0.0:
+            return False
+        inv = 1.0 / s
+        for i in range(4):
+            k[i] = 0.0 + ph[i] * inv
+        for i in range(4):
+            x[t, i] += 0.0 + k[i] * nu
+        for i in range(4):
+            for j in range(4):
+                ikh[i, j] = (1.0 if i == j else 0.0) - (0.0 + k[i] * h[j])
+        mm(ikh, pt, a, False)
+        mm(a, ikh, b, True)
+        for i in range(4):
+            kr[i] = 0.0 + k[i] * var
+        for i in range(4):
+            for j in range(4):
+                pt[i, j] = b[i, j] + (0.0 + kr[i] * k[j])
+    return True
+
+
+@njit
+def radial(
+    x: np.ndarray, p: np.ndarray, points: np.ndarray, los: np.ndarray, rv: np.ndarray, work: np.ndarray,
+    c: float, s: float, ox: float, oy: float, radar_var: float, gate_chi2: float, unambiguous: float,
+    radial_var: float, radial_gate: float,
+) -> bool:  # fmt: skip
+    """``Tracker._radial``: each detection (robot frame; ``c``, ``s``, ``ox``, ``oy`` the pose) in a
+    track's position gate, its radial velocity unwrapped to the interval nearest the prediction,
+    kept if its innovation passes ``radial_gate``; a track's kept detections averaged into one
+    measurement (``_update_radial``). False if a covariance on the way is singular."""
+    nt, nd = x.shape[0], points.shape[0]
+    buf = np.empty(nd * (nt + 5) + 6 * nt)  # one allocation, cut into the arrays below
+    d2 = buf[: nd * nt].reshape((nt, nd))
+    pts = buf[nd * nt : nd * (nt + 2)].reshape((nd, 2))
+    lo = buf[nd * (nt + 2) : nd * (nt + 4)].reshape((nd, 2))
+    vr = buf[nd * (nt + 4) : nd * (nt + 5)]
+    acc = buf[nd * (nt + 5) :].reshape((6, nt))
+    cnt, ux, uy, sv, mean = acc[0], acc[1], acc[2], acc[3], acc[4]
+    transform(points, c, s, ox, oy, True, pts)
+    if not _gate(x, p, pts, radar_var, d2, work):
+        return False
+    idx = np.empty(nd + nt, dtype=np.int64)
+    tgt, rows = idx[:nd], idx[nd:]
+    n = 0
+    for m in range(nd):  # argmin over the tracks of the gated distance (inf outside the gate)
+        best, bv = 0, (d2[0, m] if d2[0, m] <= gate_chi2 else math.inf)
+        for t in range(1, nt):
+            v = d2[t, m] if d2[t, m] <= gate_chi2 else math.inf
+            if v < bv:
+                best, bv = t, v
+        if math.isfinite(bv):
+            tgt[n] = best
+            lo[n, 0], lo[n, 1], vr[n] = los[m, 0], los[m, 1], rv[m]
+            n += 1
+    if n == 0:
+        return True
+    lw = pts[:n]  # the lines of sight in world axes (the points are not needed any more)
+    transform(lo[:n], c, s, 0.0, 0.0, False, lw)
+    cnt[:] = 0.0
+    ux[:] = 0.0
+    uy[:] = 0.0
+    sv[:] = 0.0
+    pv = work[0, :2, :2]
+    for i in range(n):
+        t = tgt[i]
+        pred = (0.0 + lw[i, 0] * x[t, 2]) + lw[i, 1] * x[t, 3]
+        pv[:, :] = p[t, 2:, 2:]
+        var = quad(lw[i, 0], lw[i, 1], pv, lw[i, 0], lw[i, 1], n == 1)
+        v = vr[i]
+        keep = True
+        if unambiguous > 0.0:  # Doppler aliasing: the measurement is known modulo 2 V
+            span = 2.0 * unambiguous
+            v = v + span * np.rint((pred - v) / span)
+            keep = 3.0 * math.sqrt(var) < unambiguous  # the prediction must tell which
+        e = v - pred
+        if keep and e * e <= radial_gate * (var + radial_var):
+            cnt[t] += 1.0
+            ux[t] += lw[i, 0]
+            uy[t] += lw[i, 1]
+            sv[t] += v
+    u = lo  # the unit measurement directions, one row per updated track
+    k = 0
+    for t in range(nt):
+        if cnt[t] != 0.0:
+            norm = math.hypot(ux[t], uy[t])
+            if norm > 1e-9:
+                rows[k] = t
+                u[k, 0], u[k, 1] = ux[t] / norm, uy[t] / norm
+                mean[k] = sv[t] / cnt[t]
+                k += 1
+    return _update_radial(x, p, rows[:k], u[:k], mean[:k], radial_var, work)
+
+
+@njit
+def moving(
+    x: np.ndarray, p: np.ndarray, confirmed: np.ndarray, out: np.ndarray, work: np.ndarray, min_speed: float,
+    gate_chi2: float,
+) -> bool:  # fmt: skip
+    """``out``: ``Tracks.moving``, confirmed, faster than ``min_speed`` and ``v' P_v⁻¹ v >
+    gate_chi2``; False if a velocity covariance is singular."""
+    n = x.shape[0]
+    pv, inv = work[0, :2, :2], work[0, 2:, 2:]
+    for t in range(n):
+        pv[:, :] = p[t, 2:, 2:]
+        if not inv2(pv, inv):
+            return False
+        v0, v1 = x[t, 2], x[t, 3]
+        sig = quad(v0, v1, inv, v0, v1, n == 1)
+        out[t] = confirmed[t] and math.hypot(v0, v1) > min_speed and sig > gate_chi2
+    return True
+
+
+@njit
+def manage(
+    hit: np.ndarray, confirmed: np.ndarray, hits: np.ndarray, misses: np.ndarray, age: np.ndarray,
+    keep: np.ndarray, confirm_hits: int, confirm_window: int, max_misses: int,
+) -> int:  # fmt: skip
+    """One update of every track's counts in place (``hit``: it had a cluster); ``keep``: the tracks
+    neither hopeless (too few updates left to confirm) nor lost (``max_misses`` in a row once
+    confirmed). Returns how many are kept."""
+    kept = 0
+    for t in range(hit.shape[0]):
+        age[t] += 1
+        if hit[t]:
+            hits[t] += 1
+            misses[t] = 0
+        else:
+            misses[t] += 1
+        confirmed[t] = confirmed[t] or hits[t] >= confirm_hits
+        hopeless = not confirmed[t] and age[t] - hits[t] > confirm_window - confirm_hits
+        keep[t] = not (hopeless or (confirmed[t] and misses[t] >= max_misses))
+        kept += keep[t]
+    return kept
