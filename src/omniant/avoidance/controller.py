@@ -122,10 +122,12 @@ class AvoidanceController:
         self._fov_rows = self._fov_array.tolist()
         self._offsets = candidate_offsets(params.n_candidates)
         self._abs_offsets = np.abs(self._offsets)
-        self._margins: dict[float, AvoidanceParams] = {}
+        self._margins: dict[float, tuple[AvoidanceParams, FloatArray]] = {}
         self._dev = self._offsets.tolist()
         self._cos = np.cos(self._offsets)
         self._sin = np.sin(self._offsets)
+        self._tables = np.stack((self._offsets, self._abs_offsets, self._cos, self._sin))
+        self._consts = _consts(params, self.robot_radius_m)
         self.memory = ObstacleMemory(
             self._fov_rows, round(params.memory_s / period_s), params.warning_zone_m
         )
@@ -199,34 +201,38 @@ class AvoidanceController:
         a narrow gap its plan found; at most the parameter's).
         """
         px, py = float(preferred_velocity[0]), float(preferred_velocity[1])
-        remembered = None
+        remembered = at = None
         if pose is not None:
-            remembered = self.memory.recall(pose)
-            self.memory.store(pose, clusters)
+            at = (float(pose[0]), float(pose[1]), float(pose[2]))
+            remembered = self.memory.recall(at)
+            self.memory.store(at, clusters)
             if self._coverage is not None:
-                self._coverage.record(pose)
+                self._coverage.record(at)
         if px == 0.0 and py == 0.0:
             self._heading = (0.0, 0.0)
             self._reversing = False
             return Decision(np.zeros(2), "stopped", True, 0, 0.0)
-        p = self.params if margin_m is None else self._with_margin(margin_m)
+        p, consts = (self.params, self._consts) if margin_m is None else self._with_margin(margin_m)
         blind = unseen = None
         if self._coverage is not None:
-            unseen, blind = self._coverage.blind_now_and_recently(px, py, pose)
+            unseen, blind = self._coverage.blind_now_and_recently(px, py, at)
         if blind is not None and not blind[0] and px >= 0.0:
             blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
         behind = blind is not None  # the goal lies behind the robot or out of view: look first
-        g = None if goal is None or pose is None else _to_robot(goal, pose)
-        from omniant.avoidance import mdvo_kernels  # first use: compiles or loads numba's cache
+        key = g = None
+        if goal is not None and at is not None:
+            key = (float(goal[0]), float(goal[1]))
+            g = _to_robot(key, at)
+        import omniant.avoidance.mdvo_kernels as kernels  # first use: compiles or loads numba's cache
 
-        ch = mdvo_kernels.decide_step(
+        ch = kernels.decide_step(
             px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows, self._fov_array,
-            self._offsets, self._abs_offsets, self._cos, self._sin, p, remembered, blind, unseen, g,
+            self._tables, p, consts, remembered, blind, unseen, g,
         )  # fmt: skip
         improved = unsafe = False
-        if goal is not None and g is not None:
+        if key is not None and g is not None:
             unsafe = ch.unsafe
-            improved = self._track(goal, math.hypot(g[0], g[1]))
+            improved = self._track(key, math.hypot(g[0], g[1]))
             if unsafe and 0 < self._stall_limit <= self._stall:
                 self._unreachable = True
             if self._unreachable:
@@ -289,12 +295,14 @@ class AvoidanceController:
         dev = math.atan2(px * vy - py * vx, px * vx + py * vy)
         return _decision(np.array((vx, vy)), "reverse", feasible, dev, ch, unsafe)
 
-    def _with_margin(self, margin_m: float) -> AvoidanceParams:
-        """The parameters with ``safety_margin_m = min(margin_m, the parameter's)`` (cached)."""
+    def _with_margin(self, margin_m: float) -> tuple[AvoidanceParams, FloatArray]:
+        """The parameters with ``safety_margin_m = min(margin_m, the parameter's)`` and their
+        ``_consts`` (cached)."""
         m = min(float(margin_m), self.params.safety_margin_m)
         cached = self._margins.get(m)
         if cached is None:
-            cached = self._margins[m] = replace(self.params, safety_margin_m=m)
+            p = replace(self.params, safety_margin_m=m)
+            cached = self._margins[m] = (p, _consts(p, self.robot_radius_m))
         return cached
 
     def _evade(self, ch: Decided) -> int:
@@ -308,10 +316,10 @@ class AvoidanceController:
         k = int(np.argmax(t))
         return k if t[k] >= self._reverse_horizon else -1
 
-    def _track(self, goal: FloatArray, dist: float) -> bool:
-        """Progress towards ``goal`` (world ``(2,)``) now ``dist`` away: a new goal starts afresh;
-        True if ``dist`` is at least ``PROGRESS_M`` below the best so far (the stall count restarts)."""
-        key = (float(goal[0]), float(goal[1]))
+    def _track(self, key: tuple[float, float], dist: float) -> bool:
+        """Progress towards the goal ``key`` (world ``(x, y)``) now ``dist`` away: a new goal starts
+        afresh; True if ``dist`` is at least ``PROGRESS_M`` below the best so far (the stall count
+        restarts)."""
         if key != self._goal_key:
             self._goal_key, self._best, self._stall, self._unreachable = key, math.inf, 0, False
         if dist <= self._best - PROGRESS_M:
@@ -331,8 +339,16 @@ def _decision(
     )
 
 
-def _to_robot(point: FloatArray, pose: FloatArray) -> tuple[float, float]:
-    """World ``point`` ``(2,)`` in the robot frame of ``pose`` ``[x, y, theta]``: ``R(theta)^T (p - x)``."""
-    dx, dy = float(point[0]) - float(pose[0]), float(point[1]) - float(pose[1])
-    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+def _to_robot(point: tuple[float, float], pose: tuple[float, float, float]) -> tuple[float, float]:
+    """World ``point`` in the robot frame of ``pose`` ``(x, y, theta)``: ``R(theta)^T (p - x)``."""
+    dx, dy = point[0] - pose[0], point[1] - pose[1]
+    c, s = math.cos(pose[2]), math.sin(pose[2])
     return c * dx + s * dy, -s * dx + c * dy
+
+
+def _consts(params: AvoidanceParams, robot_radius: float) -> FloatArray:
+    """``mdvo_kernels.decide``'s ``consts``: the robot radius and the parameters it reads."""
+    return np.array(
+        [robot_radius, params.warning_zone_m, params.safety_factor, params.safety_margin_m,
+         params.time_horizon_s, params.path_weight],
+    )  # fmt: skip

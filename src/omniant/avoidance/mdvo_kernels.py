@@ -247,23 +247,76 @@ def ray_one(
 
 
 @njit
-def _ray_any(
-    vx: float, vy: float, vv: float, cen: np.ndarray, lim: np.ndarray, vel: np.ndarray, moving: bool,
-    lo: int, hi: int, h: float, only: np.ndarray,
-) -> int:  # fmt: skip
-    """Some disk ``lo <= j < hi`` (those with ``only[j]`` if ``only`` is non-empty) blocks the candidate:
-    the any-hit of ``ray_one``, three-valued."""
+def _static_any(
+    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, n: int, h: float
+) -> int:
+    """Some static disk ``j < n`` (centroids ``cx, cy``, ``lim = |c|^2 - R^2``) blocks the candidate
+    ``(vx, vy)`` (``vv = |v|^2``): ``ray_one`` with ``v_o = 0`` over them, three-valued, lean (this is
+    the loop the step spends its time in)."""
     out = FALSE
-    pick = only.shape[0] > 0
-    for j in range(lo, hi):
-        if pick and not only[j]:
+    for j in range(n):
+        a = vx * cx[j]
+        b = vy * cy[j]
+        mag = abs(a) + abs(b)
+        if mag < TINY and not ((vx == 0.0 or cx[j] == 0.0) and (vy == 0.0 or cy[j] == 0.0)):
+            out = UNSURE  # underflow may have lost bits of v . c
             continue
-        t = ray_one(vx, vy, vv, cen[j, 0], cen[j, 1], lim[j], moving, vel[j, 0], vel[j, 1], h)
+        s = a + b
+        es = DOT_TOL * mag
+        if s <= -es:  # moving away or tangentially (NaN goes on, to UNSURE)
+            continue
+        rhs = vv * lim[j]
+        ss = s * s
+        if es == 0.0:  # v . c exact: so is everything
+            if not (s > 0.0 and ss > rhs):
+                continue
+            if h <= 0.0 or s - h * vv <= math.sqrt(max(ss - rhs, 0.0)):
+                return TRUE
+            continue
+        m = (2.0 * abs(s) + es) * es + ROUND_TOL * (2.0 * ss + abs(rhs))
+        diff = ss - rhs
+        if diff < -m:
+            continue
+        if not (s > es and diff > m):
+            out = UNSURE
+            continue
+        if h <= 0.0:
+            return TRUE
+        lin = s - h * vv
+        sq = math.sqrt(diff)
+        mc = es + ROUND_TOL * (abs(s) + h * vv) + min(m / sq, math.sqrt(m)) + ROUND_TOL * (sq + abs(lin))
+        if lin - sq > mc:
+            continue
+        if sq - lin > mc:
+            return TRUE
+        out = UNSURE
+    return out
+
+
+@njit
+def _moving_any(
+    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, ox: np.ndarray,
+    oy: np.ndarray, n: int, h: float,
+) -> int:  # fmt: skip
+    """``ray_one`` of the candidate against disks ``j < n`` moving at ``(ox, oy)``: some blocks it."""
+    out = FALSE
+    for j in range(n):
+        t = ray_one(vx, vy, vv, cx[j], cy[j], lim[j], True, ox[j], oy[j], h)
         if t == TRUE:
             return TRUE
         if t == UNSURE:
             out = UNSURE
     return out
+
+
+@njit
+def _either(t: int, u: int) -> int:
+    """Three-valued or."""
+    if t == TRUE or u == TRUE:
+        return TRUE
+    if t == UNSURE or u == UNSURE:
+        return UNSURE
+    return FALSE
 
 
 @njit
@@ -323,20 +376,23 @@ def contains_one(gx: float, gy: float, cx: float, cy: float, lim: float) -> int:
 @njit
 def decide(
     px: float, py: float, norm: float, speed: float, hx: float, hy: float,
-    cen: np.ndarray, rad: np.ndarray, vel: np.ndarray, robot_radius: float, rows: np.ndarray,
-    warning_zone: float, safety_factor: float, safety_margin: float, horizon: float,
-    mcen: np.ndarray, mrad: np.ndarray,
-    blind: np.ndarray, out_of_view: np.ndarray, flank: float,
-    offsets: np.ndarray, abs_offsets: np.ndarray, cos_k: np.ndarray, sin_k: np.ndarray, path_weight: float,
-    goal: bool, gx: float, gy: float,
-) -> tuple[int, int, int, int, int, int, int, np.ndarray]:  # fmt: skip
-    """``mdvo.decide`` (with ``norm = hypot(px, py)``, ``speed = min(norm, cruise) > 0``) and, if ``goal``,
-    ``Obstacles.contains((gx, gy))``. An empty ``blind`` or ``out_of_view`` stands for None, and so do
-    empty remembered arrays.
+    cen: np.ndarray, rad: np.ndarray, vel: np.ndarray, rows: np.ndarray, consts: np.ndarray,
+    mcen: np.ndarray, mrad: np.ndarray, blind: np.ndarray, out_of_view: np.ndarray, flank: float,
+    tables: np.ndarray, goal: bool, gx: float, gy: float,
+) -> tuple[int, int, int, int, int, int, int, int, np.ndarray]:  # fmt: skip
+    """``mdvo.decide`` (with ``norm = hypot(px, py)``, ``speed = min(norm, cruise) > 0``) and, if
+    ``goal``, ``Obstacles.contains((gx, gy))``. ``consts``: the robot radius, ``warning_zone_m``,
+    ``safety_factor``, ``safety_margin_m``, ``time_horizon_s`` and ``path_weight``; ``tables``
+    ``(4, C)``: the candidates' offsets, their absolute values, cosines and sines. An empty
+    ``blind`` or ``out_of_view`` stands for None, and so do empty remembered arrays.
 
-    Returns ``(status, index, look_index, n_considered, n_remembered, has_obstacles, contains,
-    candidates)``; ``status`` is ``UNSURE`` when some test could not be certified (the caller then
-    runs ``mdvo.decide``), else ``TRUE``; ``contains`` is three-valued (``FALSE`` without a goal)."""
+    Returns ``(status, index, look_index, n_considered, n_remembered, n_blind, has_obstacles,
+    contains, candidates)``; ``status`` is ``UNSURE`` when some test could not be certified (the
+    caller then runs ``mdvo.decide``), else ``TRUE``; ``contains`` is three-valued (``FALSE`` without
+    a goal)."""
+    robot_radius, warning_zone, safety_factor = consts[0], consts[1], consts[2]
+    safety_margin, horizon, path_weight = consts[3], consts[4], consts[5]
+    offsets, abs_offsets, cos_k, sin_k = tables[0], tables[1], tables[2], tables[3]
     nc = cos_k.shape[0]
     cand = np.empty((nc, 2))
     if speed == norm:
@@ -346,17 +402,17 @@ def decide(
     for i in range(nc):
         cand[i, 0] = cos_k[i] * ux - sin_k[i] * uy
         cand[i, 1] = sin_k[i] * ux + cos_k[i] * uy
-    # the considered obstacles (mdvo._obstacles): this step's clusters, then the remembered ones
+    # the considered obstacles (mdvo._obstacles): this step's clusters (static, moving), then the
+    # remembered ones (all, and those hidden: in no field of view)
     k = cen.shape[0]
     m = mrad.shape[0]
     nf = rows.shape[0]
     trig = view_trig(rows)
-    ocen = np.empty((k + m, 2))
-    olim = np.empty(k + m)
-    ovel = np.zeros((k + m, 2))
-    hidden = np.zeros(k + m, dtype=np.bool_)
-    n_cons = 0
-    moving = False
+    scx, scy, slim = np.empty(k), np.empty(k), np.empty(k)
+    vcx, vcy, vlim, vox, voy = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    rcx, rcy, rlim = np.empty(m), np.empty(m), np.empty(m)
+    hcx, hcy, hlim = np.empty(m), np.empty(m), np.empty(m)
+    ns = nv = nr = nh = 0
     if k > 0 and nf > 0:
         for j in range(k):
             cx, cy = cen[j, 0], cen[j, 1]
@@ -366,22 +422,18 @@ def decide(
                 continue
             t = seen_one(cx, cy, rad[j], rows, trig)
             if t == UNSURE:
-                return UNSURE, -1, -1, 0, 0, 0, FALSE, cand
+                return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
             if t == FALSE:
                 continue
             w = rad[j] + robot_radius
             w *= safety_factor
             w += safety_margin
-            ocen[n_cons, 0] = cx
-            ocen[n_cons, 1] = cy
-            olim[n_cons] = c2 - w * w
-            ovel[n_cons, 0] = vel[j, 0]
-            ovel[n_cons, 1] = vel[j, 1]
             if vel[j, 0] != 0.0 or vel[j, 1] != 0.0:
-                moving = True
-            n_cons += 1
-    n_mem = 0
-    n_hidden = 0
+                vcx[nv], vcy[nv], vlim[nv], vox[nv], voy[nv] = cx, cy, c2 - w * w, vel[j, 0], vel[j, 1]
+                nv += 1
+            else:  # v_o = 0: the static test gives the moving one's outcome (its v_o terms are zeros)
+                scx[ns], scy[ns], slim[ns] = cx, cy, c2 - w * w
+                ns += 1
     for j in range(m):
         cx, cy = mcen[j, 0], mcen[j, 1]
         m2 = cx * cx
@@ -389,23 +441,26 @@ def decide(
         if not (math.sqrt(m2) - mrad[j] <= warning_zone):
             continue
         w = (mrad[j] + robot_radius) * safety_factor + safety_margin
-        o = n_cons + n_mem
-        ocen[o, 0] = cx
-        ocen[o, 1] = cy
-        olim[o] = m2 - w * w
+        rcx[nr], rcy[nr], rlim[nr] = cx, cy, m2 - w * w
+        nr += 1
         if nf > 0:
             t = seen_one(cx, cy, mrad[j], rows, trig)
             if t == UNSURE:
-                return UNSURE, -1, -1, 0, 0, 0, FALSE, cand
+                return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
             if t == FALSE:
-                hidden[o] = True
-                n_hidden += 1
-        n_mem += 1
-    n_obs = n_cons + n_mem
+                hcx[nh], hcy[nh], hlim[nh] = cx, cy, m2 - w * w
+                nh += 1
+    n_cons = ns + nv
+    n_obs = n_cons + nr
     contains = FALSE
     if goal:
-        for j in range(n_obs):
-            t = contains_one(gx, gy, ocen[j, 0], ocen[j, 1], olim[j])
+        for j in range(ns + nv + nr):
+            if j < ns:
+                t = contains_one(gx, gy, scx[j], scy[j], slim[j])
+            elif j < ns + nv:
+                t = contains_one(gx, gy, vcx[j - ns], vcy[j - ns], vlim[j - ns])
+            else:
+                t = contains_one(gx, gy, rcx[j - n_cons], rcy[j - n_cons], rlim[j - n_cons])
             if t == TRUE:
                 contains = TRUE
                 break
@@ -415,25 +470,21 @@ def decide(
     infeasible = np.zeros(nc, dtype=np.bool_)
     blocked = np.zeros(nc, dtype=np.bool_)
     if n_obs > 0:
-        none = np.zeros(0, dtype=np.bool_)
-        split = out_of_view.shape[0] > 0 and n_mem > 0
+        split = out_of_view.shape[0] > 0 and nr > 0
         near = flank if horizon <= 0.0 else min(horizon, flank)
-        use_hidden = split and nf > 0 and flank > 0.0 and n_hidden > 0
+        use_hidden = split and flank > 0.0 and nh > 0
         for i in range(nc):
             vx, vy = cand[i, 0], cand[i, 1]
             vv = vx * vx + vy * vy
-            if not split:
-                t = _ray_any(vx, vy, vv, ocen, olim, ovel, moving, 0, n_obs, horizon, none)
-            else:
-                t = _ray_any(vx, vy, vv, ocen, olim, ovel, moving, 0, n_cons, horizon, none)
-                if t != TRUE and use_hidden:
-                    u = _ray_any(vx, vy, vv, ocen, olim, ovel, False, n_cons, n_obs, near, hidden)
-                    t = TRUE if u == TRUE else (UNSURE if u == UNSURE else t)
-                if t != TRUE and out_of_view[i]:
-                    u = _ray_any(vx, vy, vv, ocen, olim, ovel, False, n_cons, n_obs, horizon, none)
-                    t = TRUE if u == TRUE else (UNSURE if u == UNSURE else t)
+            t = _static_any(vx, vy, vv, scx, scy, slim, ns, horizon)
+            if t != TRUE and nv > 0:
+                t = _either(t, _moving_any(vx, vy, vv, vcx, vcy, vlim, vox, voy, nv, horizon))
+            if t != TRUE and use_hidden:
+                t = _either(t, _static_any(vx, vy, vv, hcx, hcy, hlim, nh, near))
+            if t != TRUE and nr > 0 and (not split or out_of_view[i]):
+                t = _either(t, _static_any(vx, vy, vv, rcx, rcy, rlim, nr, horizon))
             if t == UNSURE:
-                return UNSURE, -1, -1, 0, 0, 0, FALSE, cand
+                return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
             blocked[i] = t == TRUE
             infeasible[i] = t == TRUE
     n_blind = 0
@@ -449,7 +500,7 @@ def decide(
     look = -1
     if idx < 0 and n_blind > 0:
         look = select(px, py, hx, hy, blocked, offsets, abs_offsets, path_weight)
-    return TRUE, idx, look, n_cons, n_mem, 1 if n_obs > 0 else 0, contains, cand
+    return TRUE, idx, look, n_cons, nr, n_blind, 1 if n_obs > 0 else 0, contains, cand
 
 
 _NO_MASK = np.zeros(0, dtype=np.bool_)
@@ -492,17 +543,17 @@ class Decided:
 
 def decide_step(
     px: float, py: float, current: tuple[float, float], clusters: Clusters, robot_radius: float,
-    fov_rows: list[list[float]], rows: FloatArray, offsets: FloatArray, abs_offsets: FloatArray,
-    cos_k: FloatArray, sin_k: FloatArray, params: AvoidanceParams,
-    remembered: tuple[FloatArray, FloatArray] | None, blind: BoolArray | None,
+    fov_rows: list[list[float]], rows: FloatArray, tables: FloatArray, params: AvoidanceParams,
+    consts: FloatArray, remembered: tuple[FloatArray, FloatArray] | None, blind: BoolArray | None,
     out_of_view: BoolArray | None, goal: tuple[float, float] | None,
 ) -> Decided:  # fmt: skip
-    """``mdvo.decide`` (same arguments, ``rows = fov_table(...)`` ``(F, 5)`` beside ``fov_rows``) and,
-    with ``goal`` (robot frame), ``Obstacles.contains(goal)``: the compiled ``decide``, or the numpy
-    code where that could not certify a test."""
+    """``mdvo.decide`` (``rows = fov_table(...)`` beside ``fov_rows``, ``tables`` ``(4, C)`` the
+    candidates' offsets, their absolute values, cosines and sines, ``consts`` as ``decide`` reads
+    them) and, with ``goal`` (robot frame), ``Obstacles.contains(goal)``: the compiled
+    ``decide``, or the numpy code where that could not certify a test."""
     norm = math.hypot(px, py)
     speed = min(norm, params.cruise_speed_mps)
-    if math.isfinite(norm) and speed <= 0.0:
+    if speed <= 0.0 and math.isfinite(norm):
         return Decided(-1, np.zeros(2), 0, 0, 0, -1, None, None, False)
     hx, hy = current
     status = UNSURE
@@ -510,18 +561,18 @@ def decide_step(
         mcen, mrad = (_NO_XY, _NO_R) if remembered is None else remembered
         flank = 0.0 if out_of_view is None else 0.5 * params.coverage_distance_m / speed
         gx, gy = (0.0, 0.0) if goal is None else goal
-        status, idx, look, n_cons, n_mem, has_obs, contains, cand = decide(
-            px, py, norm, speed, hx, hy, np.asarray(clusters.centroid, dtype=np.float64),
-            np.asarray(clusters.radius, dtype=np.float64), np.asarray(clusters.velocity, dtype=np.float64),
-            robot_radius, rows, params.warning_zone_m, params.safety_factor, params.safety_margin_m,
-            params.time_horizon_s, mcen, mrad, _NO_MASK if blind is None else blind,
-            _NO_MASK if out_of_view is None else out_of_view, flank, offsets, abs_offsets, cos_k, sin_k,
-            params.path_weight, goal is not None, gx, gy,
+        cen, rad, vel = clusters.centroid, clusters.radius, clusters.velocity
+        if cen.dtype != np.float64 or rad.dtype != np.float64 or vel.dtype != np.float64:
+            cen, rad, vel = cen.astype(np.float64), rad.astype(np.float64), vel.astype(np.float64)
+        status, idx, look, n_cons, n_mem, n_blind, has_obs, contains, cand = decide(
+            px, py, norm, speed, hx, hy, cen, rad, vel, rows, consts, mcen, mrad,
+            _NO_MASK if blind is None else blind, _NO_MASK if out_of_view is None else out_of_view,
+            flank, tables, goal is not None, gx, gy,
         )  # fmt: skip
     if status == UNSURE:  # a test on an edge (or a non-finite input): numpy decides
         ch = decide_numpy(
-            px, py, current, clusters, robot_radius, fov_rows, offsets, abs_offsets, cos_k, sin_k, params,
-            remembered, blind, out_of_view,
+            px, py, current, clusters, robot_radius, fov_rows, tables[0], tables[1], tables[2], tables[3],
+            params, remembered, blind, out_of_view,
         )  # fmt: skip
         out = Decided(
             ch.index, ch.velocity, ch.n_considered, ch.n_remembered, ch.n_blind, ch.look_index,
@@ -530,10 +581,9 @@ def decide_step(
         if goal is not None and ch.obstacles is not None:
             out.unsafe = ch.obstacles.contains(np.array(goal))
         return out
-    n_blind = 0 if blind is None else int(np.count_nonzero(blind))
     out = Decided(
         idx, cand[idx].copy() if idx >= 0 else None, n_cons, n_mem, n_blind, look, cand, blind,
-        bool(has_obs), None, (clusters, robot_radius, fov_rows, params, remembered),
+        has_obs > 0, None, (clusters, robot_radius, fov_rows, params, remembered),
     )  # fmt: skip
     if contains == UNSURE:
         obs = out.obstacles

@@ -33,6 +33,9 @@ import numpy as np
 from omniant.avoidance.mdvo import _seen, candidate_offsets, uncovered
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 
+Pose = FloatArray | tuple[float, float, float]
+"""A pose estimate ``[x, y, theta]``: an array, or its three floats."""
+
 __all__ = ["Coverage", "ObstacleMemory", "wholly_in_view"]
 
 
@@ -96,7 +99,7 @@ class Coverage:
         """The recorded poses ``(H, 3)``, oldest first."""
         return self._buf[: self._n]
 
-    def record(self, pose: FloatArray) -> None:
+    def record(self, pose: Pose) -> None:
         """Add the step's pose estimate ``[x, y, theta]`` to the history: the newest always, older
         ones every ``stride`` steps, covering the last ``history_steps``."""
         if self.history_steps <= 0:
@@ -113,14 +116,14 @@ class Coverage:
             buf[-1] = row
         self._count += 1
 
-    def blind(self, px: float, py: float, pose: FloatArray | None = None) -> BoolArray:
+    def blind(self, px: float, py: float, pose: Pose | None = None) -> BoolArray:
         """Mask ``(C,)`` of the candidates about the preferred direction ``(px, py)`` (non-zero) that
         no active sensor covers now nor, from the recorded poses, recently (``pose``: the current
         estimate; None: now only)."""
         return self.blind_now_and_recently(px, py, pose)[1]
 
     def blind_now_and_recently(
-        self, px: float, py: float, pose: FloatArray | None
+        self, px: float, py: float, pose: Pose | None
     ) -> tuple[BoolArray, BoolArray]:
         """``(blind(px, py), blind(px, py, pose))`` in one lookup (the two may be the same array)."""
         th = math.atan2(py, px)
@@ -128,20 +131,20 @@ class Coverage:
         n = 0 if pose is None else self._n
         t = 0.0 if pose is None else th + float(pose[2])
         x, y = (0.0, 0.0) if pose is None else (float(pose[0]), float(pose[1]))
-        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+        import omniant.avoidance.memory_kernels as kernels  # first use: compiles or loads numba's cache
 
-        status, now, out = memory_kernels.blind_masks(
+        status, now, out = kernels.blind_masks(
             self.table, self._bins, b0, t, self._offsets, x, y, self.distance, self._buf[:n],
             self._row_array,
         )  # fmt: skip
-        if status == memory_kernels.UNSURE:  # a point on the edge of a field of view: numpy decides
+        if status == kernels.UNSURE:  # a point on the edge of a field of view: numpy decides
             assert pose is not None
             k = np.flatnonzero(now)
             out = now.copy()
             out[k[self._seen_recently(pose, self._offsets[k] + t)]] = False
         return now, out
 
-    def _seen_recently(self, pose: FloatArray, world_angles: FloatArray) -> BoolArray:
+    def _seen_recently(self, pose: Pose, world_angles: FloatArray) -> BoolArray:
         """Mask ``(n,)``: both points of each world-frame direction from ``pose`` were in view from
         some recorded pose (``_seen``, zero radius)."""
         n = world_angles.shape[0]
@@ -219,27 +222,27 @@ class ObstacleMemory:
         """Remembered entries (the previous step's clusters not counted until ``recall``)."""
         return int(self._r.shape[0])
 
-    def recall(self, pose: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def recall(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """Remembered obstacles at ``pose`` ``[x, y, theta]`` not replaced by the current data:
         centroids ``(M, 2)`` in the robot frame and radii ``(M,)``."""
         m, k = self._r.shape[0], self._last_r.shape[0]
         if m + k == 0:
             return self._xy, self._r
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+        import omniant.avoidance.memory_kernels as kernels  # first use: compiles or loads numba's cache
 
-        status, rel, xy, r, born = memory_kernels.recall(
+        status, rel, xy, r, born = kernels.recall(
             self._xy, self._r, self._born, self._last_xy, self._last_r, self._step, self.horizon_steps,
             x, y, math.cos(th), math.sin(th), self._row_array, self.zone_m, self.capacity, DEDUP_M,
         )  # fmt: skip
-        if status == memory_kernels.UNSURE:  # a disk on the edge of a field of view: numpy decides
+        if status == kernels.UNSURE:  # a disk on the edge of a field of view: numpy decides
             return self._recall_numpy(pose)
         if k:
             self._last_xy, self._last_r = self._last_xy[:0], self._last_r[:0]
         self._xy, self._r, self._born = xy, r, born
         return rel, r.copy()
 
-    def _recall_numpy(self, pose: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _recall_numpy(self, pose: Pose) -> tuple[FloatArray, FloatArray]:
         """``recall`` in numpy (``m + k > 0``): the kernel's reference, and its fallback."""
         m, k = self._r.shape[0], self._last_r.shape[0]
         xy = self._xy if k == 0 else np.concatenate((self._xy, self._last_xy))
@@ -273,7 +276,7 @@ class ObstacleMemory:
             self._last_xy, self._last_r = self._last_xy[:0], self._last_r[:0]
         return rel, self._r.copy()
 
-    def store(self, pose: FloatArray, clusters: Clusters) -> None:
+    def store(self, pose: Pose, clusters: Clusters) -> None:
         """Hold the step's ``clusters`` (robot frame) seen from ``pose`` inside the zone, for the next
         ``recall``; then advance one step."""
         self._step += 1
@@ -281,9 +284,9 @@ class ObstacleMemory:
         if cen.shape[0] == 0 or self.horizon_steps <= 0:
             return
         th = float(pose[2])
-        from omniant.avoidance import memory_kernels  # first use: compiles or loads numba's cache
+        import omniant.avoidance.memory_kernels as kernels  # first use: compiles or loads numba's cache
 
-        self._last_xy, self._last_r = memory_kernels.store(
+        self._last_xy, self._last_r = kernels.store(
             np.asarray(cen, dtype=np.float64), np.asarray(rad, dtype=np.float64), self.zone_m,
             float(pose[0]), float(pose[1]), math.cos(th), math.sin(th),
         )  # fmt: skip
