@@ -226,7 +226,7 @@ def test_the_primitives_equal_numpys_products() -> None:
             a = rng.normal(size=(nt, 4, 4))
             p = a @ np.transpose(a, (0, 2, 1))
             d2 = np.empty((nt, nz))
-            assert k._gate(x, p, z, 0.01, d2, np.empty((10, 4, 4)))
+            assert k._gate(x, p, z, 0.01, d2, np.empty(128))
             ref = ReferenceTracker()
             ref._x, ref._p = x, p
             assert same(d2, ref._gate(z, 0.1)), (nt, nz)

@@ -208,7 +208,7 @@ class Tracker:
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
         self._next_id = 0
-        self._work = np.empty((10, 4, 4))  # the kernels' scratch
+        self._work = np.empty(128)  # the kernels' scratch
         self.reset()
 
     def reset(self) -> None:

@@ -140,12 +140,19 @@ def transform(
 
 
 @njit
+def _m(work: np.ndarray, offset: int, rows: int, cols: int) -> np.ndarray:
+    """A C-contiguous ``(rows, cols)`` matrix of the flat scratch ``work`` from ``offset`` (one layout
+    for every matrix: numba compiles each helper once)."""
+    return work[offset : offset + rows * cols].reshape((rows, cols))
+
+
+@njit
 def _predict(
     x: np.ndarray, p: np.ndarray, dt: float, qa: float, qb: float, qc: float, work: np.ndarray
 ) -> None:
     """Constant-velocity prediction by ``dt`` in place: ``x = x @ f.T``, ``p = f @ p @ f.T + Q``
     with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb, 0, qc, 0], [0, qb, 0, qc]]``."""
-    f, q, fp, row = work[0], work[1], work[2], work[3, :1]
+    f, q, fp, row = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4), _m(work, 48, 1, 4)
     f[:, :] = 0.0
     q[:, :] = 0.0
     for i in range(4):
@@ -161,7 +168,8 @@ def _predict(
                 row[0, i] = gemv4(x[0], f[i])
         else:
             mm(x[t : t + 1], f, row, True)
-        x[t] = row[0]
+        for i in range(4):  # (element by element: numba compiles array-to-array copies slowly)
+            x[t, i] = row[0, i]
     for t in range(n):
         mm(f, p[t], fp, False)
         mm(fp, f, p[t], True)
@@ -175,7 +183,7 @@ def _gate(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: float, d2: np.ndarra
     """``d2`` ``(T, M)``: squared Mahalanobis distances of points ``z`` to the tracks' positions
     with measurement variance ``var``; False if an innovation covariance is singular."""
     nt, nz = x.shape[0], z.shape[0]
-    s, inv = work[0, :2, :2], work[0, 2:, 2:]
+    s, inv = _m(work, 0, 2, 2), _m(work, 4, 2, 2)
     inner = nz == 2 or (nt == 1 and nz == 1)
     for t in range(nt):
         s[0, 0] = p[t, 0, 0] + var
@@ -222,10 +230,10 @@ def update_positions(
     """The Kalman update of tracks ``rows`` by positions ``z[cols]``, ``H = [I 0]``, ``R = var I``,
     the covariance in Joseph form; each such track takes its cluster's radius and is ``hit``.
     False if an innovation covariance is singular."""
-    ikh, a, b, c = work[0], work[1], work[2], work[3]
-    ph, k, kr = work[4, :, :2], work[5, :, :2], work[6, :, :2]
-    s, inv, r = work[7, :2, :2], work[7, 2:, 2:], work[8, :2, :2]
-    h, dx = work[9, :2], work[9, 2]
+    ikh, a, b, c = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4), _m(work, 48, 4, 4)
+    ph, k, kr = _m(work, 64, 4, 2), _m(work, 72, 4, 2), _m(work, 80, 4, 2)
+    s, inv, r = _m(work, 88, 2, 2), _m(work, 92, 2, 2), _m(work, 96, 2, 2)
+    h, dx = _m(work, 100, 2, 4), work[108:112]
     h[:, :] = 0.0
     h[0, 0] = h[1, 1] = 1.0
     r[0, 0], r[0, 1], r[1, 0], r[1, 1] = var, 0.0, 0.0, var
@@ -273,8 +281,8 @@ def _update_radial(
 ) -> bool:
     """The Kalman update of tracks ``rows`` by radial velocities ``vr`` along unit ``u`` (world
     axes), ``H = [0 0 ux uy]``, ``R = var``, Joseph form; False if ``H P H' + R`` is zero."""
-    ikh, a, b = work[0], work[1], work[2]
-    h, ph, k, kr = work[3, 0], work[3, 1], work[3, 2], work[3, 3]
+    ikh, a, b = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4)
+    h, ph, k, kr = work[48:52], work[52:56], work[56:60], work[60:64]
     h[:] = 0.0
     for n in range(rows.shape[0]):
         t = rows[n]
@@ -349,11 +357,11 @@ def radial(
     ux[:] = 0.0
     uy[:] = 0.0
     sv[:] = 0.0
-    pv = work[0, :2, :2]
+    pv = _m(work, 8, 2, 2)
     for i in range(n):
         t = tgt[i]
         pred = (0.0 + lw[i, 0] * x[t, 2]) + lw[i, 1] * x[t, 3]
-        pv[:, :] = p[t, 2:, 2:]
+        pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
         var = quad(lw[i, 0], lw[i, 1], pv, lw[i, 0], lw[i, 1], n == 1)
         v = vr[i]
         keep = True
@@ -388,9 +396,9 @@ def moving(
     """``out``: ``Tracks.moving``, confirmed, faster than ``min_speed`` and ``v' P_v⁻¹ v >
     gate_chi2``; False if a velocity covariance is singular."""
     n = x.shape[0]
-    pv, inv = work[0, :2, :2], work[0, 2:, 2:]
+    pv, inv = _m(work, 0, 2, 2), _m(work, 4, 2, 2)
     for t in range(n):
-        pv[:, :] = p[t, 2:, 2:]
+        pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
         if not inv2(pv, inv):
             return False
         v0, v1 = x[t, 2], x[t, 3]
