@@ -247,9 +247,11 @@ def test_a_broken_objects_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> Non
     assert objects_match(0)[0]
     real = objects_kernels.scan_objects
 
-    def off(*a: object) -> tuple[np.ndarray, np.ndarray]:
-        cen, rad = real(*a)
-        return cen, np.nextafter(rad, np.inf)  # one ulp on every radius
+    def off(*a: np.ndarray) -> int:
+        m = int(real(*a))
+        rad = a[-1]  # the radii it wrote
+        rad[:m] = np.nextafter(rad[:m], np.inf)  # one ulp on every radius
+        return m
 
     monkeypatch.setattr(objects_kernels, "scan_objects", off)
     assert not objects_match(0)[0]
@@ -261,9 +263,11 @@ def test_a_broken_clustering_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> 
     assert clustering_matches(0)[0]
     real = clustering_kernels.ordered_clusters
 
-    def off(*a: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        labels, cen, rad = real(*a)
-        return labels, cen, np.nextafter(rad, np.inf)
+    def off(*a: np.ndarray) -> int:
+        k = int(real(*a))
+        rad = a[-1]
+        rad[:k] = np.nextafter(rad[:k], np.inf)
+        return k
 
     monkeypatch.setattr(clustering_kernels, "ordered_clusters", off)
     assert not clustering_matches(0)[0]

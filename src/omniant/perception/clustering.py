@@ -232,15 +232,13 @@ def _cluster_ordered(points: FloatArray, params: ClusteringParams) -> tuple[IntA
         return np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0)
     from omniant.perception import clustering_kernels  # first use: compiles or loads numba's cache
 
-    labels, cen, rad = clustering_kernels.ordered_clusters(
-        p,
-        params.link_distance_m,
-        params.max_cluster_radius_m,
-        params.min_points,
-        ORDERED_FILL,
-        ARC_HALF_WINDOW,
+    n = p.shape[0]
+    labels, cen, rad = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
+    link, max_r = params.link_distance_m, params.max_cluster_radius_m
+    k = clustering_kernels.ordered_clusters(
+        p, link, max_r, params.min_points, ORDERED_FILL, ARC_HALF_WINDOW, labels, cen, rad
     )
-    return labels, cen, rad
+    return labels, cen[:k], rad[:k]
 
 
 def _dispatch(

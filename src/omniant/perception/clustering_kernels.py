@@ -89,11 +89,13 @@ def _run_stats(
 
 @njit
 def ordered_clusters(
-    p: np.ndarray, link: float, max_r: float, min_points: int, fill: float, half_window: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    p: np.ndarray, link: float, max_r: float, min_points: int, fill: float, half_window: int,
+    labels: np.ndarray, cen: np.ndarray, rad: np.ndarray,
+) -> int:  # fmt: skip
     """``_cluster_ordered`` (``omniant.perception.clustering``) on points ``p`` ``(N, 2)``, ``N >= 1``:
-    labels ``(N,)`` (-1 = dropped), centroids ``(K, 2)`` and radii ``(K,)``; ``fill`` is
-    ``ORDERED_FILL`` and ``half_window`` ``ARC_HALF_WINDOW``."""
+    writes the labels ``(N,)`` (-1 = dropped) and, in the first ``K`` rows of ``cen`` ``(N, 2)`` and
+    ``rad`` ``(N,)``, the centroids and radii; returns ``K``. ``fill`` is ``ORDERED_FILL`` and
+    ``half_window`` ``ARC_HALF_WINDOW``."""
     n = p.shape[0]
     link2 = link * link
     brk = np.zeros(n, dtype=np.bool_)  # brk[i]: a chain ends at point i (not the last point)
@@ -120,9 +122,9 @@ def ordered_clusters(
         keep[i] = chain_len[chain_of[i]] >= min_points or min_points <= 1
         if keep[i]:
             m += 1
-    labels = np.full(n, -1, dtype=np.int64)
+    labels[:] = -1
     if m == 0:
-        return labels, np.zeros((0, 2)), np.zeros(0)
+        return 0
     x = np.empty(m)
     y = np.empty(m)
     lo = np.empty(m, dtype=np.int64)  # first and last point of each kept point's chain
@@ -222,8 +224,6 @@ def ordered_clusters(
         starts = np.flatnonzero(cuts)
         cnt, cx, cy, r2 = _run_stats(x, y, starts)
     kk = starts.shape[0]
-    cen = np.empty((kk, 2))
-    rad = np.empty(kk)
     for j in range(kk):
         cen[j, 0] = cx[j]
         cen[j, 1] = cy[j]
@@ -236,4 +236,4 @@ def ordered_clusters(
                 run += 1
             labels[i] = run
             j += 1
-    return labels, cen, rad
+    return kk

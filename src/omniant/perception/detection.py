@@ -121,7 +121,8 @@ def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParam
     turn = yaw != 0.0  # the usual mounting (yaw 0) only shifts
     c, s = (math.cos(yaw), math.sin(yaw)) if turn else (1.0, 0.0)
     upper = min(scan.range_max, params.range_gate_m)
-    out: FloatArray = detection_kernels.detect_points(
-        r, cos_a, sin_a, float(scan.range_min), float(upper), x, y, turn, c, s
+    out: FloatArray = np.empty((r.shape[0], 2))
+    k = detection_kernels.detect_points(
+        r, cos_a, sin_a, float(scan.range_min), float(upper), x, y, turn, c, s, out
     )
-    return out
+    return out[:k]

@@ -28,26 +28,21 @@ def detect_points(
     turn: bool,
     c: float,
     s: float,
-) -> np.ndarray:
-    """Points ``(K, 2)`` of the beams with ``range_min <= r <= upper`` (finite too, where ``upper`` is
-    not), in beam order: ``r (cos a, sin a)``; then, with ``turn``, ``(c x - s y + x0, s x + c y + y0)``,
-    else ``x + x0``, ``y + y0`` (each shift skipped when it is zero)."""
+    out: np.ndarray,
+) -> int:
+    """The points of the beams with ``range_min <= r <= upper`` (finite too, where ``upper`` is not),
+    in beam order, in the first ``K`` rows of ``out`` ``(N, 2)``; returns ``K``. A point is ``r (cos a,
+    sin a)``; then, with ``turn``, ``(c x - s y + x0, s x + c y + y0)``, else ``x + x0``, ``y + y0``
+    (each shift skipped when it is zero)."""
     n = r.shape[0]
     finite_upper = math.isfinite(upper)
-    keep = np.empty(n, dtype=np.bool_)
-    k = 0
+    j = 0
     for i in range(n):
         ri = r[i]
         good = ri >= range_min and ri <= upper
         if not finite_upper:
             good = good and math.isfinite(ri)
-        keep[i] = good
         if good:
-            k += 1
-    out = np.empty((k, 2))
-    j = 0
-    for i in range(n):
-        if keep[i]:
             px = cos_a[i] * r[i]
             py = sin_a[i] * r[i]
             if turn:
@@ -57,4 +52,4 @@ def detect_points(
                 out[j, 0] = px + x0 if x0 != 0.0 else px
                 out[j, 1] = py + y0 if y0 != 0.0 else py
             j += 1
-    return out
+    return j

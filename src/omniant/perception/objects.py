@@ -43,14 +43,16 @@ def lidar_objects(scan: LaserScan, mount_pose: FloatArray, params: TrackerParams
     from omniant.perception import objects_kernels  # first use: compiles or loads numba's cache
 
     cos_a, sin_a = beam_trig(scan, float(mount_pose[2]))
-    cen, rad = objects_kernels.scan_objects(
+    n = r.shape[0] // 2 + 1  # segments are two beams or more
+    cen, rad = np.empty((n, 2)), np.empty(n)
+    m = objects_kernels.scan_objects(
         r, cos_a, sin_a, float(mount_pose[0]), float(mount_pose[1]), float(scan.range_min),
         float(min(scan.range_max, params.object_range_m)), params.jump_m, params.jump_per_m,
-        params.max_object_radius_m,
+        params.max_object_radius_m, cen, rad,
     )  # fmt: skip
-    m = rad.shape[0]
     if m == 0:
         return Clusters()
+    cen, rad = cen[:m], rad[:m]
     return Clusters(cen, rad, np.zeros((m, 2)), np.zeros(m, dtype=np.bool_))
 
 

@@ -42,12 +42,15 @@ def scan_objects(
     jump_m: float,
     jump_per_m: float,
     max_radius: float,
-) -> tuple[np.ndarray, np.ndarray]:
+    cen: np.ndarray,
+    rad: np.ndarray,
+) -> int:
     """Centroids ``(K, 2)`` and radii ``(K,)`` of the foreground segments of ranges ``r`` ``(N,)``
     (beam directions ``cos_a``, ``sin_a`` in the robot frame, sensor at ``(mx, my)``): returns in
     ``[range_min, upper]`` linked while consecutive points are within ``jump_m + jump_per_m * r``,
     kept if both outer neighbours lie farther by more than that threshold (or return nothing), if
-    more than one beam long and if their radius is at most ``max_radius``."""
+    more than one beam long and if their radius is at most ``max_radius``: written to the first ``K``
+    rows of ``cen`` ``(N // 2 + 1, 2)`` and ``rad`` ``(N // 2 + 1,)``; returns ``K``."""
     n = r.shape[0]
     ok = np.empty(n, dtype=np.bool_)
     rr = np.empty(n)
@@ -62,8 +65,6 @@ def scan_objects(
         rv = ri if good else 0.0
         x[i] = mx + rv * cos_a[i]
         y[i] = my + rv * sin_a[i]
-    cen = np.empty((n // 2 + 1, 2))
-    rad = np.empty(n // 2 + 1)
     m = 0
     s = 0
     prev_linked = False  # beams i - 1 and i linked
@@ -98,4 +99,4 @@ def scan_objects(
                     rad[m] = far
                     m += 1
         prev_linked = linked
-    return cen[:m].copy(), rad[:m].copy()
+    return m
