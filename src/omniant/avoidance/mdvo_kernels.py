@@ -1,20 +1,17 @@
-"""Compiled kernels of the controller's MDVO step (``mdvo.decide``, ``Obstacles.contains``) and the
-field-of-view tests the obstacle memory shares (``mdvo._seen``, ``memory.wholly_in_view``).
+"""Compiled kernels of the controller's MDVO step: ``mdvo.decide`` and ``Obstacles.contains``, on the
+field-of-view tests of ``view_kernels`` and the ray tests of ``ray_kernels``.
 
-**Same decisions, certified.** The numpy code these kernels replace computes two kinds of values
-that a kernel cannot reproduce bit for bit: ``numpy.arctan2`` and ``numpy.arcsin`` (SIMD
-implementations, within a few ulps of the C library's, which a kernel calls) and the ``v . c``
-products of the ray test (``(C, 2) @ (2, K)``, which BLAS may round with a fused multiply-add, in an
-order that depends on the shapes). Both only ever enter comparisons, so a kernel decides each
-comparison with the C library's angles and the plain products, and **certifies** it: it is the
-numpy code's outcome too unless the two sides lie within ``ANGLE_TOL`` (angles, 1e-11 rad; the
-implementations differ by at most about 1e-15) or within the propagated product error
-(``DOT_TOL = 1e-12`` of the products' magnitude; the roundings differ by at most about 4.4e-16 of
-it). Everything else is the numpy code's operations in its order (no fastmath), the same numbers.
-Each test is three-valued (``TRUE``, ``FALSE``, ``UNSURE``); a step whose outcome hangs on an
-``UNSURE`` test is recomputed by the numpy code itself (the caller's fallback), so the decisions
-are those of the numpy code in every case. On recorded runs that happens in none or a handful of
-cycles per thousand: exact ties, such as a direction exactly on the edge of a field of view.
+**Same decisions, certified.** The ray test's products ``v . c`` are a ``(C, 2) @ (2, K)`` product
+in the numpy code, which BLAS may round with a fused multiply-add, in an order that depends on the
+shapes; a kernel sums the two products plainly. Those values only ever enter comparisons (``s > 0``,
+``s^2 > |w|^2 lim``, the horizon's ``s - tau |w|^2 <= sqrt(s^2 - |w|^2 lim)``, the goal's containment),
+so each comparison carries the products' possible difference (``DOT_TOL``, 1e-12 of the products'
+magnitude; any rounding of a 2-term sum lies within 4.4e-16 of it) through to its two sides and is
+decided where that cannot change it, else ``UNSURE``. Everything else is the numpy code's operations
+in its order (no fastmath), the same numbers. A step whose outcome hangs on an ``UNSURE`` test is
+decided by the numpy code itself (``decide_step`` falls back to ``mdvo.decide``), so the decisions
+are the numpy code's in every case; on the recorded runs of the presets that happens in none of the
+cycles (exact ties, such as a ray that grazes a disk, or a disk centred on the edge of a view).
 
 Imported on first use (``omniant.core.jit``). The numpy code stays in ``omniant.avoidance.mdvo``
 (the fallback); ``tests/avoidance/test_step_kernels.py`` compares the two on seeded random scenes.
@@ -29,294 +26,10 @@ import numpy as np
 from omniant.avoidance.mdvo import Obstacles, _obstacles
 from omniant.avoidance.mdvo import decide as decide_numpy
 from omniant.avoidance.params import AvoidanceParams
+from omniant.avoidance.ray_kernels import contains_one, either, moving_any, static_any
+from omniant.avoidance.view_kernels import FALSE, TRUE, TWO_PI, UNSURE, seen_one, view_trig
 from omniant.core.jit import njit
 from omniant.core.types import BoolArray, Clusters, FloatArray
-
-TWO_PI = 2.0 * math.pi
-TRUE = 1
-FALSE = 0
-UNSURE = -1
-ANGLE_TOL = 1e-11
-"""Angles closer than this (rad) to the bound they are compared with are ``UNSURE``."""
-DOT_TOL = 1e-12
-"""Bound on a 2-term product's difference between BLAS and the plain sum, relative to ``|a| + |b|``."""
-ROUND_TOL = 1e-15
-"""Allowance for one rounding of a value, relative to its magnitude (2.2e-16 would do)."""
-TINY = 1e-280
-"""Products below this in magnitude may have lost bits to underflow: ``UNSURE`` unless exact zeros."""
-
-
-COS_TOL = 1e-9
-"""Cosines closer than this to the bound they are compared with go to the angle test (``atan2``)."""
-
-
-@njit
-def view_trig(rows: np.ndarray) -> np.ndarray:
-    """``(F, 4)``: the cosine and sine of each field of view's yaw and of its half angle."""
-    out = np.empty((rows.shape[0], 4))
-    for f in range(rows.shape[0]):
-        out[f, 0] = math.cos(rows[f, 2])
-        out[f, 1] = math.sin(rows[f, 2])
-        out[f, 2] = math.cos(rows[f, 3])
-        out[f, 3] = math.sin(rows[f, 3])
-    return out
-
-
-@njit
-def _cos_test(cb: float, ca: float, sa: float) -> int:
-    """An angle of cosine ``cb`` (in ``[0, pi]``) against a bound of cosine ``ca`` and sine ``sa``
-    (``sa > 0``: the bound lies in ``(0, pi)``): ``TRUE`` below it, ``FALSE`` above, ``UNSURE`` within
-    ``COS_TOL`` (cosine is 1-Lipschitz, so a cosine gap is at least as wide in angle)."""
-    if not (sa > COS_TOL):
-        return UNSURE
-    if cb >= ca + COS_TOL:
-        return TRUE
-    if cb <= ca - COS_TOL:
-        return FALSE
-    return UNSURE
-
-
-@njit
-def seen_one(x: float, y: float, r: float, rows: np.ndarray, trig: np.ndarray) -> int:
-    """``mdvo._seen`` of one disk (centre ``(x, y)``, radius ``r``), three-valued; ``rows`` ``(F, 5)``,
-    ``trig = view_trig(rows)``.
-
-    The bearing test ``|wrap(atan2 - yaw)| <= half + asin(rho)`` (``rho = min(r / d, 1)``) is first
-    judged by cosines, ``cos(bearing) = (r_s . u_yaw) / d`` against ``cos(half + asin(rho))``, and by
-    the angles themselves only where that is within ``COS_TOL``."""
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
-        return UNSURE
-    out = FALSE
-    for f in range(rows.shape[0]):
-        fx, fy, yaw, half, reach = rows[f, 0], rows[f, 1], rows[f, 2], rows[f, 3], rows[f, 4]
-        rx = x - fx if fx != 0.0 else x
-        ry = y - fy if fy != 0.0 else y
-        d = rx * rx
-        d += ry * ry
-        d = math.sqrt(d)
-        if d <= r:
-            return TRUE
-        if not (d - r <= reach):
-            continue
-        if half >= math.pi and r >= 0.0:  # |wrap(.)| <= pi <= half + asin(rho): seen
-            return TRUE
-        rho = min(r / d, 1.0)
-        q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
-        ch, sh = trig[f, 2], trig[f, 3]
-        t = _cos_test((rx * trig[f, 0] + ry * trig[f, 1]) / d, ch * q - sh * rho, sh * q + ch * rho)
-        if t == UNSURE:  # near the edge: the angles, as numpy's code computes them
-            b = math.atan2(ry, rx)
-            if yaw != 0.0:
-                b -= yaw
-            b += math.pi
-            b %= TWO_PI
-            b -= math.pi
-            b = abs(b)
-            a = math.asin(rho) + half
-            if b <= a - ANGLE_TOL:
-                t = TRUE
-            elif b > a + ANGLE_TOL:
-                t = FALSE
-        if t == TRUE:
-            return TRUE
-        if t == UNSURE:
-            out = UNSURE
-    return out
-
-
-@njit
-def wholly_one(x: float, y: float, r: float, rows: np.ndarray, trig: np.ndarray) -> int:
-    """``memory.wholly_in_view`` of one disk, three-valued (``trig = view_trig(rows)``): the bearing
-    test ``|wrap(atan2 - yaw)| + asin(r / d) <= half`` by cosines first, as in ``seen_one``."""
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
-        return UNSURE
-    out = FALSE
-    for f in range(rows.shape[0]):
-        fx, fy, yaw, half, reach = rows[f, 0], rows[f, 1], rows[f, 2], rows[f, 3], rows[f, 4]
-        rx = x - fx
-        ry = y - fy
-        d = math.hypot(rx, ry)
-        if not (d > r) or not (d + r <= reach):
-            continue
-        rho = min(1.0, r / d)
-        q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
-        ch, sh = trig[f, 2], trig[f, 3]
-        t = _cos_test((rx * trig[f, 0] + ry * trig[f, 1]) / d, ch * q + sh * rho, sh * q - ch * rho)
-        if t == UNSURE:
-            off = abs((math.atan2(ry, rx) - yaw + math.pi) % TWO_PI - math.pi)
-            v = off + math.asin(rho)
-            if v <= half - ANGLE_TOL:
-                t = TRUE
-            elif v > half + ANGLE_TOL:
-                t = FALSE
-        if t == TRUE:
-            return TRUE
-        if t == UNSURE:
-            out = UNSURE
-    return out
-
-
-@njit
-def _dot_err(a: float, b: float, f1: float, f2: float, f3: float, f4: float) -> float:
-    """Bound on how far BLAS's ``f1 f2 + f3 f4`` may lie from the plain ``a + b`` (``a = f1 f2``,
-    ``b = f3 f4``): 0 where both are exact zeros (a zero factor), -1 where underflow may have lost bits."""
-    mag = abs(a) + abs(b)
-    if mag >= TINY:
-        return DOT_TOL * mag
-    if mag != 0.0 or (f1 != 0.0 and f2 != 0.0) or (f3 != 0.0 and f4 != 0.0):
-        return -1.0
-    return 0.0
-
-
-@njit
-def ray_one(
-    vx: float, vy: float, vv: float, cx: float, cy: float, lim: float, moving: bool, ox: float, oy: float,
-    h: float,
-) -> int:  # fmt: skip
-    """``mdvo._ray_test`` of candidate ``(vx, vy)`` (``vv = |v|^2``) against one disk (``lim = |c|^2 -
-    R^2``, velocity ``(ox, oy)`` if ``moving``), within horizon ``h`` if ``h > 0``; three-valued."""
-    a = vx * cx
-    b = vy * cy
-    s = a + b  # v . c, which BLAS computes within es of this
-    es = _dot_err(a, b, vx, cx, vy, cy)
-    if es < 0.0:
-        return UNSURE
-    if moving:
-        q = ox * cx + oy * cy
-        s -= q
-        if es > 0.0:
-            es += ROUND_TOL * (abs(s) + abs(q))
-        pa = vx * ox
-        pb = vy * oy
-        p = pa + pb  # v . v_o
-        ep = _dot_err(pa, pb, vx, ox, vy, oy)
-        if ep < 0.0:
-            return UNSURE
-        ww = vv - 2.0 * p + (ox * ox + oy * oy)  # |v - v_o|^2
-        ew = 2.0 * ep + ROUND_TOL * (vv + 2.0 * abs(p) + ox * ox + oy * oy) if ep > 0.0 else 0.0
-    else:
-        ww = vv
-        ew = 0.0
-    if not (math.isfinite(s) and math.isfinite(ww) and math.isfinite(lim)):
-        return UNSURE
-    # s > 0
-    if s - es > 0.0:
-        out = TRUE
-    elif s + es <= 0.0:
-        return FALSE
-    else:
-        out = UNSURE
-    # s^2 > |w|^2 lim
-    rhs = ww * lim
-    ss = s * s
-    m = 0.0
-    if es > 0.0:
-        m += (2.0 * abs(s) + es) * es + ROUND_TOL * ss
-    if ew > 0.0:
-        m += ew * abs(lim) + ROUND_TOL * abs(rhs)
-    if m == 0.0:
-        if not (ss > rhs):
-            return FALSE
-    else:
-        m += ROUND_TOL * (ss + abs(rhs))
-        diff = ss - rhs
-        if diff < -m:
-            return FALSE
-        if not (diff > m):
-            out = UNSURE
-    if h > 0.0:  # entered within h: s - h |w|^2 <= sqrt(s^2 - rhs)
-        lin = s - h * ww
-        disc = ss - rhs
-        disc = max(disc, 0.0)
-        sq = math.sqrt(disc)
-        mc = 0.0
-        if es > 0.0 or ew > 0.0:
-            mc = es + h * ew + ROUND_TOL * (abs(s) + h * abs(ww))
-        if m > 0.0:
-            mc += (min(m / sq, math.sqrt(m)) if sq > 0.0 else math.sqrt(m)) + ROUND_TOL * sq
-        if mc == 0.0:
-            if not (lin <= sq):
-                return FALSE
-        else:
-            mc += ROUND_TOL * (abs(lin) + sq)
-            if lin - sq > mc:
-                return FALSE
-            if not (sq - lin > mc):
-                out = UNSURE
-    return out
-
-
-@njit
-def _static_any(
-    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, n: int, h: float
-) -> int:
-    """Some static disk ``j < n`` (centroids ``cx, cy``, ``lim = |c|^2 - R^2``) blocks the candidate
-    ``(vx, vy)`` (``vv = |v|^2``): ``ray_one`` with ``v_o = 0`` over them, three-valued, lean (this is
-    the loop the step spends its time in)."""
-    out = FALSE
-    for j in range(n):
-        a = vx * cx[j]
-        b = vy * cy[j]
-        mag = abs(a) + abs(b)
-        if mag < TINY and not ((vx == 0.0 or cx[j] == 0.0) and (vy == 0.0 or cy[j] == 0.0)):
-            out = UNSURE  # underflow may have lost bits of v . c
-            continue
-        s = a + b
-        es = DOT_TOL * mag
-        if s <= -es:  # moving away or tangentially (NaN goes on, to UNSURE)
-            continue
-        rhs = vv * lim[j]
-        ss = s * s
-        if es == 0.0:  # v . c exact: so is everything
-            if not (s > 0.0 and ss > rhs):
-                continue
-            if h <= 0.0 or s - h * vv <= math.sqrt(max(ss - rhs, 0.0)):
-                return TRUE
-            continue
-        m = (2.0 * abs(s) + es) * es + ROUND_TOL * (2.0 * ss + abs(rhs))
-        diff = ss - rhs
-        if diff < -m:
-            continue
-        if not (s > es and diff > m):
-            out = UNSURE
-            continue
-        if h <= 0.0:
-            return TRUE
-        lin = s - h * vv
-        sq = math.sqrt(diff)
-        mc = es + ROUND_TOL * (abs(s) + h * vv) + min(m / sq, math.sqrt(m)) + ROUND_TOL * (sq + abs(lin))
-        if lin - sq > mc:
-            continue
-        if sq - lin > mc:
-            return TRUE
-        out = UNSURE
-    return out
-
-
-@njit
-def _moving_any(
-    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, ox: np.ndarray,
-    oy: np.ndarray, n: int, h: float,
-) -> int:  # fmt: skip
-    """``ray_one`` of the candidate against disks ``j < n`` moving at ``(ox, oy)``: some blocks it."""
-    out = FALSE
-    for j in range(n):
-        t = ray_one(vx, vy, vv, cx[j], cy[j], lim[j], True, ox[j], oy[j], h)
-        if t == TRUE:
-            return TRUE
-        if t == UNSURE:
-            out = UNSURE
-    return out
-
-
-@njit
-def _either(t: int, u: int) -> int:
-    """Three-valued or."""
-    if t == TRUE or u == TRUE:
-        return TRUE
-    if t == UNSURE or u == UNSURE:
-        return UNSURE
-    return FALSE
 
 
 @njit
@@ -348,29 +61,6 @@ def select(
             best = cost
             k = i
     return k
-
-
-@njit
-def contains_one(gx: float, gy: float, cx: float, cy: float, lim: float) -> int:
-    """``Obstacles.contains`` for one disk: ``(-2 g) . c + lim + |g|^2 < 0``, three-valued."""
-    a = cx * (-2.0 * gx)
-    b = cy * (-2.0 * gy)
-    e = _dot_err(a, b, cx, -2.0 * gx, cy, -2.0 * gy)
-    if e < 0.0:
-        return UNSURE
-    mv = a + b
-    val = mv + lim
-    val += gx * gx + gy * gy
-    if not math.isfinite(val):
-        return FALSE if val == math.inf and math.isfinite(mv) else UNSURE
-    if e == 0.0:
-        return TRUE if val < 0.0 else FALSE
-    e += ROUND_TOL * (abs(mv) + abs(lim) + gx * gx + gy * gy + abs(val))
-    if val < -e:
-        return TRUE
-    if val >= e:
-        return FALSE
-    return UNSURE
 
 
 @njit
@@ -476,13 +166,13 @@ def decide(
         for i in range(nc):
             vx, vy = cand[i, 0], cand[i, 1]
             vv = vx * vx + vy * vy
-            t = _static_any(vx, vy, vv, scx, scy, slim, ns, horizon)
+            t = static_any(vx, vy, vv, scx, scy, slim, ns, horizon)
             if t != TRUE and nv > 0:
-                t = _either(t, _moving_any(vx, vy, vv, vcx, vcy, vlim, vox, voy, nv, horizon))
+                t = either(t, moving_any(vx, vy, vv, vcx, vcy, vlim, vox, voy, nv, horizon))
             if t != TRUE and use_hidden:
-                t = _either(t, _static_any(vx, vy, vv, hcx, hcy, hlim, nh, near))
+                t = either(t, static_any(vx, vy, vv, hcx, hcy, hlim, nh, near))
             if t != TRUE and nr > 0 and (not split or out_of_view[i]):
-                t = _either(t, _static_any(vx, vy, vv, rcx, rcy, rlim, nr, horizon))
+                t = either(t, static_any(vx, vy, vv, rcx, rcy, rlim, nr, horizon))
             if t == UNSURE:
                 return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
             blocked[i] = t == TRUE

@@ -2,7 +2,7 @@
 ``ObstacleMemory.recall`` / ``store`` and ``Coverage.blind``'s "seen recently".
 
 The same operations in the same order as the numpy code they replace, with the field-of-view tests
-of ``mdvo_kernels`` (three-valued, certified against numpy's ``arctan2`` / ``arcsin``; see there):
+of ``view_kernels`` (three-valued, certified against numpy's ``arctan2`` / ``arcsin``; see there):
 a kernel that meets an ``UNSURE`` test returns ``UNSURE`` and the caller runs the numpy code, which
 stays in ``memory`` (the fallback). ``hypot``, ``sqrt``, ``cos`` and ``sin`` are the C library's in
 numpy and in a kernel alike; the cosines and sines of the "seen recently" directions are numpy's,
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from omniant.avoidance.mdvo_kernels import COS_TOL, FALSE, TRUE, UNSURE, view_trig, wholly_one
+from omniant.avoidance.view_kernels import COS_TOL, FALSE, TRUE, UNSURE, view_trig, wholly_one
 from omniant.core.jit import njit
 
 __all__ = ["TRUE", "UNSURE", "blind_masks", "recall", "store"]
