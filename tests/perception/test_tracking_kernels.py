@@ -253,10 +253,10 @@ def test_a_kernel_off_by_one_ulp_is_seen(monkeypatch: pytest.MonkeyPatch) -> Non
     assert run(3, check=False) == {}
     real = tracking_kernels.update_positions
 
-    def off(*a: object) -> bool:
+    def off(*a: object) -> int:
         b = list(a)
-        b[8] = float(np.nextafter(float(b[8]), np.inf))  # the measurement variance, one ulp up
-        return bool(real(*b))
+        b[-2] = float(np.nextafter(float(b[-2]), np.inf))  # the measurement variance, one ulp up
+        return int(real(*b))
 
     monkeypatch.setattr(tracking_kernels, "update_positions", off)
     assert run(3, check=False) == {"differ": 1}

@@ -277,18 +277,26 @@ class Tracker:
                 _INFEASIBLE,
             )
         )
-        hit = np.zeros(n_tracks, dtype=np.bool_)
-        zi = np.zeros(0, dtype=np.int64)
+        hit, used = np.zeros(n_tracks, dtype=np.bool_), np.zeros(n_z, dtype=np.bool_)
+        n_used = 0
         if n_tracks and n_z:
             ti, zi = linear_sum_assignment(cost)
-            good = cost[ti, zi] < _INFEASIBLE
-            ti, zi = ti[good], zi[good]
-            if ti.size:
-                _check(
-                    kern.update_positions(
-                        self._x, self._p, self._radius, hit, ti, zi, z, radius, var, self._work
-                    )
-                )
+            n_used = kern.update_positions(
+                self._x,
+                self._p,
+                self._radius,
+                hit,
+                used,
+                ti,
+                zi,
+                cost,
+                _INFEASIBLE,
+                z,
+                radius,
+                var,
+                self._work,
+            )
+            _check(n_used >= 0)
         if detections is not None and len(detections) and n_tracks:
             d = detections
             _check(
@@ -309,9 +317,7 @@ class Tracker:
             self._x, self._p, self._id = self._x[keep], self._p[keep], self._id[keep]
             self._radius, self._confirmed = self._radius[keep], self._confirmed[keep]
             self._hits, self._misses, self._age = self._hits[keep], self._misses[keep], self._age[keep]
-        if zi.shape[0] < n_z:
-            used = np.zeros(n_z, dtype=np.bool_)
-            used[zi] = True
+        if n_used < n_z:
             self._birth(z[~used], radius[~used], sigma)
         return self.tracks()
 

@@ -224,12 +224,14 @@ def front(
 
 @njit
 def update_positions(
-    x: np.ndarray, p: np.ndarray, radius: np.ndarray, hit: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-    z: np.ndarray, z_radius: np.ndarray, var: float, work: np.ndarray,
-) -> bool:  # fmt: skip
-    """The Kalman update of tracks ``rows`` by positions ``z[cols]``, ``H = [I 0]``, ``R = var I``,
-    the covariance in Joseph form; each such track takes its cluster's radius and is ``hit``.
-    False if an innovation covariance is singular."""
+    x: np.ndarray, p: np.ndarray, radius: np.ndarray, hit: np.ndarray, used: np.ndarray, rows: np.ndarray,
+    cols: np.ndarray, cost: np.ndarray, infeasible: float, z: np.ndarray, z_radius: np.ndarray, var: float,
+    work: np.ndarray,
+) -> int:  # fmt: skip
+    """The Kalman update of tracks ``rows`` by positions ``z[cols]`` (the assignment; pairs that
+    cost ``infeasible`` are left out), ``H = [I 0]``, ``R = var I``, the covariance in Joseph form;
+    each such track takes its cluster's radius and is ``hit``, the cluster ``used``. Returns how
+    many clusters were used, -1 if an innovation covariance is singular."""
     ikh, a, b, c = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4), _m(work, 48, 4, 4)
     ph, k, kr = _m(work, 64, 4, 2), _m(work, 72, 4, 2), _m(work, 80, 4, 2)
     s, inv, r = _m(work, 88, 2, 2), _m(work, 92, 2, 2), _m(work, 96, 2, 2)
@@ -237,8 +239,11 @@ def update_positions(
     h[:, :] = 0.0
     h[0, 0] = h[1, 1] = 1.0
     r[0, 0], r[0, 1], r[1, 0], r[1, 1] = var, 0.0, 0.0, var
+    n_used = 0
     for n in range(rows.shape[0]):
         t, m = rows[n], cols[n]
+        if not cost[t, m] < infeasible:
+            continue
         pt = p[t]
         mm(pt, h, ph, True)
         mm(h, ph, s, False)
@@ -246,7 +251,7 @@ def update_positions(
             for j in range(2):
                 s[i, j] += r[i, j]
         if not inv2(s, inv):
-            return False
+            return -1
         mm(ph, inv, k, False)
         nu0, nu1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
         for i in range(4):
@@ -265,8 +270,9 @@ def update_positions(
             for j in range(4):
                 pt[i, j] = b[i, j] + c[i, j]
         radius[t] = z_radius[m]
-        hit[t] = True
-    return True
+        hit[t] = used[m] = True
+        n_used += 1
+    return n_used
 
 
 @njit
