@@ -276,3 +276,15 @@ def test_plain_sums_would_not_pass() -> None:
         )
         differ += not same(plain, a @ b)
     assert differ > 10
+
+
+def test_integer_times_and_parameters_give_the_references_numbers() -> None:
+    """Ints where floats are expected (whole seconds, whole-number parameters) are the same numbers."""
+    params = TrackerParams(accel_sigma_mps2=1, lidar_sigma_m=1, gate_chi2=30, moving_speed_mps=0)  # type: ignore[arg-type]
+    ours, ref = Tracker(params), ReferenceTracker(params)
+    rng = np.random.default_rng(4)
+    for t in range(12):
+        cen = np.array([[0.5 * t, 1.0], [2.0, -0.3 * t]]) + 0.05 * rng.standard_normal((2, 2))
+        cl = Clusters(cen, np.full(2, 0.1), np.zeros((2, 2)), np.zeros(2, bool))
+        pose = np.array([0.1 * t, 0.0, 0.05 * t])
+        assert_same_tracks(ours.update(t, pose, cl), ref.update(t, pose, cl), f"t={t}")

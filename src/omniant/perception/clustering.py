@@ -234,9 +234,9 @@ def _cluster_ordered(points: FloatArray, params: ClusteringParams) -> tuple[IntA
 
     n = p.shape[0]
     labels, cen, rad = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
-    link, max_r = params.link_distance_m, params.max_cluster_radius_m
+    link, max_r = float(params.link_distance_m), float(params.max_cluster_radius_m)
     k = clustering_kernels.ordered_clusters(
-        p, link, max_r, params.min_points, ORDERED_FILL, ARC_HALF_WINDOW, labels, cen, rad
+        p, link, max_r, int(params.min_points), ORDERED_FILL, ARC_HALF_WINDOW, labels, cen, rad
     )
     return labels, cen[:k], rad[:k]
 

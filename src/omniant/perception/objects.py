@@ -47,8 +47,8 @@ def lidar_objects(scan: LaserScan, mount_pose: FloatArray, params: TrackerParams
     cen, rad = np.empty((n, 2)), np.empty(n)
     m = objects_kernels.scan_objects(
         r, cos_a, sin_a, float(mount_pose[0]), float(mount_pose[1]), float(scan.range_min),
-        float(min(scan.range_max, params.object_range_m)), params.jump_m, params.jump_per_m,
-        params.max_object_radius_m, cen, rad,
+        float(min(scan.range_max, params.object_range_m)), float(params.jump_m), float(params.jump_per_m),
+        float(params.max_object_radius_m), cen, rad,
     )  # fmt: skip
     if m == 0:
         return Clusters()

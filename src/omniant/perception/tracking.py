@@ -242,60 +242,31 @@ class Tracker:
         p = self.params
         if self._t is not None and t_s < self._t:
             raise ValueError(f"tracker time went back: {t_s} s after {self._t} s")
-        dt = 0.0 if self._t is None else t_s - self._t
+        step = 0.0 if self._t is None else t_s - self._t
         qa = qb = qc = 0.0
-        if dt > 0.0:
+        if step > 0.0:
             q = p.accel_sigma_mps2**2
-            qa, qb, qc = dt**4 / 4.0 * q, dt**3 / 2.0 * q, dt**2 * q
+            qa, qb, qc = step**4 / 4.0 * q, step**3 / 2.0 * q, step**2 * q
+        dt = float(step)
         self._t = t_s
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
         c, s = math.cos(th), math.sin(th)
         sigma = p.lidar_sigma_m if source == "lidar" else p.radar_sigma_m
-        var = sigma * sigma
+        var = float(sigma * sigma)  # (floats throughout: one compiled specialization)
         cen = np.ascontiguousarray(clusters.centroid, dtype=np.float64)
         radius = np.ascontiguousarray(clusters.radius, dtype=np.float64)
         n_tracks, n_z = self._x.shape[0], cen.shape[0]
         z, cost = np.empty((n_z, 2)), np.empty((n_tracks, n_z))
-        _check(
-            kern.front(
-                self._x,
-                self._p,
-                cen,
-                z,
-                cost,
-                self._work,
-                dt,
-                qa,
-                qb,
-                qc,
-                c,
-                s,
-                x,
-                y,
-                var,
-                p.gate_chi2,
-                _INFEASIBLE,
-            )
-        )
+        args = (dt, float(qa), float(qb), float(qc), c, s, x, y, var, float(p.gate_chi2), _INFEASIBLE)
+        _check(kern.front(self._x, self._p, cen, z, cost, self._work, *args))
         hit, used = np.zeros(n_tracks, dtype=np.bool_), np.zeros(n_z, dtype=np.bool_)
         n_used = 0
         if n_tracks and n_z:
             ti, zi = linear_sum_assignment(cost)
             n_used = kern.update_positions(
-                self._x,
-                self._p,
-                self._radius,
-                hit,
-                used,
-                ti,
-                zi,
-                cost,
-                _INFEASIBLE,
-                z,
-                radius,
-                var,
+                self._x, self._p, self._radius, hit, used, ti, zi, cost, _INFEASIBLE, z, radius, var,
                 self._work,
-            )
+            )  # fmt: skip
             _check(n_used >= 0)
         if detections is not None and len(detections) and n_tracks:
             d = detections
@@ -304,8 +275,8 @@ class Tracker:
                     self._x, self._p, np.ascontiguousarray(d.points, dtype=np.float64),
                     np.ascontiguousarray(d.los, dtype=np.float64),
                     np.ascontiguousarray(d.radial_velocity, dtype=np.float64), self._work, c, s, x, y,
-                    p.radar_sigma_m * p.radar_sigma_m, p.gate_chi2, p.radar_unambiguous_mps,
-                    p.radial_sigma_mps**2, p.radial_gate_chi2,
+                    float(p.radar_sigma_m * p.radar_sigma_m), float(p.gate_chi2),
+                    float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2), float(p.radial_gate_chi2),
                 )
             )  # fmt: skip
         keep = np.empty(n_tracks, dtype=np.bool_)
@@ -350,7 +321,13 @@ class Tracker:
         p = self.params
         _check(
             _kernels().moving(
-                self._x, self._p, self._confirmed, moving, self._work, p.moving_speed_mps, p.gate_chi2
+                self._x,
+                self._p,
+                self._confirmed,
+                moving,
+                self._work,
+                float(p.moving_speed_mps),
+                float(p.gate_chi2),
             )
         )
         return Tracks(
