@@ -473,7 +473,8 @@ class PerceptionNode(Node):
                 return
             clusters = self.controller.observe(est, scan, cloud)
             nav = self.controller.navigator
-            grid = None if nav is None else (nav.grid.values().copy(), nav.grid.origin.copy(), nav.grid.cell_m)
+            g = None if nav is None else nav.grid
+            grid = None if g is None else (g.values().copy(), g.origin.copy(), g.cell_m)
             tracks = self.controller.tracks
         if tracks is not None:
             self.publish(TRACKS_TOPIC, MARKER_ARRAY, tracks_to_markers(tracks, stamp_ns / _NS), stamp_ns)

@@ -44,20 +44,9 @@ from omniant.sim.shapes import (
 )
 
 __all__ = [
-    "Circle",
-    "Lifetime",
-    "Motion",
-    "MotionBatch",
-    "MovingObstacle",
-    "PathMotion",
-    "Polygon",
-    "Shape",
-    "State",
-    "TrajectoryMotion",
-    "World",
-    "polygon_problem",
-    "rectangle",
-]
+    "Circle", "Lifetime", "Motion", "MotionBatch", "MovingObstacle", "PathMotion", "Polygon",
+    "Shape", "State", "TrajectoryMotion", "World", "polygon_problem", "rectangle",
+]  # fmt: skip
 
 CULL_EPS_M = 1e-9
 """Slack (m) added to the cull thresholds so that rounding can only keep a primitive, never drop
