@@ -27,7 +27,7 @@ import omniant.avoidance.ray_kernels as rk
 import omniant.avoidance.view_kernels as vk
 from omniant.avoidance.controller import AvoidanceController, Decision, _consts
 from omniant.avoidance.mdvo import _ray_test, _seen, candidate_offsets, decide
-from omniant.avoidance.memory import Coverage, ObstacleMemory, wholly_in_view
+from omniant.avoidance.memory import Coverage, ObstacleMemory, view_table, wholly_in_view
 from omniant.avoidance.params import AvoidanceParams
 from omniant.core.sensors import SensorFov
 from omniant.core.types import Clusters
@@ -158,7 +158,7 @@ def test_decide_gives_the_numpy_decide_on_random_scenes(fallbacks: dict[str, int
             px, py, current, cl, BODY, rows, off, np.abs(off), np.cos(off), np.sin(off), p, rem, blind, oov
         )
         got = mk.decide_step(
-            px, py, current, cl, BODY, rows, fov_table_of(rows), tables, p, _consts(p, BODY), rem, blind, oov,
+            px, py, current, cl, BODY, rows, view_table(rows), tables, p, _consts(p, BODY), rem, blind, oov,
             goal,
         )  # fmt: skip
         assert got.index == ch.index and got.look_index == ch.look_index
@@ -181,11 +181,6 @@ def test_decide_gives_the_numpy_decide_on_random_scenes(fallbacks: dict[str, int
     assert fallbacks["decide"] <= n // 100
 
 
-def fov_table_of(rows: list[list[float]]) -> np.ndarray:
-    out: np.ndarray = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-    return out
-
-
 def test_decide_falls_back_to_numpy_on_an_exact_edge_and_agrees(fallbacks: dict[str, int]) -> None:
     # a cluster centred on the edge of a +-90° view (atan2 = pi/2 exactly): only the angles decide it
     rows = [[0.0, 0.0, 0.0, math.pi / 2.0, 2.0]]
@@ -194,7 +189,7 @@ def test_decide_falls_back_to_numpy_on_an_exact_edge_and_agrees(fallbacks: dict[
     off = candidate_offsets(p.n_candidates)
     tables = np.stack((off, np.abs(off), np.cos(off), np.sin(off)))
     got = mk.decide_step(
-        0.0, 0.2, (0.0, 0.0), cl, BODY, rows, fov_table_of(rows), tables, p, _consts(p, BODY), None, None,
+        0.0, 0.2, (0.0, 0.0), cl, BODY, rows, view_table(rows), tables, p, _consts(p, BODY), None, None,
         None, (0.0, 0.5),
     )  # fmt: skip
     ch = decide(0.0, 0.2, (0.0, 0.0), cl, BODY, rows, off, np.abs(off), np.cos(off), np.sin(off), p)
@@ -211,8 +206,7 @@ def test_the_field_of_view_tests_agree_with_numpy_wherever_they_are_sure() -> No
     unsure = total = 0
     for _ in range(300):
         rows = random_rows(rng)
-        tab = fov_table_of(rows)
-        trig = vk.view_trig(tab)
+        tab = view_table(rows)
         k = 200
         d = rng.uniform(0.0, 3.0, k)
         a = rng.uniform(-math.pi, math.pi, k)
@@ -221,7 +215,7 @@ def test_the_field_of_view_tests_agree_with_numpy_wherever_they_are_sure() -> No
         assert (wholly == ref_wholly_in_view(np.stack((x, y), axis=1), r, rows)).all()
         for i in range(k):
             for fn, want in ((vk.seen_one, seen[i]), (vk.wholly_one, wholly[i])):
-                t = fn(float(x[i]), float(y[i]), float(r[i]), tab, trig)
+                t = fn(float(x[i]), float(y[i]), float(r[i]), tab)
                 total += 1
                 if t == vk.UNSURE:
                     unsure += 1
@@ -232,15 +226,14 @@ def test_the_field_of_view_tests_agree_with_numpy_wherever_they_are_sure() -> No
 
 def test_the_field_of_view_tests_are_unsure_only_on_the_edge() -> None:
     rows = [[0.0, 0.0, 0.0, math.pi / 2.0, 2.0]]
-    tab = fov_table_of(rows)
-    trig = vk.view_trig(tab)
-    assert vk.seen_one(0.0, 0.5, 0.0, tab, trig) == vk.UNSURE  # bearing pi/2 = the half angle exactly
-    assert vk.seen_one(1e-6, 0.5, 0.0, tab, trig) == vk.TRUE
-    assert vk.seen_one(-1e-6, 0.5, 0.0, tab, trig) == vk.FALSE
-    assert vk.seen_one(-0.5, 0.0, 0.0, tab, trig) == vk.FALSE
-    assert vk.seen_one(0.0, 0.0, 0.0, tab, trig) == vk.TRUE  # at the sensor
-    assert vk.seen_one(0.0, 3.0, 0.0, tab, trig) == vk.FALSE  # out of range
-    assert vk.seen_one(float("nan"), 0.5, 0.0, tab, trig) == vk.UNSURE
+    tab = view_table(rows)
+    assert vk.seen_one(0.0, 0.5, 0.0, tab) == vk.UNSURE  # bearing pi/2 = the half angle exactly
+    assert vk.seen_one(1e-6, 0.5, 0.0, tab) == vk.TRUE
+    assert vk.seen_one(-1e-6, 0.5, 0.0, tab) == vk.FALSE
+    assert vk.seen_one(-0.5, 0.0, 0.0, tab) == vk.FALSE
+    assert vk.seen_one(0.0, 0.0, 0.0, tab) == vk.TRUE  # at the sensor
+    assert vk.seen_one(0.0, 3.0, 0.0, tab) == vk.FALSE  # out of range
+    assert vk.seen_one(float("nan"), 0.5, 0.0, tab) == vk.UNSURE
 
 
 def test_the_ray_test_agrees_with_numpy_wherever_it_is_sure() -> None:

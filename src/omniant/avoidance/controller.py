@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from omniant.avoidance.mdvo import candidate_offsets, fov_table
-from omniant.avoidance.memory import Coverage, ObstacleMemory
+from omniant.avoidance.memory import Coverage, ObstacleMemory, view_table
 from omniant.avoidance.params import AvoidanceParams
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SensorFov
@@ -118,8 +118,8 @@ class AvoidanceController:
         self.params = params
         self.robot_radius_m = float(robot_radius_m)
         self.fovs = tuple(fovs)
-        self._fov_array = fov_table(self.fovs)
-        self._fov_rows = self._fov_array.tolist()
+        self._fov_rows = fov_table(self.fovs).tolist()
+        self._view = view_table(self._fov_rows)
         self._offsets = candidate_offsets(params.n_candidates)
         self._abs_offsets = np.abs(self._offsets)
         self._margins: dict[float, tuple[AvoidanceParams, FloatArray]] = {}
@@ -226,7 +226,7 @@ class AvoidanceController:
         import omniant.avoidance.mdvo_kernels as kernels  # first use: compiles or loads numba's cache
 
         ch = kernels.decide_step(
-            px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows, self._fov_array,
+            px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows, self._view,
             self._tables, p, consts, remembered, blind, unseen, g,
         )  # fmt: skip
         improved = unsafe = False

@@ -26,8 +26,8 @@ import numpy as np
 from omniant.avoidance.mdvo import Obstacles, _obstacles
 from omniant.avoidance.mdvo import decide as decide_numpy
 from omniant.avoidance.params import AvoidanceParams
-from omniant.avoidance.ray_kernels import contains_one, either, moving_any, static_any
-from omniant.avoidance.view_kernels import FALSE, TRUE, TWO_PI, UNSURE, seen_one, view_trig
+from omniant.avoidance.ray_kernels import contains_one, ray_one, static_one
+from omniant.avoidance.view_kernels import FALSE, TRUE, TWO_PI, UNSURE, seen_row
 from omniant.core.jit import njit
 from omniant.core.types import BoolArray, Clusters, FloatArray
 
@@ -64,22 +64,72 @@ def select(
 
 
 @njit
+def _static_pass(
+    cand: np.ndarray, vv: np.ndarray, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, gated: np.ndarray,
+    n: int, h: float, out_of_view: np.ndarray, split: bool, state: np.ndarray,
+) -> None:  # fmt: skip
+    """Update ``state`` ``(C,)`` (three-valued, any hit so far) with the static disks ``j < n`` within
+    ``h`` (``static_one``); a disk flagged ``gated`` counts only for the candidates ``out_of_view``
+    if ``split``. One call per list: the loop over pairs stays in one function."""
+    for i in range(cand.shape[0] if n > 0 else 0):
+        if state[i] == TRUE:
+            continue
+        vx, vy, w2 = cand[i, 0], cand[i, 1], vv[i]
+        free = not split or not out_of_view[i]  # the gated disks do not count (in view)
+        t = state[i]
+        for j in range(n):
+            if split and gated[j] and free:
+                continue
+            u = static_one(vx, vy, w2, cx[j], cy[j], lim[j], h) if h > 0.0 else static_one(
+                vx, vy, w2, cx[j], cy[j], lim[j], 0.0
+            )
+            if u == TRUE:
+                t = TRUE
+                break
+            if u == UNSURE:
+                t = UNSURE
+        state[i] = t
+
+
+@njit
+def _moving_pass(
+    cand: np.ndarray, vv: np.ndarray, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, ox: np.ndarray,
+    oy: np.ndarray, n: int, h: float, state: np.ndarray,
+) -> None:  # fmt: skip
+    """``_static_pass`` for disks moving at ``(ox, oy)`` (``ray_one``)."""
+    for i in range(cand.shape[0] if n > 0 else 0):
+        if state[i] == TRUE:
+            continue
+        t = state[i]
+        for j in range(n):
+            u = ray_one(cand[i, 0], cand[i, 1], vv[i], cx[j], cy[j], lim[j], ox[j], oy[j], h)
+            if u == TRUE:
+                t = TRUE
+                break
+            if u == UNSURE:
+                t = UNSURE
+        state[i] = t
+
+
+@njit
 def decide(
     px: float, py: float, norm: float, speed: float, hx: float, hy: float,
-    cen: np.ndarray, rad: np.ndarray, vel: np.ndarray, rows: np.ndarray, consts: np.ndarray,
+    cen: np.ndarray, rad: np.ndarray, vel: np.ndarray, view: np.ndarray, consts: np.ndarray,
     mcen: np.ndarray, mrad: np.ndarray, blind: np.ndarray, out_of_view: np.ndarray, flank: float,
     tables: np.ndarray, goal: bool, gx: float, gy: float,
 ) -> tuple[int, int, int, int, int, int, int, int, np.ndarray]:  # fmt: skip
     """``mdvo.decide`` (with ``norm = hypot(px, py)``, ``speed = min(norm, cruise) > 0``) and, if
-    ``goal``, ``Obstacles.contains((gx, gy))``. ``consts``: the robot radius, ``warning_zone_m``,
-    ``safety_factor``, ``safety_margin_m``, ``time_horizon_s`` and ``path_weight``; ``tables``
-    ``(4, C)``: the candidates' offsets, their absolute values, cosines and sines. An empty
-    ``blind`` or ``out_of_view`` stands for None, and so do empty remembered arrays.
+    ``goal``, ``Obstacles.contains((gx, gy))``. ``view``: the fields of view (``memory.view_table``);
+    ``consts``: the robot radius, ``warning_zone_m``, ``safety_factor``, ``safety_margin_m``,
+    ``time_horizon_s`` and ``path_weight``; ``tables`` ``(4, C)``: the candidates' offsets, their
+    absolute values, cosines and sines. An empty ``blind`` or ``out_of_view`` stands for None, and so
+    do empty remembered arrays.
 
     Returns ``(status, index, look_index, n_considered, n_remembered, n_blind, has_obstacles,
     contains, candidates)``; ``status`` is ``UNSURE`` when some test could not be certified (the
     caller then runs ``mdvo.decide``), else ``TRUE``; ``contains`` is three-valued (``FALSE`` without
-    a goal)."""
+    a goal). The loops over obstacles call only functions of scalars (a call with arrays costs a
+    kernel more than a test)."""
     robot_radius, warning_zone, safety_factor = consts[0], consts[1], consts[2]
     safety_margin, horizon, path_weight = consts[3], consts[4], consts[5]
     offsets, abs_offsets, cos_k, sin_k = tables[0], tables[1], tables[2], tables[3]
@@ -92,91 +142,99 @@ def decide(
     for i in range(nc):
         cand[i, 0] = cos_k[i] * ux - sin_k[i] * uy
         cand[i, 1] = sin_k[i] * ux + cos_k[i] * uy
-    # the considered obstacles (mdvo._obstacles): this step's clusters (static, moving), then the
-    # remembered ones (all, and those hidden: in no field of view)
+    # the considered obstacles (mdvo._obstacles): this step's static clusters, the remembered ones
+    # hidden (in no field of view: within ``near`` for every candidate), the remembered ones (for the
+    # candidates out of view, if ``out_of_view``); the moving clusters apart
     k = cen.shape[0]
     m = mrad.shape[0]
-    nf = rows.shape[0]
-    trig = view_trig(rows)
-    scx, scy, slim = np.empty(k), np.empty(k), np.empty(k)
-    vcx, vcy, vlim, vox, voy = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
-    rcx, rcy, rlim = np.empty(m), np.empty(m), np.empty(m)
+    nf = view.shape[0]
+    ocx, ocy, olim = np.empty(k + m), np.empty(k + m), np.empty(k + m)
+    gated = np.zeros(k + m, dtype=np.bool_)
     hcx, hcy, hlim = np.empty(m), np.empty(m), np.empty(m)
-    ns = nv = nr = nh = 0
-    if k > 0 and nf > 0:
-        for j in range(k):
-            cx, cy = cen[j, 0], cen[j, 1]
-            c2 = cx * cx
-            c2 += cy * cy
-            if not (math.sqrt(c2) - rad[j] <= warning_zone):
-                continue
-            t = seen_one(cx, cy, rad[j], rows, trig)
-            if t == UNSURE:
-                return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
-            if t == FALSE:
-                continue
-            w = rad[j] + robot_radius
-            w *= safety_factor
-            w += safety_margin
-            if vel[j, 0] != 0.0 or vel[j, 1] != 0.0:
-                vcx[nv], vcy[nv], vlim[nv], vox[nv], voy[nv] = cx, cy, c2 - w * w, vel[j, 0], vel[j, 1]
-                nv += 1
-            else:  # v_o = 0: the static test gives the moving one's outcome (its v_o terms are zeros)
-                scx[ns], scy[ns], slim[ns] = cx, cy, c2 - w * w
-                ns += 1
+    vcx, vcy, vlim, vox, voy = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    split = out_of_view.shape[0] > 0
+    near = flank if horizon <= 0.0 else min(horizon, flank)
+    no = nv = nh = n_cons = nr = 0
+    contains = FALSE
+    for j in range(k if nf > 0 else 0):
+        cx, cy, r = cen[j, 0], cen[j, 1], rad[j]
+        c2 = cx * cx
+        c2 += cy * cy
+        if not (math.sqrt(c2) - r <= warning_zone):
+            continue
+        t = FALSE if math.isfinite(cx) and math.isfinite(cy) and math.isfinite(r) else UNSURE
+        for f in range(nf if t == FALSE else 0):  # in some field of view (view_kernels)
+            u = seen_row(cx, cy, r, view[f, 0], view[f, 1], view[f, 2], view[f, 3], view[f, 4], view[f, 5],
+                         view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
+            if u == TRUE:
+                t = TRUE
+                break
+            if u == UNSURE:
+                t = UNSURE
+        if t == UNSURE:
+            return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
+        if t == FALSE:
+            continue
+        w = r + robot_radius
+        w *= safety_factor
+        w += safety_margin
+        lim = c2 - w * w
+        n_cons += 1
+        if goal and contains != TRUE:
+            u = contains_one(gx, gy, cx, cy, lim)
+            contains = u if u != FALSE else contains
+        if vel[j, 0] != 0.0 or vel[j, 1] != 0.0:
+            vcx[nv], vcy[nv], vlim[nv], vox[nv], voy[nv] = cx, cy, lim, vel[j, 0], vel[j, 1]
+            nv += 1
+        else:  # v_o = 0: the static test gives the moving one's outcome (its v_o terms are zeros)
+            ocx[no], ocy[no], olim[no] = cx, cy, lim
+            no += 1
     for j in range(m):
-        cx, cy = mcen[j, 0], mcen[j, 1]
+        cx, cy, r = mcen[j, 0], mcen[j, 1], mrad[j]
         m2 = cx * cx
         m2 += cy * cy
-        if not (math.sqrt(m2) - mrad[j] <= warning_zone):
+        if not (math.sqrt(m2) - r <= warning_zone):
             continue
-        w = (mrad[j] + robot_radius) * safety_factor + safety_margin
-        rcx[nr], rcy[nr], rlim[nr] = cx, cy, m2 - w * w
+        w = (r + robot_radius) * safety_factor + safety_margin
+        lim = m2 - w * w
         nr += 1
-        if nf > 0:
-            t = seen_one(cx, cy, mrad[j], rows, trig)
-            if t == UNSURE:
-                return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
-            if t == FALSE:
-                hcx[nh], hcy[nh], hlim[nh] = cx, cy, m2 - w * w
-                nh += 1
-    n_cons = ns + nv
-    n_obs = n_cons + nr
-    contains = FALSE
-    if goal:
-        for j in range(ns + nv + nr):
-            if j < ns:
-                t = contains_one(gx, gy, scx[j], scy[j], slim[j])
-            elif j < ns + nv:
-                t = contains_one(gx, gy, vcx[j - ns], vcy[j - ns], vlim[j - ns])
-            else:
-                t = contains_one(gx, gy, rcx[j - n_cons], rcy[j - n_cons], rlim[j - n_cons])
-            if t == TRUE:
-                contains = TRUE
+        if goal and contains != TRUE:
+            u = contains_one(gx, gy, cx, cy, lim)
+            contains = u if u != FALSE else contains
+        ocx[no], ocy[no], olim[no], gated[no] = cx, cy, lim, split
+        no += 1
+        if nf == 0 or not split or flank <= 0.0:
+            continue
+        t = FALSE if math.isfinite(cx) and math.isfinite(cy) and math.isfinite(r) else UNSURE
+        for f in range(nf if t == FALSE else 0):
+            u = seen_row(cx, cy, r, view[f, 0], view[f, 1], view[f, 2], view[f, 3], view[f, 4], view[f, 5],
+                         view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
+            if u == TRUE:
+                t = TRUE
                 break
-            if t == UNSURE:
-                contains = UNSURE
-    # the ray tests (Obstacles.blocks / blocks_outside_view)
+            if u == UNSURE:
+                t = UNSURE
+        if t == UNSURE:
+            return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
+        if t == FALSE:  # hidden: blocks every candidate whose ray enters it within ``near``
+            hcx[nh], hcy[nh], hlim[nh] = cx, cy, lim
+            nh += 1
+    n_obs = n_cons + nr
+    # the ray tests (Obstacles.blocks / blocks_outside_view), three-valued, any hit per candidate
     infeasible = np.zeros(nc, dtype=np.bool_)
     blocked = np.zeros(nc, dtype=np.bool_)
     if n_obs > 0:
-        split = out_of_view.shape[0] > 0 and nr > 0
-        near = flank if horizon <= 0.0 else min(horizon, flank)
-        use_hidden = split and flank > 0.0 and nh > 0
+        state = np.zeros(nc, dtype=np.int64)
+        vv = np.empty(nc)
         for i in range(nc):
-            vx, vy = cand[i, 0], cand[i, 1]
-            vv = vx * vx + vy * vy
-            t = static_any(vx, vy, vv, scx, scy, slim, ns, horizon)
-            if t != TRUE and nv > 0:
-                t = either(t, moving_any(vx, vy, vv, vcx, vcy, vlim, vox, voy, nv, horizon))
-            if t != TRUE and use_hidden:
-                t = either(t, static_any(vx, vy, vv, hcx, hcy, hlim, nh, near))
-            if t != TRUE and nr > 0 and (not split or out_of_view[i]):
-                t = either(t, static_any(vx, vy, vv, rcx, rcy, rlim, nr, horizon))
-            if t == UNSURE:
+            vv[i] = cand[i, 0] * cand[i, 0] + cand[i, 1] * cand[i, 1]
+        _static_pass(cand, vv, ocx, ocy, olim, gated, no, horizon, out_of_view, split, state)
+        _static_pass(cand, vv, hcx, hcy, hlim, gated, nh, near, out_of_view, False, state)
+        _moving_pass(cand, vv, vcx, vcy, vlim, vox, voy, nv, horizon, state)
+        for i in range(nc):
+            if state[i] == UNSURE:
                 return UNSURE, -1, -1, 0, 0, 0, 0, FALSE, cand
-            blocked[i] = t == TRUE
-            infeasible[i] = t == TRUE
+            blocked[i] = infeasible[i] = state[i] == TRUE
     n_blind = 0
     if blind.shape[0] > 0:
         for i in range(nc):
@@ -233,14 +291,14 @@ class Decided:
 
 def decide_step(
     px: float, py: float, current: tuple[float, float], clusters: Clusters, robot_radius: float,
-    fov_rows: list[list[float]], rows: FloatArray, tables: FloatArray, params: AvoidanceParams,
+    fov_rows: list[list[float]], view: FloatArray, tables: FloatArray, params: AvoidanceParams,
     consts: FloatArray, remembered: tuple[FloatArray, FloatArray] | None, blind: BoolArray | None,
     out_of_view: BoolArray | None, goal: tuple[float, float] | None,
 ) -> Decided:  # fmt: skip
-    """``mdvo.decide`` (``rows = fov_table(...)`` beside ``fov_rows``, ``tables`` ``(4, C)`` the
-    candidates' offsets, their absolute values, cosines and sines, ``consts`` as ``decide`` reads
-    them) and, with ``goal`` (robot frame), ``Obstacles.contains(goal)``: the compiled
-    ``decide``, or the numpy code where that could not certify a test."""
+    """``mdvo.decide`` (``view = memory.view_table(fov_rows)``, ``tables`` ``(4, C)`` the candidates'
+    offsets, their absolute values, cosines and sines, ``consts`` as ``decide`` reads them) and, with
+    ``goal`` (robot frame), ``Obstacles.contains(goal)``: the compiled ``decide``, or the numpy code
+    where that could not certify a test."""
     norm = math.hypot(px, py)
     speed = min(norm, params.cruise_speed_mps)
     if speed <= 0.0 and math.isfinite(norm):
@@ -255,7 +313,7 @@ def decide_step(
         if cen.dtype != np.float64 or rad.dtype != np.float64 or vel.dtype != np.float64:
             cen, rad, vel = cen.astype(np.float64), rad.astype(np.float64), vel.astype(np.float64)
         status, idx, look, n_cons, n_mem, n_blind, has_obs, contains, cand = decide(
-            px, py, norm, speed, hx, hy, cen, rad, vel, rows, consts, mcen, mrad,
+            px, py, norm, speed, hx, hy, cen, rad, vel, view, consts, mcen, mrad,
             _NO_MASK if blind is None else blind, _NO_MASK if out_of_view is None else out_of_view,
             flank, tables, goal is not None, gx, gy,
         )  # fmt: skip

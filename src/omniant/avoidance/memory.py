@@ -36,7 +36,17 @@ from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 Pose = FloatArray | tuple[float, float, float]
 """A pose estimate ``[x, y, theta]``: an array, or its three floats."""
 
-__all__ = ["Coverage", "ObstacleMemory", "wholly_in_view"]
+
+def view_table(fov_rows: list[list[float]]) -> FloatArray:
+    """``(F, 9)``: the fields of view ``fov_rows`` (``fov_table(...).tolist()``) as the kernels take
+    them, ``[x, y, yaw, half_angle, range]`` and the cosines and sines of the yaw and the half angle."""
+    rows = np.asarray(fov_rows, dtype=np.float64).reshape(-1, 5)
+    out: FloatArray = np.concatenate(
+        (rows, np.cos(rows[:, 2:3]), np.sin(rows[:, 2:3]), np.cos(rows[:, 3:4]), np.sin(rows[:, 3:4])), axis=1
+    )
+    return out
+
+__all__ = ["Coverage", "ObstacleMemory", "view_table", "wholly_in_view"]
 
 
 class Coverage:
@@ -66,7 +76,7 @@ class Coverage:
         max_poses: int = 40,
     ) -> None:
         self._rows = fov_rows
-        self._row_array: FloatArray = np.asarray(fov_rows, dtype=np.float64).reshape(-1, 5)
+        self._view = view_table(fov_rows)
         self.distance = float(distance)
         self.history_steps = int(history_steps)
         self._stride = max(1, math.ceil(self.history_steps / max(1, max_poses)))
@@ -135,7 +145,7 @@ class Coverage:
 
         status, now, out = kernels.blind_masks(
             self.table, self._bins, b0, t, self._offsets, x, y, self.distance, self._buf[:n],
-            self._row_array,
+            self._view,
         )  # fmt: skip
         if status == kernels.UNSURE:  # a point on the edge of a field of view: numpy decides
             assert pose is not None
@@ -204,7 +214,7 @@ class ObstacleMemory:
         self.zone_m = float(zone_m)
         self.horizon_steps = int(horizon_steps)
         self.capacity = int(capacity)
-        self._row_array: FloatArray = np.asarray(fov_rows, dtype=np.float64).reshape(-1, 5)
+        self._view = view_table(fov_rows)
         if self.capacity < 1:  # a slice [-0:] would keep everything, not nothing
             raise ValueError(f"ObstacleMemory capacity must be at least 1, got {capacity!r}")
         self.clear()
@@ -233,7 +243,7 @@ class ObstacleMemory:
 
         status, rel, xy, r, born = kernels.recall(
             self._xy, self._r, self._born, self._last_xy, self._last_r, self._step, self.horizon_steps,
-            x, y, math.cos(th), math.sin(th), self._row_array, self.zone_m, self.capacity, DEDUP_M,
+            x, y, math.cos(th), math.sin(th), self._view, self.zone_m, self.capacity, DEDUP_M,
         )  # fmt: skip
         if status == kernels.UNSURE:  # a disk on the edge of a field of view: numpy decides
             return self._recall_numpy(pose)

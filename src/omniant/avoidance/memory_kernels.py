@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from omniant.avoidance.view_kernels import COS_TOL, FALSE, TRUE, UNSURE, view_trig, wholly_one
+from omniant.avoidance.view_kernels import COS_TOL, FALSE, TRUE, UNSURE, wholly_row
 from omniant.core.jit import njit
 
 __all__ = ["TRUE", "UNSURE", "blind_masks", "recall", "store"]
@@ -27,12 +27,13 @@ __all__ = ["TRUE", "UNSURE", "blind_masks", "recall", "store"]
 @njit
 def recall(
     xy: np.ndarray, r: np.ndarray, born: np.ndarray, last_xy: np.ndarray, last_r: np.ndarray,
-    step: int, horizon: int, x: float, y: float, c: float, s: float, rows: np.ndarray, zone: float,
+    step: int, horizon: int, x: float, y: float, c: float, s: float, view: np.ndarray, zone: float,
     capacity: int, dedup: float,
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """``ObstacleMemory.recall`` on its state (``m + k > 0`` entries): ``(status, rel, xy, r, born)``,
     the robot-frame centroids ``rel`` of what is remembered and the new state, which is the old one
-    (the same arrays) when nothing changed; ``status`` ``TRUE``, or ``UNSURE`` (nothing computed)."""
+    (the same arrays) when nothing changed; ``status`` ``TRUE``, or ``UNSURE`` (nothing computed).
+    ``view``: the fields of view (``memory.view_table``)."""
     m = r.shape[0]
     k = last_r.shape[0]
     n = m + k
@@ -51,27 +52,43 @@ def recall(
         rel[i, 1] = -s * dx + c * dy
         if i < m:
             keep[i] = step - born[i] <= horizon
-    if rows.shape[0] > 0:
-        trig = view_trig(rows)
+    nf = view.shape[0]
+    if nf > 0:
         for i in range(n):
-            if keep[i] and math.hypot(rel[i, 0], rel[i, 1]) - ar[i] <= zone:
-                t = wholly_one(rel[i, 0], rel[i, 1], ar[i], rows, trig)
-                if t == UNSURE:
-                    return UNSURE, rel, xy, r, born
-                if t == TRUE:
-                    keep[i] = False
+            px, py, pr = rel[i, 0], rel[i, 1], ar[i]
+            if not (keep[i] and math.hypot(px, py) - pr <= zone):
+                continue
+            t = FALSE if math.isfinite(px) and math.isfinite(py) and math.isfinite(pr) else UNSURE
+            for f in range(nf if t == FALSE else 0):  # wholly in some field of view (view_kernels)
+                u = wholly_row(px, py, pr, view[f, 0], view[f, 1], view[f, 2], view[f, 3], view[f, 4],
+                               view[f, 5], view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
+                if u == TRUE:
+                    t = TRUE
+                    break
+                if u == UNSURE:
+                    t = UNSURE
+            if t == UNSURE:
+                return UNSURE, rel, xy, r, born
+            if t == TRUE:
+                keep[i] = False
     if k > 0 and m > 0:  # an older entry that a newly remembered one covers is the same thing
         for i in range(m):
             if not keep[i]:
                 continue
             for j in range(m, n):
-                if keep[j]:
-                    gap = math.hypot(axy[i, 0] - axy[j, 0], axy[i, 1] - axy[j, 1])
-                    gap += ar[i]
-                    gap -= ar[j]
-                    if gap <= dedup:
-                        keep[i] = False
-                        break
+                if not keep[j]:
+                    continue
+                dx = axy[i, 0] - axy[j, 0]
+                dy = axy[i, 1] - axy[j, 1]
+                reach = dedup - ar[i] + ar[j] + 1e-9  # hypot >= max(|dx|, |dy|): farther cannot be within
+                if abs(dx) > reach or abs(dy) > reach:
+                    continue
+                gap = math.hypot(dx, dy)
+                gap += ar[i]
+                gap -= ar[j]
+                if gap <= dedup:
+                    keep[i] = False
+                    break
     n_keep = 0
     for i in range(n):
         if keep[i]:
@@ -130,55 +147,49 @@ cosines and sines where numpy's may differ by an ulp or so (4.4e-16 would do).""
 
 
 @njit
-def _seen_point(x: float, y: float, e: float, rows: np.ndarray, trig: np.ndarray) -> int:
-    """``mdvo._seen`` of a point (zero radius) known within ``e`` in each coordinate, three-valued."""
-    if not (math.isfinite(x) and math.isfinite(y)):
-        return UNSURE
-    out = FALSE
-    for f in range(rows.shape[0]):
-        fx, fy, half, reach = rows[f, 0], rows[f, 1], rows[f, 3], rows[f, 4]
-        rx = x - fx if fx != 0.0 else x
-        ry = y - fy if fy != 0.0 else y
-        d = rx * rx
-        d += ry * ry
-        d = math.sqrt(d)
-        if d <= 8.0 * e:  # at the sensor (seen), or too near to tell
-            if e == 0.0:
-                return TRUE
-            out = UNSURE
-            continue
-        if d > reach + 2.0 * e:
-            continue
+def _point_row(
+    x: float, y: float, e: float, fx: float, fy: float, half: float, reach: float, cw: float, sw: float,
+    ch: float, sh: float,
+) -> int:  # fmt: skip
+    """``mdvo._seen`` of a finite point (zero radius) known within ``e`` in each coordinate, in one
+    field of view (a row of ``memory.view_table``), three-valued: by cosines only (``view_kernels``),
+    ``UNSURE`` within ``COS_TOL`` (plus the turn ``e`` may make) of the edge."""
+    rx = x - fx if fx != 0.0 else x
+    ry = y - fy if fy != 0.0 else y
+    d = rx * rx
+    d += ry * ry
+    d = math.sqrt(d)
+    if d <= 8.0 * e:  # at the sensor (seen), or too near to tell
+        return TRUE if e == 0.0 else UNSURE
+    if d > reach + 2.0 * e:
+        return FALSE
+    t = UNSURE
+    if half >= math.pi:
+        t = TRUE
+    else:
+        tol = COS_TOL + 2.0 * e / d  # moved by e (each coordinate), it turns by less than 2 e / d
+        cb = (rx * cw + ry * sw) / d
+        if sh > tol:
+            if cb >= ch + tol:
+                t = TRUE
+            elif cb <= ch - tol:
+                t = FALSE
+    if t == TRUE and e > 0.0 and not (d < reach - 2.0 * e):
         t = UNSURE
-        if half >= math.pi:
-            t = TRUE
-        else:
-            tol = COS_TOL + 2.0 * e / d  # moved by e (each coordinate), it turns by less than 2 e / d
-            cb = (rx * trig[f, 0] + ry * trig[f, 1]) / d
-            if trig[f, 3] > tol:
-                if cb >= trig[f, 2] + tol:
-                    t = TRUE
-                elif cb <= trig[f, 2] - tol:
-                    t = FALSE
-        if t == TRUE and e > 0.0 and not (d < reach - 2.0 * e):
-            t = UNSURE
-        if t == TRUE:
-            return TRUE
-        if t == UNSURE:
-            out = UNSURE
-    return out
+    return t
 
 
 @njit
 def blind_masks(
     table: np.ndarray, bins: np.ndarray, b0: int, t: float, offsets: np.ndarray, x: float, y: float,
-    distance: float, poses: np.ndarray, rows: np.ndarray,
+    distance: float, poses: np.ndarray, view: np.ndarray,
 ) -> tuple[int, np.ndarray, np.ndarray]:  # fmt: skip
     """``Coverage.blind_now_and_recently``: ``(status, now, recently)``; ``now = table[(bins + b0) %
     N]`` and, if ``poses`` ``(H, 3)`` is non-empty, ``recently`` is ``now`` without the candidates
     whose two points (``distance / 2`` and ``distance`` from ``(x, y)`` along the world direction
     ``offsets[i] + t``) were in view from some recorded pose (else the same array). ``status``:
-    ``TRUE``, or ``UNSURE`` (``recently`` not computed)."""
+    ``TRUE``, or ``UNSURE`` (``recently`` not computed). ``view``: the fields of view
+    (``memory.view_table``)."""
     nd = table.shape[0]
     nc = bins.shape[0]
     now = np.empty(nc, dtype=np.bool_)
@@ -189,8 +200,8 @@ def blind_masks(
             n_blind += 1
     if poses.shape[0] == 0 or n_blind == 0:
         return TRUE, now, now
-    trig = view_trig(rows)
     nh = poses.shape[0]
+    nf = view.shape[0]
     pc = np.empty(nh)
     ps = np.empty(nh)
     for h in range(nh):
@@ -214,12 +225,20 @@ def blind_masks(
                 dx = qx - poses[h, 0]
                 dy = qy - poses[h, 1]
                 e = POS_TOL * (1.0 + abs(x) + abs(y) + lp + abs(dx) + abs(dy))
-                u = _seen_point(c * dx + s * dy, -s * dx + c * dy, e, rows, trig)
-                if u == TRUE:
-                    seen = TRUE
-                    break
-                if u == UNSURE:
+                rx, ry = c * dx + s * dy, -s * dx + c * dy
+                if not (math.isfinite(rx) and math.isfinite(ry)):
                     seen = UNSURE
+                    continue
+                for f in range(nf):
+                    u = _point_row(rx, ry, e, view[f, 0], view[f, 1], view[f, 3], view[f, 4], view[f, 5],
+                                   view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
+                    if u == TRUE:
+                        seen = TRUE
+                        break
+                    if u == UNSURE:
+                        seen = UNSURE
+                if seen == TRUE:
+                    break
             if seen == FALSE:
                 both = FALSE
                 break

@@ -24,7 +24,7 @@ import numpy as np
 from omniant.avoidance.view_kernels import FALSE, TRUE, UNSURE
 from omniant.core.jit import njit
 
-__all__ = ["contains_one", "either", "moving_any", "ray_one", "static_any"]
+__all__ = ["contains_one", "mark_moving", "mark_static", "moving_any", "ray_one", "static_any", "static_one"]
 
 DOT_TOL = 1e-12
 """Bound on a 2-term product's difference between BLAS and the plain sum, relative to ``|a| + |b|``."""
@@ -120,50 +120,111 @@ def ray_one(
 
 
 @njit
+def static_one(vx: float, vy: float, vv: float, cx: float, cy: float, lim: float, h: float) -> int:
+    """``ray_one`` with ``v_o = 0`` (then ``|w|^2 = |v|^2 = vv`` exactly), lean: the test the step
+    spends its time in."""
+    a = vx * cx
+    b = vy * cy
+    mag = abs(a) + abs(b)
+    if mag < TINY and not ((vx == 0.0 or cx == 0.0) and (vy == 0.0 or cy == 0.0)):
+        return UNSURE  # underflow may have lost bits of v . c
+    s = a + b
+    es = DOT_TOL * mag
+    if s <= -es:  # moving away or tangentially (NaN goes on, to UNSURE)
+        return FALSE
+    rhs = vv * lim
+    ss = s * s
+    if es == 0.0:  # v . c exact: so is everything
+        if not (s > 0.0 and ss > rhs):
+            return FALSE
+        return TRUE if h <= 0.0 or s - h * vv <= math.sqrt(max(ss - rhs, 0.0)) else FALSE
+    m = (2.0 * abs(s) + es) * es + ROUND_TOL * (2.0 * ss + abs(rhs))
+    diff = ss - rhs
+    if diff < -m:
+        return FALSE
+    if not (s > es and diff > m):
+        return UNSURE
+    if h <= 0.0:
+        return TRUE
+    lin = s - h * vv
+    sq = math.sqrt(diff)
+    mc = es + ROUND_TOL * (abs(s) + h * vv) + min(m / sq, math.sqrt(m)) + ROUND_TOL * (2.0 * sq + abs(lin))
+    if lin - sq > mc:
+        return FALSE
+    if sq - lin > mc:
+        return TRUE
+    return UNSURE
+
+
+@njit
 def static_any(
     vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, n: int, h: float
 ) -> int:
     """Some static disk ``j < n`` (centroids ``cx, cy``, ``lim = |c|^2 - R^2``) blocks the candidate
-    ``(vx, vy)`` (``vv = |v|^2``): ``ray_one`` with ``v_o = 0`` over them, three-valued, lean (this is
-    the loop the step spends its time in)."""
+    ``(vx, vy)`` (``vv = |v|^2``): the any-hit of ``static_one``, three-valued."""
     out = FALSE
     for j in range(n):
-        a = vx * cx[j]
-        b = vy * cy[j]
-        mag = abs(a) + abs(b)
-        if mag < TINY and not ((vx == 0.0 or cx[j] == 0.0) and (vy == 0.0 or cy[j] == 0.0)):
-            out = UNSURE  # underflow may have lost bits of v . c
-            continue
-        s = a + b
-        es = DOT_TOL * mag
-        if s <= -es:  # moving away or tangentially (NaN goes on, to UNSURE)
-            continue
-        rhs = vv * lim[j]
-        ss = s * s
-        if es == 0.0:  # v . c exact: so is everything
-            if not (s > 0.0 and ss > rhs):
-                continue
-            if h <= 0.0 or s - h * vv <= math.sqrt(max(ss - rhs, 0.0)):
-                return TRUE
-            continue
-        m = (2.0 * abs(s) + es) * es + ROUND_TOL * (2.0 * ss + abs(rhs))
-        diff = ss - rhs
-        if diff < -m:
-            continue
-        if not (s > es and diff > m):
+        t = static_one(vx, vy, vv, cx[j], cy[j], lim[j], h)
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
             out = UNSURE
-            continue
-        if h <= 0.0:
-            return TRUE
-        lin = s - h * vv
-        sq = math.sqrt(diff)
-        mc = es + ROUND_TOL * (abs(s) + h * vv) + min(m / sq, math.sqrt(m)) + ROUND_TOL * (sq + abs(lin))
-        if lin - sq > mc:
-            continue
-        if sq - lin > mc:
-            return TRUE
-        out = UNSURE
     return out
+
+
+ARC_TOL = 1e-4
+"""Candidates farther than the cone's half angle plus this (rad) from a disk's direction are not tested
+against it: there ``s < 0`` or ``s^2 - |v|^2 lim < -|v|^2 |c|^2 sin(ARC_TOL) sin(2 alpha + ARC_TOL)``,
+some 1e-8 of the terms, far beyond any rounding (4.4e-16)."""
+
+
+@njit
+def mark_static(
+    cand: np.ndarray, vv: np.ndarray, ux: float, uy: float, cx: np.ndarray, cy: np.ndarray,
+    lim: np.ndarray, radius: np.ndarray, n: int, h: float, only: np.ndarray, state: np.ndarray,
+) -> None:  # fmt: skip
+    """Mark in ``state`` ``(C,)`` (``TRUE`` blocked, ``UNSURE``, else as it was) the candidates ``cand``
+    (``C`` directions ``2 pi k / C`` about ``(ux, uy)``, ``candidate_offsets``; ``vv = |v|^2``) that one
+    of the static disks ``j < n`` (widened radius ``radius``) blocks within ``h`` (``static_one``),
+    among those flagged in ``only`` (empty: all).
+
+    A disk blocks only candidates within its cone (half angle ``asin(R / |c|)``, or the half plane
+    ``pi / 2`` from inside), a contiguous run of indices about its direction: only those (widened by
+    ``ARC_TOL``) are tested."""
+    nc = cand.shape[0]
+    step = 2.0 * math.pi / nc
+    pick = only.shape[0] > 0
+    for j in range(n):
+        x, y = cx[j], cy[j]
+        d = math.sqrt(x * x + y * y)
+        alpha = math.asin(radius[j] / d) if lim[j] > 0.0 and d > radius[j] else 0.5 * math.pi
+        u = math.atan2(ux * y - uy * x, ux * x + uy * y) / step
+        a = (alpha + ARC_TOL) / step
+        lo, hi = 0, nc - 1
+        if math.isfinite(u) and math.isfinite(a) and 2.0 * a + 1.0 < nc:
+            lo, hi = math.ceil(u - a), math.floor(u + a)
+        for kk in range(lo, hi + 1):
+            i = kk % nc
+            if state[i] == TRUE or (pick and not only[i]):
+                continue
+            t = static_one(cand[i, 0], cand[i, 1], vv[i], x, y, lim[j], h)
+            if t != FALSE:
+                state[i] = t
+
+
+@njit
+def mark_moving(
+    cand: np.ndarray, vv: np.ndarray, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, ox: np.ndarray,
+    oy: np.ndarray, n: int, h: float, state: np.ndarray,
+) -> None:  # fmt: skip
+    """``mark_static`` for disks moving at ``(ox, oy)`` (``ray_one``), every candidate tested (a moving
+    disk's candidates need not be one run)."""
+    for j in range(n):
+        for i in range(cand.shape[0]):
+            if state[i] != TRUE:
+                t = ray_one(cand[i, 0], cand[i, 1], vv[i], cx[j], cy[j], lim[j], ox[j], oy[j], h)
+                if t != FALSE:
+                    state[i] = t
 
 
 @njit
@@ -180,16 +241,6 @@ def moving_any(
         if t == UNSURE:
             out = UNSURE
     return out
-
-
-@njit
-def either(t: int, u: int) -> int:
-    """Three-valued or."""
-    if t == TRUE or u == TRUE:
-        return TRUE
-    if t == UNSURE or u == UNSURE:
-        return UNSURE
-    return FALSE
 
 
 @njit

@@ -25,7 +25,10 @@ import numpy as np
 
 from omniant.core.jit import njit
 
-__all__ = ["ANGLE_TOL", "COS_TOL", "FALSE", "TRUE", "TWO_PI", "UNSURE", "seen_one", "view_trig", "wholly_one"]
+__all__ = [
+    "ANGLE_TOL", "COS_TOL", "FALSE", "TRUE", "TWO_PI", "UNSURE",
+    "seen_one", "seen_row", "wholly_one", "wholly_row",
+]  # fmt: skip
 
 TWO_PI = 2.0 * math.pi
 TRUE = 1
@@ -35,18 +38,6 @@ ANGLE_TOL = 1e-11
 """Angles closer than this (rad) to the bound they are compared with are ``UNSURE``."""
 COS_TOL = 1e-9
 """Cosines closer than this to the bound they are compared with go to the angle test (``atan2``)."""
-
-
-@njit
-def view_trig(rows: np.ndarray) -> np.ndarray:
-    """``(F, 4)``: the cosine and sine of each field of view's yaw and of its half angle."""
-    out = np.empty((rows.shape[0], 4))
-    for f in range(rows.shape[0]):
-        out[f, 0] = math.cos(rows[f, 2])
-        out[f, 1] = math.sin(rows[f, 2])
-        out[f, 2] = math.cos(rows[f, 3])
-        out[f, 3] = math.sin(rows[f, 3])
-    return out
 
 
 @njit
@@ -64,46 +55,85 @@ def _cos_test(cb: float, ca: float, sa: float) -> int:
 
 
 @njit
-def seen_one(x: float, y: float, r: float, rows: np.ndarray, trig: np.ndarray) -> int:
-    """``mdvo._seen`` of one disk (centre ``(x, y)``, radius ``r``), three-valued; ``rows`` ``(F, 5)``,
-    ``trig = view_trig(rows)``.
+def seen_row(
+    x: float, y: float, r: float, fx: float, fy: float, yaw: float, half: float, reach: float, cw: float,
+    sw: float, ch: float, sh: float,
+) -> int:  # fmt: skip
+    """``mdvo._seen`` of one finite disk (centre ``(x, y)``, radius ``r``) in one field of view (a row
+    of ``memory.view_table``: ``cw, sw, ch, sh`` the cosines and sines of its yaw and half angle),
+    three-valued.
 
     The bearing test ``|wrap(atan2 - yaw)| <= half + asin(rho)`` (``rho = min(r / d, 1)``) is first
     judged by cosines, ``cos(bearing) = (r_s . u_yaw) / d`` against ``cos(half + asin(rho))``, and by
-    the angles themselves only where that is within ``COS_TOL``."""
+    the angles themselves only where that is within ``COS_TOL``. Only scalars: a call with arrays
+    costs a kernel far more than this test."""
+    rx = x - fx if fx != 0.0 else x
+    ry = y - fy if fy != 0.0 else y
+    d = rx * rx
+    d += ry * ry
+    d = math.sqrt(d)
+    if d <= r:
+        return TRUE
+    if not (d - r <= reach):
+        return FALSE
+    if half >= math.pi and r >= 0.0:  # |wrap(.)| <= pi <= half + asin(rho): seen
+        return TRUE
+    rho = min(r / d, 1.0)
+    q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
+    t = _cos_test((rx * cw + ry * sw) / d, ch * q - sh * rho, sh * q + ch * rho)
+    if t != UNSURE:
+        return t
+    b = math.atan2(ry, rx)  # near the edge: the angles, as numpy's code computes them
+    if yaw != 0.0:
+        b -= yaw
+    b += math.pi
+    b %= TWO_PI
+    b -= math.pi
+    b = abs(b)
+    a = math.asin(rho) + half
+    if b <= a - ANGLE_TOL:
+        return TRUE
+    if b > a + ANGLE_TOL:
+        return FALSE
+    return UNSURE
+
+
+@njit
+def wholly_row(
+    x: float, y: float, r: float, fx: float, fy: float, yaw: float, half: float, reach: float, cw: float,
+    sw: float, ch: float, sh: float,
+) -> int:  # fmt: skip
+    """``memory.wholly_in_view`` of one finite disk in one field of view, three-valued: the bearing test
+    ``|wrap(atan2 - yaw)| + asin(r / d) <= half`` by cosines first, as in ``seen_row``."""
+    rx = x - fx
+    ry = y - fy
+    d = math.hypot(rx, ry)
+    if not (d > r) or not (d + r <= reach):
+        return FALSE
+    rho = min(1.0, r / d)
+    q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
+    t = _cos_test((rx * cw + ry * sw) / d, ch * q + sh * rho, sh * q - ch * rho)
+    if t != UNSURE:
+        return t
+    off = abs((math.atan2(ry, rx) - yaw + math.pi) % TWO_PI - math.pi)
+    v = off + math.asin(rho)
+    if v <= half - ANGLE_TOL:
+        return TRUE
+    if v > half + ANGLE_TOL:
+        return FALSE
+    return UNSURE
+
+
+@njit
+def seen_one(x: float, y: float, r: float, table: np.ndarray) -> int:
+    """``mdvo._seen`` of one disk in the fields of view ``table`` (``memory.view_table``): some
+    ``seen_row``, three-valued (a non-finite disk is ``UNSURE``)."""
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
         return UNSURE
     out = FALSE
-    for f in range(rows.shape[0]):
-        fx, fy, yaw, half, reach = rows[f, 0], rows[f, 1], rows[f, 2], rows[f, 3], rows[f, 4]
-        rx = x - fx if fx != 0.0 else x
-        ry = y - fy if fy != 0.0 else y
-        d = rx * rx
-        d += ry * ry
-        d = math.sqrt(d)
-        if d <= r:
-            return TRUE
-        if not (d - r <= reach):
-            continue
-        if half >= math.pi and r >= 0.0:  # |wrap(.)| <= pi <= half + asin(rho): seen
-            return TRUE
-        rho = min(r / d, 1.0)
-        q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
-        ch, sh = trig[f, 2], trig[f, 3]
-        t = _cos_test((rx * trig[f, 0] + ry * trig[f, 1]) / d, ch * q - sh * rho, sh * q + ch * rho)
-        if t == UNSURE:  # near the edge: the angles, as numpy's code computes them
-            b = math.atan2(ry, rx)
-            if yaw != 0.0:
-                b -= yaw
-            b += math.pi
-            b %= TWO_PI
-            b -= math.pi
-            b = abs(b)
-            a = math.asin(rho) + half
-            if b <= a - ANGLE_TOL:
-                t = TRUE
-            elif b > a + ANGLE_TOL:
-                t = FALSE
+    for f in range(table.shape[0]):
+        t = seen_row(x, y, r, table[f, 0], table[f, 1], table[f, 2], table[f, 3], table[f, 4], table[f, 5],
+                     table[f, 6], table[f, 7], table[f, 8])  # fmt: skip
         if t == TRUE:
             return TRUE
         if t == UNSURE:
@@ -112,30 +142,14 @@ def seen_one(x: float, y: float, r: float, rows: np.ndarray, trig: np.ndarray) -
 
 
 @njit
-def wholly_one(x: float, y: float, r: float, rows: np.ndarray, trig: np.ndarray) -> int:
-    """``memory.wholly_in_view`` of one disk, three-valued (``trig = view_trig(rows)``): the bearing
-    test ``|wrap(atan2 - yaw)| + asin(r / d) <= half`` by cosines first, as in ``seen_one``."""
+def wholly_one(x: float, y: float, r: float, table: np.ndarray) -> int:
+    """``memory.wholly_in_view`` of one disk in the fields of view ``table``: some ``wholly_row``."""
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
         return UNSURE
     out = FALSE
-    for f in range(rows.shape[0]):
-        fx, fy, yaw, half, reach = rows[f, 0], rows[f, 1], rows[f, 2], rows[f, 3], rows[f, 4]
-        rx = x - fx
-        ry = y - fy
-        d = math.hypot(rx, ry)
-        if not (d > r) or not (d + r <= reach):
-            continue
-        rho = min(1.0, r / d)
-        q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
-        ch, sh = trig[f, 2], trig[f, 3]
-        t = _cos_test((rx * trig[f, 0] + ry * trig[f, 1]) / d, ch * q + sh * rho, sh * q - ch * rho)
-        if t == UNSURE:
-            off = abs((math.atan2(ry, rx) - yaw + math.pi) % TWO_PI - math.pi)
-            v = off + math.asin(rho)
-            if v <= half - ANGLE_TOL:
-                t = TRUE
-            elif v > half + ANGLE_TOL:
-                t = FALSE
+    for f in range(table.shape[0]):
+        t = wholly_row(x, y, r, table[f, 0], table[f, 1], table[f, 2], table[f, 3], table[f, 4], table[f, 5],
+                       table[f, 6], table[f, 7], table[f, 8])  # fmt: skip
         if t == TRUE:
             return TRUE
         if t == UNSURE:
