@@ -15,6 +15,7 @@ import control_bench
 import drivers_bench
 import lidar_bench
 import mmwave_bench
+import navigation_bench
 import radar_bench
 import transport_bench
 
@@ -29,6 +30,7 @@ TARGETS = {
     "scip": "682-step SCIP scan decode <= 0.2 ms",
     "tlv": "typical TLV frame parse <= 0.05 ms",
     "transport": "LaserScan round trip <= 0.5 ms median and >= 5,000 scans/s per transport",
+    "navigation": "omniant preset's whole cycle <= 1 ms median, no cycle past the 100 ms period",
 }
 
 
@@ -39,6 +41,8 @@ def main() -> None:
     radar_bench.main()
     print("\n== control cycle, whole trials, trial matrix ==")
     control_bench.main()
+    print("\n== navigation: the omniant preset's cycle, next to the thesis preset's ==")
+    navigation_bench.main()
     print("\n== drivers: SCIP 2.0 scan decoding ==")
     drivers_bench.main()
     print("\n== drivers: mmWave TLV frame parsing ==")
