@@ -1,5 +1,5 @@
-"""The avoidance step's compiled kernels (``mdvo_kernels``, ``ray_kernels``, ``view_kernels``,
-``memory_kernels``) against their numpy twins, bit for bit, on seeded random scenes: ``decide``
+"""The avoidance step's compiled kernels (``mdvo_kernels``, ``memory_kernels``) against their numpy
+twins, bit for bit, on seeded random scenes: ``decide``
 against ``mdvo.decide``; the three-valued field-of-view and ray tests against ``mdvo._seen``,
 ``memory.wholly_in_view`` and ``mdvo._ray_test`` (wherever a kernel is sure; ``UNSURE``, which sends
 the step to the numpy code, only on exact edges);
@@ -23,8 +23,7 @@ import numpy as np
 import pytest
 
 import omniant.avoidance.mdvo_kernels as mk
-import omniant.avoidance.ray_kernels as rk
-import omniant.avoidance.view_kernels as vk
+import omniant.avoidance.memory_kernels as memk
 from omniant.avoidance.controller import AvoidanceController, Decision, _consts
 from omniant.avoidance.mdvo import _ray_test, _seen, candidate_offsets, decide
 from omniant.avoidance.memory import Coverage, ObstacleMemory, view_table, wholly_in_view
@@ -214,26 +213,32 @@ def test_the_field_of_view_tests_agree_with_numpy_wherever_they_are_sure() -> No
         seen, wholly = _seen(x, y, r, rows), wholly_in_view(np.stack((x, y), axis=1), r, rows)
         assert (wholly == ref_wholly_in_view(np.stack((x, y), axis=1), r, rows)).all()
         for i in range(k):
-            for fn, want in ((vk.seen_one, seen[i]), (vk.wholly_one, wholly[i])):
+            for fn, want in ((mk.seen_one, seen[i]), (memk.wholly_one, wholly[i])):
                 t = fn(float(x[i]), float(y[i]), float(r[i]), tab)
                 total += 1
-                if t == vk.UNSURE:
+                if t == mk.UNSURE:
                     unsure += 1
                 else:
                     assert t == int(want), (fn, x[i], y[i], r[i], rows)
     assert unsure <= total // 10000
 
 
+def test_the_two_kernel_modules_share_their_constants() -> None:
+    # each module is self-contained for numba's cache (a kernel's cache follows its own file only)
+    for name in ("TRUE", "FALSE", "UNSURE", "ANGLE_TOL", "COS_TOL", "TWO_PI"):
+        assert getattr(memk, name) == getattr(mk, name), name
+
+
 def test_the_field_of_view_tests_are_unsure_only_on_the_edge() -> None:
     rows = [[0.0, 0.0, 0.0, math.pi / 2.0, 2.0]]
     tab = view_table(rows)
-    assert vk.seen_one(0.0, 0.5, 0.0, tab) == vk.UNSURE  # bearing pi/2 = the half angle exactly
-    assert vk.seen_one(1e-6, 0.5, 0.0, tab) == vk.TRUE
-    assert vk.seen_one(-1e-6, 0.5, 0.0, tab) == vk.FALSE
-    assert vk.seen_one(-0.5, 0.0, 0.0, tab) == vk.FALSE
-    assert vk.seen_one(0.0, 0.0, 0.0, tab) == vk.TRUE  # at the sensor
-    assert vk.seen_one(0.0, 3.0, 0.0, tab) == vk.FALSE  # out of range
-    assert vk.seen_one(float("nan"), 0.5, 0.0, tab) == vk.UNSURE
+    assert mk.seen_one(0.0, 0.5, 0.0, tab) == mk.UNSURE  # bearing pi/2 = the half angle exactly
+    assert mk.seen_one(1e-6, 0.5, 0.0, tab) == mk.TRUE
+    assert mk.seen_one(-1e-6, 0.5, 0.0, tab) == mk.FALSE
+    assert mk.seen_one(-0.5, 0.0, 0.0, tab) == mk.FALSE
+    assert mk.seen_one(0.0, 0.0, 0.0, tab) == mk.TRUE  # at the sensor
+    assert mk.seen_one(0.0, 3.0, 0.0, tab) == mk.FALSE  # out of range
+    assert mk.seen_one(float("nan"), 0.5, 0.0, tab) == mk.UNSURE
 
 
 def test_the_ray_test_agrees_with_numpy_wherever_it_is_sure() -> None:
@@ -256,12 +261,12 @@ def test_the_ray_test_agrees_with_numpy_wherever_it_is_sure() -> None:
             vx, vy = float(cand[i, 0]), float(cand[i, 1])
             vv = vx * vx + vy * vy
             if moving:
-                t = rk.moving_any(vx, vy, vv, cl.centroid[:, 0].copy(), cl.centroid[:, 1].copy(), lim,
+                t = mk.moving_any(vx, vy, vv, cl.centroid[:, 0].copy(), cl.centroid[:, 1].copy(), lim,
                                    cl.velocity[:, 0].copy(), cl.velocity[:, 1].copy(), k, h)  # fmt: skip
             else:
-                t = rk.static_any(vx, vy, vv, cl.centroid[:, 0].copy(), cl.centroid[:, 1].copy(), lim, k, h)
+                t = mk.static_any(vx, vy, vv, cl.centroid[:, 0].copy(), cl.centroid[:, 1].copy(), lim, k, h)
             total += 1
-            if t == vk.UNSURE:
+            if t == mk.UNSURE:
                 unsure += 1
             else:
                 assert t == int(want[i])
@@ -274,11 +279,11 @@ def test_the_ray_test_is_unsure_on_a_tangent_and_exact_with_zero_products() -> N
     # (numpy: s^2 == |v|^2 lim, not blocked; BLAS may round either way), the one towards its centre
     # enters it; products with exact zeros are exact
     cx, cy, lim = np.array([0.6]), np.array([0.6]), np.array([0.6 * 0.6 + 0.6 * 0.6 - 0.36])
-    grazing = rk.static_any(0.0, 0.2, 0.04, cx, cy, lim, 1, 0.0)
-    assert grazing in (vk.UNSURE, vk.FALSE)
-    assert rk.static_any(0.1, 0.1, 0.02, cx, cy, lim, 1, 0.0) == vk.TRUE
-    across = rk.static_any(0.0, 0.2, 0.04, np.array([0.7]), np.array([0.0]), np.array([0.3]), 1, 0.0)
-    assert across == vk.FALSE
+    grazing = mk.static_any(0.0, 0.2, 0.04, cx, cy, lim, 1, 0.0)
+    assert grazing in (mk.UNSURE, mk.FALSE)
+    assert mk.static_any(0.1, 0.1, 0.02, cx, cy, lim, 1, 0.0) == mk.TRUE
+    across = mk.static_any(0.0, 0.2, 0.04, np.array([0.7]), np.array([0.0]), np.array([0.3]), 1, 0.0)
+    assert across == mk.FALSE
 
 
 def test_contains_agrees_with_numpy_wherever_it_is_sure() -> None:
@@ -290,8 +295,8 @@ def test_contains_agrees_with_numpy_wherever_it_is_sure() -> None:
         lim = float(c @ c) - radius * radius
         g = rng.uniform(-1.5, 1.5, 2)
         want = bool((c @ np.array([-2.0 * g[0], -2.0 * g[1]])) + lim + (g[0] * g[0] + g[1] * g[1]) < 0.0)
-        t = rk.contains_one(float(g[0]), float(g[1]), float(c[0]), float(c[1]), lim)
-        if t == vk.UNSURE:
+        t = mk.contains_one(float(g[0]), float(g[1]), float(c[0]), float(c[1]), lim)
+        if t == mk.UNSURE:
             unsure += 1
         else:
             assert t == int(want)

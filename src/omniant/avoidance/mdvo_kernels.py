@@ -1,17 +1,33 @@
-"""Compiled kernels of the controller's MDVO step: ``mdvo.decide`` and ``Obstacles.contains``, on the
-field-of-view tests of ``view_kernels`` and the ray tests of ``ray_kernels``.
+"""Compiled kernels of the controller's MDVO step: ``mdvo.decide`` and ``Obstacles.contains``, with
+their field-of-view test (``mdvo._seen``) and ray test (``mdvo._ray_test``), three-valued.
 
-**Same decisions, certified.** The ray test's products ``v . c`` are a ``(C, 2) @ (2, K)`` product
-in the numpy code, which BLAS may round with a fused multiply-add, in an order that depends on the
-shapes; a kernel sums the two products plainly. Those values only ever enter comparisons (``s > 0``,
-``s^2 > |w|^2 lim``, the horizon's ``s - tau |w|^2 <= sqrt(s^2 - |w|^2 lim)``, the goal's containment),
-so each comparison carries the products' possible difference (``DOT_TOL``, 1e-12 of the products'
-magnitude; any rounding of a 2-term sum lies within 4.4e-16 of it) through to its two sides and is
-decided where that cannot change it, else ``UNSURE``. Everything else is the numpy code's operations
-in its order (no fastmath), the same numbers. A step whose outcome hangs on an ``UNSURE`` test is
-decided by the numpy code itself (``decide_step`` falls back to ``mdvo.decide``), so the decisions
-are the numpy code's in every case; on the recorded runs of the presets that happens in none of the
-cycles (exact ties, such as a ray that grazes a disk, or a disk centred on the edge of a view).
+**Same decisions, certified.** The numpy code computes two kinds of values a kernel cannot reproduce
+bit for bit, and both only ever enter comparisons:
+
+- ``numpy.arctan2`` and ``numpy.arcsin`` are SIMD implementations, within a few ulps of the C
+  library's that a kernel calls. A bearing is first compared by its cosine (``cos(bearing) = (r .
+  u_yaw) / |r|`` against the cosine of the bound, by the exact identities of ``half_angle +
+  asin(r / d)``; cosine is 1-Lipschitz, so a gap of ``COS_TOL`` in cosine is at least as wide in
+  angle), and only within ``COS_TOL`` by the angles themselves, computed as numpy's code computes
+  them, certified outside ``ANGLE_TOL`` (1e-11 rad; the libraries differ by about 1e-15).
+- The ray test's products ``v . c`` (and ``v . v_o``) come from a ``(C, 2) @ (2, K)`` product, which
+  BLAS may round with a fused multiply-add, in an order that depends on the shapes; a kernel sums the
+  two products plainly. Any rounding of a 2-term sum lies within 4.4e-16 of ``|a| + |b|`` of the
+  exact one, so a kernel carries ``DOT_TOL`` (1e-12) of it, and ``ROUND_TOL`` per later rounding,
+  through to both sides of each comparison: ``s > 0``, ``s^2 > |w|^2 lim``, the horizon's ``s - tau
+  |w|^2 <= sqrt(s^2 - |w|^2 lim)``, the goal's ``-2 g . c + lim + |g|^2 < 0``. Products with an
+  exact zero factor are exact; products that may have underflowed are ``UNSURE``.
+
+A test is ``TRUE`` or ``FALSE`` only where its margin cannot change it (then numpy's outcome is the
+same), else ``UNSURE``. Everything else is the numpy code's operations in its order (no fastmath),
+the same numbers. A step whose outcome hangs on an ``UNSURE`` test is decided by the numpy code
+itself (``decide_step`` falls back to ``mdvo.decide``), so the decisions are the numpy code's in
+every case; on the recorded runs of the presets that happens in none of the cycles (it takes an
+exact tie: a ray that grazes a disk, a disk centred on the edge of a view).
+
+Why this file is over 400 lines: numba caches a kernel by its own file only, so a kernel that calls
+a kernel of another file would go on running that one's old code from the cache after it changed;
+``decide`` and everything it calls therefore live here (``memory_kernels`` likewise for the memory).
 
 Imported on first use (``omniant.core.jit``). The numpy code stays in ``omniant.avoidance.mdvo``
 (the fallback); ``tests/avoidance/test_step_kernels.py`` compares the two on seeded random scenes.
@@ -26,10 +42,282 @@ import numpy as np
 from omniant.avoidance.mdvo import Obstacles, _obstacles
 from omniant.avoidance.mdvo import decide as decide_numpy
 from omniant.avoidance.params import AvoidanceParams
-from omniant.avoidance.ray_kernels import contains_one, ray_one, static_one
-from omniant.avoidance.view_kernels import FALSE, TRUE, TWO_PI, UNSURE, seen_row
 from omniant.core.jit import njit
 from omniant.core.types import BoolArray, Clusters, FloatArray
+
+__all__ = [
+    "ANGLE_TOL", "COS_TOL", "FALSE", "TRUE", "UNSURE", "Decided", "contains_one", "decide", "decide_step",
+    "moving_any", "ray_one", "seen_one", "seen_row", "static_any", "static_one",
+]  # fmt: skip
+
+TWO_PI = 2.0 * math.pi
+TRUE = 1
+FALSE = 0
+UNSURE = -1
+ANGLE_TOL = 1e-11
+"""Angles closer than this (rad) to the bound they are compared with are ``UNSURE``."""
+COS_TOL = 1e-9
+"""Cosines closer than this to the bound they are compared with go to the angle test (``atan2``)."""
+
+
+DOT_TOL = 1e-12
+"""Bound on a 2-term product's difference between BLAS and the plain sum, relative to ``|a| + |b|``."""
+ROUND_TOL = 1e-15
+"""Allowance for one rounding of a value, relative to its magnitude (2.2e-16 would do)."""
+TINY = 1e-280
+"""Products below this in magnitude may have lost bits to underflow: ``UNSURE`` unless exact zeros."""
+
+
+@njit
+def _cos_test(cb: float, ca: float, sa: float) -> int:
+    """An angle of cosine ``cb`` (in ``[0, pi]``) against a bound of cosine ``ca`` and sine ``sa``
+    (``sa > 0``: the bound lies in ``(0, pi)``): ``TRUE`` below it, ``FALSE`` above, ``UNSURE`` within
+    ``COS_TOL`` (cosine is 1-Lipschitz, so a cosine gap is at least as wide in angle)."""
+    if not (sa > COS_TOL):
+        return UNSURE
+    if cb >= ca + COS_TOL:
+        return TRUE
+    if cb <= ca - COS_TOL:
+        return FALSE
+    return UNSURE
+
+
+@njit
+def seen_row(
+    x: float, y: float, r: float, fx: float, fy: float, yaw: float, half: float, reach: float, cw: float,
+    sw: float, ch: float, sh: float,
+) -> int:  # fmt: skip
+    """``mdvo._seen`` of one finite disk (centre ``(x, y)``, radius ``r``) in one field of view (a row
+    of ``memory.view_table``: ``cw, sw, ch, sh`` the cosines and sines of its yaw and half angle),
+    three-valued.
+
+    The bearing test ``|wrap(atan2 - yaw)| <= half + asin(rho)`` (``rho = min(r / d, 1)``) is first
+    judged by cosines, ``cos(bearing) = (r_s . u_yaw) / d`` against ``cos(half + asin(rho))``, and by
+    the angles themselves only where that is within ``COS_TOL``. Only scalars: a call with arrays
+    costs a kernel far more than this test."""
+    rx = x - fx if fx != 0.0 else x
+    ry = y - fy if fy != 0.0 else y
+    d = rx * rx
+    d += ry * ry
+    d = math.sqrt(d)
+    if d <= r:
+        return TRUE
+    if not (d - r <= reach):
+        return FALSE
+    if half >= math.pi and r >= 0.0:  # |wrap(.)| <= pi <= half + asin(rho): seen
+        return TRUE
+    rho = min(r / d, 1.0)
+    q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
+    t = _cos_test((rx * cw + ry * sw) / d, ch * q - sh * rho, sh * q + ch * rho)
+    if t != UNSURE:
+        return t
+    b = math.atan2(ry, rx)  # near the edge: the angles, as numpy's code computes them
+    if yaw != 0.0:
+        b -= yaw
+    b += math.pi
+    b %= TWO_PI
+    b -= math.pi
+    b = abs(b)
+    a = math.asin(rho) + half
+    if b <= a - ANGLE_TOL:
+        return TRUE
+    if b > a + ANGLE_TOL:
+        return FALSE
+    return UNSURE
+
+
+@njit
+def seen_one(x: float, y: float, r: float, table: np.ndarray) -> int:
+    """``mdvo._seen`` of one disk in the fields of view ``table`` (``memory.view_table``): some
+    ``seen_row``, three-valued (a non-finite disk is ``UNSURE``)."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
+        return UNSURE
+    out = FALSE
+    for f in range(table.shape[0]):
+        t = seen_row(x, y, r, table[f, 0], table[f, 1], table[f, 2], table[f, 3], table[f, 4], table[f, 5],
+                     table[f, 6], table[f, 7], table[f, 8])  # fmt: skip
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
+            out = UNSURE
+    return out
+
+
+@njit
+def _dot_err(a: float, b: float, f1: float, f2: float, f3: float, f4: float) -> float:
+    """Bound on how far BLAS's ``f1 f2 + f3 f4`` may lie from the plain ``a + b`` (``a = f1 f2``,
+    ``b = f3 f4``): 0 where both are exact zeros (a zero factor), -1 where underflow may have lost bits."""
+    mag = abs(a) + abs(b)
+    if mag >= TINY:
+        return DOT_TOL * mag
+    if mag != 0.0 or (f1 != 0.0 and f2 != 0.0) or (f3 != 0.0 and f4 != 0.0):
+        return -1.0
+    return 0.0
+
+
+@njit
+def ray_one(
+    vx: float, vy: float, vv: float, cx: float, cy: float, lim: float, ox: float, oy: float, h: float
+) -> int:
+    """``mdvo._ray_test`` of candidate ``(vx, vy)`` (``vv = |v|^2``) against one disk (``lim = |c|^2 -
+    R^2``) moving at ``(ox, oy)``, within horizon ``h`` if ``h > 0``; three-valued."""
+    a = vx * cx
+    b = vy * cy
+    s = a + b  # v . c, which BLAS computes within es of this
+    es = _dot_err(a, b, vx, cx, vy, cy)
+    if es < 0.0:
+        return UNSURE
+    q = ox * cx + oy * cy
+    s -= q
+    if es > 0.0:
+        es += ROUND_TOL * (abs(s) + abs(q))
+    pa = vx * ox
+    pb = vy * oy
+    p = pa + pb  # v . v_o, which BLAS computes within ep of this
+    ep = _dot_err(pa, pb, vx, ox, vy, oy)
+    if ep < 0.0:
+        return UNSURE
+    ww = vv - 2.0 * p + (ox * ox + oy * oy)  # |v - v_o|^2
+    ew = 2.0 * ep + ROUND_TOL * (vv + 2.0 * abs(p) + ox * ox + oy * oy) if ep > 0.0 else 0.0
+    if not (math.isfinite(s) and math.isfinite(ww) and math.isfinite(lim)):
+        return UNSURE
+    # s > 0
+    if s - es > 0.0:
+        out = TRUE
+    elif s + es <= 0.0:
+        return FALSE
+    else:
+        out = UNSURE
+    # s^2 > |w|^2 lim
+    rhs = ww * lim
+    ss = s * s
+    m = 0.0
+    if es > 0.0:
+        m += (2.0 * abs(s) + es) * es + ROUND_TOL * ss
+    if ew > 0.0:
+        m += ew * abs(lim) + ROUND_TOL * abs(rhs)
+    if m == 0.0:
+        if not (ss > rhs):
+            return FALSE
+    else:
+        m += ROUND_TOL * (ss + abs(rhs))
+        diff = ss - rhs
+        if diff < -m:
+            return FALSE
+        if not (diff > m):
+            out = UNSURE
+    if h > 0.0:  # entered within h: s - h |w|^2 <= sqrt(s^2 - rhs)
+        lin = s - h * ww
+        disc = ss - rhs
+        disc = max(disc, 0.0)
+        sq = math.sqrt(disc)
+        mc = 0.0
+        if es > 0.0 or ew > 0.0:
+            mc = es + h * ew + ROUND_TOL * (abs(s) + h * abs(ww))
+        if m > 0.0:
+            mc += (min(m / sq, math.sqrt(m)) if sq > 0.0 else math.sqrt(m)) + ROUND_TOL * sq
+        if mc == 0.0:
+            if not (lin <= sq):
+                return FALSE
+        else:
+            mc += ROUND_TOL * (abs(lin) + sq)
+            if lin - sq > mc:
+                return FALSE
+            if not (sq - lin > mc):
+                out = UNSURE
+    return out
+
+
+@njit
+def static_one(vx: float, vy: float, vv: float, cx: float, cy: float, lim: float, h: float) -> int:
+    """``ray_one`` with ``v_o = 0`` (then ``|w|^2 = |v|^2 = vv`` exactly), lean: the test the step
+    spends its time in."""
+    a = vx * cx
+    b = vy * cy
+    mag = abs(a) + abs(b)
+    if mag < TINY and not ((vx == 0.0 or cx == 0.0) and (vy == 0.0 or cy == 0.0)):
+        return UNSURE  # underflow may have lost bits of v . c
+    s = a + b
+    es = DOT_TOL * mag
+    if s <= -es:  # moving away or tangentially (NaN goes on, to UNSURE)
+        return FALSE
+    rhs = vv * lim
+    ss = s * s
+    if es == 0.0:  # v . c exact: so is everything
+        if not (s > 0.0 and ss > rhs):
+            return FALSE
+        return TRUE if h <= 0.0 or s - h * vv <= math.sqrt(max(ss - rhs, 0.0)) else FALSE
+    m = (2.0 * abs(s) + es) * es + ROUND_TOL * (2.0 * ss + abs(rhs))
+    diff = ss - rhs
+    if diff < -m:
+        return FALSE
+    if not (s > es and diff > m):
+        return UNSURE
+    if h <= 0.0:
+        return TRUE
+    lin = s - h * vv
+    sq = math.sqrt(diff)
+    mc = es + ROUND_TOL * (abs(s) + h * vv) + min(m / sq, math.sqrt(m)) + ROUND_TOL * (2.0 * sq + abs(lin))
+    if lin - sq > mc:
+        return FALSE
+    if sq - lin > mc:
+        return TRUE
+    return UNSURE
+
+
+@njit
+def static_any(
+    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, n: int, h: float
+) -> int:
+    """Some static disk ``j < n`` (centroids ``cx, cy``, ``lim = |c|^2 - R^2``) blocks the candidate
+    ``(vx, vy)`` (``vv = |v|^2``): the any-hit of ``static_one``, three-valued."""
+    out = FALSE
+    for j in range(n):
+        t = static_one(vx, vy, vv, cx[j], cy[j], lim[j], h)
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
+            out = UNSURE
+    return out
+
+
+@njit
+def moving_any(
+    vx: float, vy: float, vv: float, cx: np.ndarray, cy: np.ndarray, lim: np.ndarray, ox: np.ndarray,
+    oy: np.ndarray, n: int, h: float,
+) -> int:  # fmt: skip
+    """``ray_one`` of the candidate against disks ``j < n`` moving at ``(ox, oy)``: some blocks it."""
+    out = FALSE
+    for j in range(n):
+        t = ray_one(vx, vy, vv, cx[j], cy[j], lim[j], ox[j], oy[j], h)
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
+            out = UNSURE
+    return out
+
+
+@njit
+def contains_one(gx: float, gy: float, cx: float, cy: float, lim: float) -> int:
+    """``Obstacles.contains`` for one disk: ``(-2 g) . c + lim + |g|^2 < 0``, three-valued."""
+    a = cx * (-2.0 * gx)
+    b = cy * (-2.0 * gy)
+    e = _dot_err(a, b, cx, -2.0 * gx, cy, -2.0 * gy)
+    if e < 0.0:
+        return UNSURE
+    mv = a + b
+    val = mv + lim
+    val += gx * gx + gy * gy
+    if not math.isfinite(val):
+        return FALSE if val == math.inf and math.isfinite(mv) else UNSURE
+    if e == 0.0:
+        return TRUE if val < 0.0 else FALSE
+    e += ROUND_TOL * (abs(mv) + abs(lim) + gx * gx + gy * gy + abs(val))
+    if val < -e:
+        return TRUE
+    if val >= e:
+        return FALSE
+    return UNSURE
 
 
 @njit
@@ -163,7 +451,7 @@ def decide(
         if not (math.sqrt(c2) - r <= warning_zone):
             continue
         t = FALSE if math.isfinite(cx) and math.isfinite(cy) and math.isfinite(r) else UNSURE
-        for f in range(nf if t == FALSE else 0):  # in some field of view (view_kernels)
+        for f in range(nf if t == FALSE else 0):  # in some field of view (seen_row)
             u = seen_row(cx, cy, r, view[f, 0], view[f, 1], view[f, 2], view[f, 3], view[f, 4], view[f, 5],
                          view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
             if u == TRUE:

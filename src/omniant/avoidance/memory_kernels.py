@@ -1,12 +1,16 @@
 """Compiled kernels of the obstacle memory and the coverage rule (``omniant.avoidance.memory``):
 ``ObstacleMemory.recall`` / ``store`` and ``Coverage.blind``'s "seen recently".
 
-The same operations in the same order as the numpy code they replace, with the field-of-view tests
-of ``view_kernels`` (three-valued, certified against numpy's ``arctan2`` / ``arcsin``; see there):
-a kernel that meets an ``UNSURE`` test returns ``UNSURE`` and the caller runs the numpy code, which
-stays in ``memory`` (the fallback). ``hypot``, ``sqrt``, ``cos`` and ``sin`` are the C library's in
-numpy and in a kernel alike; the cosines and sines of the "seen recently" directions are numpy's,
-computed by the caller.
+The same operations in the same order as the numpy code they replace, with field-of-view tests
+three-valued and certified against numpy's ``arctan2`` / ``arcsin`` as ``mdvo_kernels``' (see
+there; ``wholly_row`` is ``memory.wholly_in_view``'s twin): a kernel that meets an ``UNSURE`` test
+returns ``UNSURE`` and the caller runs the numpy code, which stays in ``memory`` (the fallback).
+``hypot`` and ``sqrt`` are the C library's in numpy and in a kernel alike; the cosines and sines of
+"seen recently" (the directions, the recorded headings) are the C library's here and numpy's there,
+which may differ by an ulp: its points carry ``POS_TOL``.
+
+Self-contained (numba caches a kernel by its own file only, so nothing here calls another file's
+kernel): the three-valued constants are ``mdvo_kernels``' values again, and a test holds them equal.
 
 Imported on first use (``omniant.core.jit``); ``tests/avoidance/test_step_kernels.py`` compares them
 with the numpy code on seeded random sequences.
@@ -18,10 +22,69 @@ import math
 
 import numpy as np
 
-from omniant.avoidance.view_kernels import COS_TOL, FALSE, TRUE, UNSURE, wholly_row
 from omniant.core.jit import njit
 
-__all__ = ["TRUE", "UNSURE", "blind_masks", "recall", "store"]
+__all__ = [
+    "ANGLE_TOL", "COS_TOL", "FALSE", "TRUE", "UNSURE",
+    "blind_masks", "recall", "store", "wholly_one", "wholly_row",
+]  # fmt: skip
+
+TWO_PI = 2.0 * math.pi
+TRUE = 1
+FALSE = 0
+UNSURE = -1
+ANGLE_TOL = 1e-11
+"""Angles closer than this (rad) to the bound they are compared with are ``UNSURE``."""
+COS_TOL = 1e-9
+"""Cosines closer than this to the bound they are compared with go to the angle test (``atan2``)."""
+
+
+@njit
+def wholly_row(
+    x: float, y: float, r: float, fx: float, fy: float, yaw: float, half: float, reach: float, cw: float,
+    sw: float, ch: float, sh: float,
+) -> int:  # fmt: skip
+    """``memory.wholly_in_view`` of one finite disk in one field of view (a row of
+    ``memory.view_table``: ``cw, sw, ch, sh`` the cosines and sines of its yaw and half angle),
+    three-valued: the bearing test ``|wrap(atan2 - yaw)| + asin(r / d) <= half`` by cosines first
+    (``cos(half - asin(rho))``), by the angles, as numpy's code computes them, only within
+    ``COS_TOL`` of the edge (``mdvo_kernels.seen_row``)."""
+    rx = x - fx
+    ry = y - fy
+    d = math.hypot(rx, ry)
+    if not (d > r) or not (d + r <= reach):
+        return FALSE
+    rho = min(1.0, r / d)
+    q = math.sqrt((1.0 - rho) * (1.0 + rho))  # cos(asin(rho)), accurate near rho = 1
+    cb, cosb, sinb = (rx * cw + ry * sw) / d, ch * q + sh * rho, sh * q - ch * rho  # bound: half - asin
+    if sinb > COS_TOL:  # the bound in (0, pi): judged by cosines, as mdvo_kernels._cos_test
+        if cb >= cosb + COS_TOL:
+            return TRUE
+        if cb <= cosb - COS_TOL:
+            return FALSE
+    off = abs((math.atan2(ry, rx) - yaw + math.pi) % TWO_PI - math.pi)
+    v = off + math.asin(rho)
+    if v <= half - ANGLE_TOL:
+        return TRUE
+    if v > half + ANGLE_TOL:
+        return FALSE
+    return UNSURE
+
+
+@njit
+def wholly_one(x: float, y: float, r: float, table: np.ndarray) -> int:
+    """``memory.wholly_in_view`` of one disk in the fields of view ``table``: some ``wholly_row``."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(r)):
+        return UNSURE
+    out = FALSE
+    for f in range(table.shape[0]):
+        t = wholly_row(x, y, r, table[f, 0], table[f, 1], table[f, 2], table[f, 3], table[f, 4], table[f, 5],
+                       table[f, 6], table[f, 7], table[f, 8])  # fmt: skip
+        if t == TRUE:
+            return TRUE
+        if t == UNSURE:
+            out = UNSURE
+    return out
 
 
 @njit
@@ -59,7 +122,7 @@ def recall(
             if not (keep[i] and math.hypot(px, py) - pr <= zone):
                 continue
             t = FALSE if math.isfinite(px) and math.isfinite(py) and math.isfinite(pr) else UNSURE
-            for f in range(nf if t == FALSE else 0):  # wholly in some field of view (view_kernels)
+            for f in range(nf if t == FALSE else 0):  # wholly in some field of view (wholly_row)
                 u = wholly_row(px, py, pr, view[f, 0], view[f, 1], view[f, 2], view[f, 3], view[f, 4],
                                view[f, 5], view[f, 6], view[f, 7], view[f, 8])  # fmt: skip
                 if u == TRUE:
@@ -152,7 +215,7 @@ def _point_row(
     ch: float, sh: float,
 ) -> int:  # fmt: skip
     """``mdvo._seen`` of a finite point (zero radius) known within ``e`` in each coordinate, in one
-    field of view (a row of ``memory.view_table``), three-valued: by cosines only (``view_kernels``),
+    field of view (a row of ``memory.view_table``), three-valued: by cosines only (``mdvo_kernels.seen_row``),
     ``UNSURE`` within ``COS_TOL`` (plus the turn ``e`` may make) of the edge."""
     rx = x - fx if fx != 0.0 else x
     ry = y - fy if fy != 0.0 else y
