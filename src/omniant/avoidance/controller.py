@@ -37,6 +37,12 @@ controller flags ``goal_unsafe`` when the goal lies inside a considered obstacle
 robot cannot reach it without entering the safety margin, so MDVO brings it only as near as is
 safe. If it then moves for ``unreachable_after_s`` without coming 2 cm nearer the goal, the goal is
 given up: ``goal_unreachable``, mode ``"stopped"``, until the goal changes.
+
+**Compiled.** A step runs MDVO, the memory and the coverage rule as numba kernels
+(``mdvo_kernels``, ``memory_kernels``, loaded on the first step: importing the controller does not
+import numba); they decide as the numpy code (``mdvo.decide``, the memory's numpy methods) does, bit
+for bit, and hand it the rare step they cannot certify (``mdvo_kernels``). The numpy controller as
+it was is ``tests/avoidance/reference_avoidance.py``.
 """
 
 from __future__ import annotations

@@ -22,6 +22,9 @@ directions"). Two rules close that gap:
   memory (``AvoidanceController``).
 
 Both are pure functions of arrays and the odometry pose; no clock (the memory counts control steps).
+``recall``, ``store`` and the coverage masks run as compiled kernels (``memory_kernels``, loaded on
+first use); the numpy code they reproduce stays here (``_recall_numpy``, ``_seen_recently``) for the
+cases a kernel cannot certify.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import numpy as np
 
 from omniant.avoidance.mdvo import _seen, candidate_offsets, uncovered
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
+
+__all__ = ["Coverage", "ObstacleMemory", "view_table", "wholly_in_view"]
 
 Pose = FloatArray | tuple[float, float, float]
 """A pose estimate ``[x, y, theta]``: an array, or its three floats."""
@@ -45,8 +50,6 @@ def view_table(fov_rows: list[list[float]]) -> FloatArray:
         (rows, np.cos(rows[:, 2:3]), np.sin(rows[:, 2:3]), np.cos(rows[:, 3:4]), np.sin(rows[:, 3:4])), axis=1
     )
     return out
-
-__all__ = ["Coverage", "ObstacleMemory", "view_table", "wholly_in_view"]
 
 
 class Coverage:
