@@ -16,21 +16,6 @@ from omniant.core.jit import njit
 
 
 @njit
-def within(dx: float, dy: float, limit: float) -> bool:
-    """``math.hypot(dx, dy) <= limit``, decided from ``dx² + dy²`` where that is a billionth or more
-    away from ``limit²`` (its rounding errors are a few 1e-16 of it, the hypot's one ulp: the
-    answer is the hypot's), by the hypot itself otherwise (and for nan, inf or extreme ``limit``)."""
-    if 1e-100 < limit < 1e100:
-        sq = dx * dx + dy * dy
-        lim2 = limit * limit
-        if sq < lim2 * (1.0 - 1e-9):
-            return True
-        if sq > lim2 * (1.0 + 1e-9):
-            return False
-    return math.hypot(dx, dy) <= limit
-
-
-@njit
 def scan_objects(
     r: np.ndarray,
     cos_a: np.ndarray,
@@ -50,47 +35,65 @@ def scan_objects(
     ``[range_min, upper]`` linked while consecutive points are within ``jump_m + jump_per_m * r``,
     kept if both outer neighbours lie farther by more than that threshold (or return nothing), if
     more than one beam long and if their radius is at most ``max_radius``: written to the first ``K``
-    rows of ``cen`` ``(N // 2 + 1, 2)`` and ``rad`` ``(N // 2 + 1,)``; returns ``K``."""
+    rows of ``cen`` ``(N // 2 + 1, 2)`` and ``rad`` ``(N // 2 + 1,)``; returns ``K``.
+
+    One function that allocates nothing (numba compiles each helper and each array constructor
+    apart, a few tenths of a second each on a cold cache): a beam's point ``(mx + r cos a, my + r
+    sin a)`` is computed where it is needed, the same operations each time. Beside a segment, an
+    error (nan) or a too-close return counts as near (range 0): it may hide a foreground."""
     n = r.shape[0]
-    ok = np.empty(n, dtype=np.bool_)
-    rr = np.empty(n)
-    x = np.empty(n)
-    y = np.empty(n)
-    for i in range(n):
-        ri = r[i]
-        good = math.isfinite(ri) and ri >= range_min and ri <= upper
-        ok[i] = good
-        # beside a segment: an error (nan) or a too-close return may hide a foreground: counts as near
-        rr[i] = 0.0 if (math.isnan(ri) or ri < range_min) else ri
-        rv = ri if good else 0.0
-        x[i] = mx + rv * cos_a[i]
-        y[i] = my + rv * sin_a[i]
     m = 0
     s = 0
+    sx = sy = 0.0
     prev_linked = False  # beams i - 1 and i linked
+    ri = r[0] if n else 0.0
+    ok_i = math.isfinite(ri) and ri >= range_min and ri <= upper
     for i in range(n):
+        rr_i = 0.0 if (math.isnan(ri) or ri < range_min) else ri
         linked = False
-        if i < n - 1 and ok[i] and ok[i + 1]:
-            near = min(rr[i], rr[i + 1])
-            linked = within(x[i + 1] - x[i], y[i + 1] - y[i], jump_m + jump_per_m * near)
-        if ok[i] and not prev_linked:
+        ok_n = False
+        if i < n - 1:
+            rn = r[i + 1]
+            ok_n = math.isfinite(rn) and rn >= range_min and rn <= upper
+            if ok_i and ok_n:
+                rr_n = 0.0 if (math.isnan(rn) or rn < range_min) else rn
+                limit = jump_m + jump_per_m * min(rr_i, rr_n)
+                dx = (mx + rn * cos_a[i + 1]) - (mx + ri * cos_a[i])
+                dy = (my + rn * sin_a[i + 1]) - (my + ri * sin_a[i])
+                # math.hypot(dx, dy) <= limit, decided from dx² + dy² where that is a billionth or
+                # more away from limit² (its rounding errors are a few 1e-16 of it, the hypot's one
+                # ulp: the answer is the hypot's), by the hypot itself otherwise (nan, inf, extremes)
+                decided = False
+                if 1e-100 < limit < 1e100:
+                    sq = dx * dx + dy * dy
+                    lim2 = limit * limit
+                    if sq < lim2 * (1.0 - 1e-9):
+                        linked = decided = True
+                    elif sq > lim2 * (1.0 + 1e-9):
+                        decided = True
+                if not decided:
+                    linked = math.hypot(dx, dy) <= limit
+        if ok_i and not prev_linked:
             s = i
-        if ok[i] and not linked and i > s:  # segment s..i, more than one beam
-            before = rr[s - 1] if s > 0 else math.inf
-            after = rr[i + 1] if i < n - 1 else math.inf
-            front = before > rr[s] + (jump_m + jump_per_m * rr[s])
-            if front and after > rr[i] + (jump_m + jump_per_m * rr[i]):
+            sx = 0.0
+            sy = 0.0
+        if ok_i:
+            sx += mx + ri * cos_a[i]
+            sy += my + ri * sin_a[i]
+        if ok_i and not linked and i > s:  # segment s..i, more than one beam
+            rb = r[s - 1] if s > 0 else math.inf
+            before = 0.0 if (math.isnan(rb) or rb < range_min) else rb
+            rs = r[s]  # (in the segment: a valid return, its own near range)
+            ra = r[i + 1] if i < n - 1 else math.inf
+            after = 0.0 if (math.isnan(ra) or ra < range_min) else ra
+            front = before > rs + (jump_m + jump_per_m * rs)
+            if front and after > ri + (jump_m + jump_per_m * ri):
                 cnt = float(i - s + 1)
-                sx = 0.0
-                sy = 0.0
-                for j in range(s, i + 1):
-                    sx += x[j]
-                    sy += y[j]
                 cx = sx / cnt
                 cy = sy / cnt
                 far = 0.0
                 for j in range(s, i + 1):
-                    d = math.hypot(x[j] - cx, y[j] - cy)
+                    d = math.hypot((mx + r[j] * cos_a[j]) - cx, (my + r[j] * sin_a[j]) - cy)
                     if d > far or math.isnan(d):
                         far = d
                 if far <= max_radius:
@@ -99,4 +102,6 @@ def scan_objects(
                     rad[m] = far
                     m += 1
         prev_linked = linked
+        ri = r[i + 1] if i < n - 1 else 0.0
+        ok_i = ok_n
     return m
