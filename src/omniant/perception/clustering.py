@@ -234,9 +234,10 @@ def _cluster_ordered(points: FloatArray, params: ClusteringParams) -> tuple[IntA
 
     n = p.shape[0]
     labels, cen, rad = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
+    fw, iw = np.empty((6, n)), np.empty((7, n + 1), dtype=np.int64)  # the kernel's scratch
     link, max_r = float(params.link_distance_m), float(params.max_cluster_radius_m)
     k = clustering_kernels.ordered_clusters(
-        p, link, max_r, int(params.min_points), ORDERED_FILL, ARC_HALF_WINDOW, labels, cen, rad
+        p, link, max_r, int(params.min_points), ORDERED_FILL, ARC_HALF_WINDOW, fw, iw, labels, cen, rad
     )
     return labels, cen[:k], rad[:k]
 

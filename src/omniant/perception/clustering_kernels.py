@@ -1,13 +1,18 @@
 """The compiled kernel of the ordered (beam-order) clustering path, ``clustering._cluster_ordered``.
 
 Imported on first use (``omniant.core.jit``). Its numpy reference twin (the implementation before
-this kernel) is ``tests/perception/reference_clustering.py``; ``tests/perception/test_clustering_kernels.py``
+this kernel) is ``tests/perception/reference_clustering.py``; ``tests/perception/test_perception_kernels.py``
 holds the two equal, bit for bit, on seeded random point sets and parameters.
 
 Every float is the same IEEE operation in the same order as in the reference. A run's centroid
 there is ``np.add.reduceat``, which numpy computes as the run's first value plus the *pairwise* sum
-of the rest (``pairwise_sum`` in numpy's ``loops_utils.h.src``: 8 accumulators in blocks of up to
-128 values, halves above); ``_pairwise`` is that sum, step for step.
+of the rest (``pairwise_sum`` in numpy's ``loops_utils.h.src``: below 8 values a plain sum from
+-0.0, up to 128 values 8 accumulators in blocks of 8, above that the two halves, the first a
+multiple of 8, added): the kernel does that sum step for step, its recursion unrolled onto a stack.
+
+One function that allocates nothing and calls no numpy routine: numba compiles every helper and
+every array routine apart, each a few tenths of a second on a cold cache (a first run on a new
+machine), and linked into each caller again; the caller passes the scratch buffers.
 """
 
 from __future__ import annotations
@@ -20,220 +25,219 @@ from omniant.core.jit import njit
 
 
 @njit
-def _pairwise(a: np.ndarray, lo: int, n: int) -> float:
-    """numpy's pairwise sum of ``a[lo:lo + n]``."""
-    if n < 8:
-        res: float = -0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    if n <= 128:
-        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-        i = 8
-        while i < n - (n % 8):
-            j = lo + i
-            r0 += a[j]
-            r1 += a[j + 1]
-            r2 += a[j + 2]
-            r3 += a[j + 3]
-            r4 += a[j + 4]
-            r5 += a[j + 5]
-            r6 += a[j + 6]
-            r7 += a[j + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[lo + i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pairwise(a, lo, n2) + _pairwise(a, lo + n2, n - n2)
-
-
-@njit
-def _run_stats(
-    x: np.ndarray, y: np.ndarray, starts: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Counts, centroids ``cx``, ``cy`` and squared radii ``(K,)`` of the contiguous runs from
-    ``starts`` (``starts[0] == 0``, increasing) to the end of ``x``, ``y``: ``np.add.reduceat``
-    (the first value plus the pairwise sum of the rest) over the count, ``np.maximum.reduceat``."""
-    k = starts.shape[0]
-    m = x.shape[0]
-    cnt = np.empty(k, dtype=np.int64)
-    cx = np.empty(k)
-    cy = np.empty(k)
-    r2 = np.empty(k)
-    for j in range(k):
-        b = starts[j]
-        e = starts[j + 1] if j + 1 < k else m
-        c = e - b
-        cnt[j] = c
-        mx = (x[b] + _pairwise(x, b + 1, c - 1)) if c > 1 else x[b]
-        my = (y[b] + _pairwise(y, b + 1, c - 1)) if c > 1 else y[b]
-        mx /= c
-        my /= c
-        cx[j] = mx
-        cy[j] = my
-        far = 0.0
-        for i in range(b, e):
-            dx = x[i] - mx
-            dy = y[i] - my
-            v = dx * dx + dy * dy
-            if i == b or v > far or math.isnan(v):
-                far = v
-        r2[j] = far
-    return cnt, cx, cy, r2
-
-
-@njit
 def ordered_clusters(
     p: np.ndarray, link: float, max_r: float, min_points: int, fill: float, half_window: int,
-    labels: np.ndarray, cen: np.ndarray, rad: np.ndarray,
+    fw: np.ndarray, iw: np.ndarray, labels: np.ndarray, cen: np.ndarray, rad: np.ndarray,
 ) -> int:  # fmt: skip
     """``_cluster_ordered`` (``omniant.perception.clustering``) on points ``p`` ``(N, 2)``, ``N >= 1``:
     writes the labels ``(N,)`` (-1 = dropped) and, in the first ``K`` rows of ``cen`` ``(N, 2)`` and
     ``rad`` ``(N,)``, the centroids and radii; returns ``K``. ``fill`` is ``ORDERED_FILL`` and
-    ``half_window`` ``ARC_HALF_WINDOW``."""
+    ``half_window`` ``ARC_HALF_WINDOW``. Scratch: ``fw`` ``(6, N)`` floats (the kept points' x, y,
+    their arc length ``s``, each chain's length and run count, the pairwise sums' stack), ``iw``
+    ``(7, N + 1)`` ints (the chains' first points, before and after dropping the short ones, two
+    rows of run starts, the pairwise sums' stack), each list of starts closed by its end."""
     n = p.shape[0]
     link2 = link * link
-    brk = np.zeros(n, dtype=np.bool_)  # brk[i]: a chain ends at point i (not the last point)
-    n_chains = 1
+    # the chains: iw[0, :nc + 1], first points and the end
+    iw[0, 0] = 0
+    nc = 1
     for i in range(n - 1):
         dx = p[i + 1, 0] - p[i, 0]
         dy = p[i + 1, 1] - p[i, 1]
         dx *= dx
         dy *= dy
         if dx + dy > link2:
-            brk[i] = True
-            n_chains += 1
-    chain_of = np.empty(n, dtype=np.int64)
-    chain_len = np.zeros(n_chains, dtype=np.int64)
-    c = 0
-    for i in range(n):
-        chain_of[i] = c
-        chain_len[c] += 1
-        if brk[i]:
-            c += 1
-    keep = np.empty(n, dtype=np.bool_)
+            iw[0, nc] = i + 1
+            nc += 1
+    iw[0, nc] = n
+    # the kept chains' points (fw[0], fw[1]) and first points (iw[1, :k + 1]) among the kept
     m = 0
-    for i in range(n):
-        keep[i] = chain_len[chain_of[i]] >= min_points or min_points <= 1
-        if keep[i]:
-            m += 1
-    labels[:] = -1
-    if m == 0:
-        return 0
-    x = np.empty(m)
-    y = np.empty(m)
-    lo = np.empty(m, dtype=np.int64)  # first and last point of each kept point's chain
-    hi = np.empty(m, dtype=np.int64)
-    chain_lo = np.empty(n_chains, dtype=np.int64)
     k = 0
-    j = 0
-    for i in range(n):
-        if keep[i]:
-            x[j] = p[i, 0]
-            y[j] = p[i, 1]
-            if j == 0 or chain_of[i] != chain_of[i - 1]:  # (a dropped point is another chain's)
-                chain_lo[k] = j
-                k += 1
-            lo[j] = chain_lo[k - 1]
-            j += 1
-    chain_lo = chain_lo[:k]
-    chain_hi = np.empty(k, dtype=np.int64)
-    for c in range(k):
-        chain_hi[c] = (chain_lo[c + 1] if c + 1 < k else m) - 1
-    c = 0
-    for i in range(m):
-        if c + 1 < k and i == chain_lo[c + 1]:
-            c += 1
-        hi[i] = chain_hi[c]
-    # s: the smoothed arc length (the reference's _arc_steps, accumulated)
-    h = half_window
-    s = np.empty(m)
-    s[0] = 0.0
-    for i in range(m - 1):
-        if i == hi[i]:  # a chain's last point: no step into the next chain
-            step = 0.0
-        else:
-            a = max(i - (h - 1), lo[i])
-            e = min(i + h, hi[i])
-            tx = x[e] - x[a]
-            ty = y[e] - y[a]
-            tx *= tx
-            ty *= ty
-            step = math.sqrt(tx + ty) / (e - a)
-        s[i + 1] = step if i == 0 else s[i] + step
-    lim = max_r * max_r
-    inv_len = 1.0 / (2.0 * fill * max_r)
-    length = np.empty(k)
-    n_runs = np.empty(k)
-    any_multi = False
-    unproven = False
-    for c in range(k):
-        length[c] = s[chain_hi[c]] - s[chain_lo[c]]
-        nr = np.ceil(length[c] * inv_len)
-        n_runs[c] = 1.0 if nr < 1.0 else nr  # np.maximum(n, 1.0), nan included
-        if n_runs[c] > 1.0:
-            any_multi = True
-            ex = x[chain_hi[c]] - x[chain_lo[c]]
-            ey = y[chain_hi[c]] - y[chain_lo[c]]
-            ex *= ex
-            ey *= ey
-            if ex + ey <= (4.0 + 1e-6) * lim:
-                unproven = True
-    if any_multi:
-        if unproven:  # the exact test: a chain within the bound is one run
-            r2c = _run_stats(x, y, chain_lo)[3]
-            for c in range(k):
-                if r2c[c] <= lim:
-                    n_runs[c] = 1.0
-        new = np.zeros(m, dtype=np.bool_)
+    for c in range(nc):
+        if iw[0, c + 1] - iw[0, c] >= min_points or min_points <= 1:
+            iw[1, k] = m
+            k += 1
+            for i in range(iw[0, c], iw[0, c + 1]):
+                fw[0, m] = p[i, 0]
+                fw[1, m] = p[i, 1]
+                m += 1
+    iw[1, k] = m
+    src = 1  # the row of the current run starts
+    ns = 0  # their number
+    if m > 0:
+        # s, the smoothed arc length (fw[2], the reference's _arc_steps accumulated), and each
+        # chain's length (fw[3]) and number of runs (fw[4])
+        h = half_window
+        lim = max_r * max_r
+        inv_len = 1.0 / (2.0 * fill * max_r)
+        fw[2, 0] = 0.0
+        any_multi = False
+        unproven = False
         for c in range(k):
-            # a hair over S / n, so that the chain's last point (at S) falls in run n - 1, not n
-            width = length[c] * (1.0 + 1e-9) / n_runs[c]
-            if length[c] <= 0.0:
-                width = 1.0
-            s0 = s[chain_lo[c]]
-            prev = 0.0
-            for i in range(chain_lo[c], chain_hi[c] + 1):
-                run = np.floor((s[i] - s0) / width)
-                new[i] = i == chain_lo[c] or run != prev
-                prev = run
-        starts = np.flatnonzero(new)
-    else:
-        starts = chain_lo
-    cnt, cx, cy, r2 = _run_stats(x, y, starts)
-    while True:  # cut every run over the bound near its s-midpoint, between its quarters
-        cuts = np.zeros(m, dtype=np.bool_)
-        n_over = 0
-        for j in range(starts.shape[0]):
-            if r2[j] > lim:
-                n_over += 1
-                b = starts[j]
-                cj = cnt[j]
-                q = max(cj // 4, 1)
-                mid = np.searchsorted(s, 0.5 * (s[b] + s[b + cj - 1]))
-                cuts[min(max(mid, b + q), b + cj - q)] = True
-        if n_over == 0:
-            break
-        for j in range(starts.shape[0]):
-            cuts[starts[j]] = True
-        starts = np.flatnonzero(cuts)
-        cnt, cx, cy, r2 = _run_stats(x, y, starts)
-    kk = starts.shape[0]
-    for j in range(kk):
-        cen[j, 0] = cx[j]
-        cen[j, 1] = cy[j]
-        rad[j] = math.sqrt(r2[j])
+            lo = iw[1, c]
+            hi = iw[1, c + 1] - 1
+            for i in range(lo, hi + 1 if hi + 1 < m else m - 1):
+                step = 0.0  # a chain's last point: no step into the next chain
+                if i != hi:
+                    a = i - (h - 1)
+                    if a < lo:
+                        a = lo
+                    e = i + h
+                    if e > hi:
+                        e = hi
+                    tx = fw[0, e] - fw[0, a]
+                    ty = fw[1, e] - fw[1, a]
+                    tx *= tx
+                    ty *= ty
+                    step = math.sqrt(tx + ty) / (e - a)
+                fw[2, i + 1] = step if i == 0 else fw[2, i] + step
+            length = fw[2, hi] - fw[2, lo]
+            nr = np.ceil(length * inv_len)
+            nr = 1.0 if nr < 1.0 else nr  # np.maximum(n, 1.0), nan included
+            fw[3, c] = length
+            fw[4, c] = nr
+            if nr > 1.0:
+                any_multi = True
+                ex = fw[0, hi] - fw[0, lo]
+                ey = fw[1, hi] - fw[1, lo]
+                ex *= ex
+                ey *= ey
+                if ex + ey <= (4.0 + 1e-6) * lim:
+                    unproven = True
+        ns = k
+        chains = unproven  # first the chains' statistics: the exact test, a chain within the bound is one run
+        runs = any_multi  # then the chains cut into runs of equal s-length
+        while True:
+            if runs and not chains:
+                runs = False
+                src = 2
+                ns = 0
+                for c in range(k):
+                    # a hair over S / n, so that the chain's last point (at S) falls in run n - 1, not n
+                    width = fw[3, c] * (1.0 + 1e-9) / fw[4, c]
+                    if fw[3, c] <= 0.0:
+                        width = 1.0
+                    s0 = fw[2, iw[1, c]]
+                    prev = 0.0
+                    for i in range(iw[1, c], iw[1, c + 1]):
+                        run = np.floor((fw[2, i] - s0) / width)
+                        if i == iw[1, c] or run != prev:
+                            iw[2, ns] = i
+                            ns += 1
+                        prev = run
+                iw[2, ns] = m
+            # the runs' centroids (cen) and squared radii (rad): np.add.reduceat, np.maximum.reduceat
+            for j in range(ns):
+                b = iw[src, j]
+                cnt = iw[src, j + 1] - b
+                for d in range(2):
+                    # numpy's pairwise sum of fw[d, b + 1 : b + cnt], its recursion on a stack of
+                    # tasks (iw[4:7]: first, count, halves pushed) and of partial sums (fw[5])
+                    iw[4, 0] = b + 1
+                    iw[5, 0] = cnt - 1
+                    iw[6, 0] = 0
+                    ts = 1
+                    vs = 0
+                    while ts > 0:
+                        lo = iw[4, ts - 1]
+                        nn = iw[5, ts - 1]
+                        if nn < 8:
+                            ts -= 1
+                            res: float = -0.0
+                            for i in range(lo, lo + nn):
+                                res += fw[d, i]
+                            fw[5, vs] = res
+                            vs += 1
+                        elif nn <= 128:  # 8 accumulators over the whole blocks of 8, then the rest
+                            ts -= 1
+                            nb = lo + nn - (nn % 8)
+                            for q in range(8):
+                                acc = fw[d, lo + q]
+                                for i in range(lo + q + 8, nb, 8):
+                                    acc += fw[d, i]
+                                fw[5, vs + q] = acc
+                            res = ((fw[5, vs] + fw[5, vs + 1]) + (fw[5, vs + 2] + fw[5, vs + 3])) + (
+                                (fw[5, vs + 4] + fw[5, vs + 5]) + (fw[5, vs + 6] + fw[5, vs + 7])
+                            )
+                            for i in range(nb, lo + nn):
+                                res += fw[d, i]
+                            fw[5, vs] = res
+                            vs += 1
+                        elif iw[6, ts - 1] == 0:  # the halves: the second below, the first on top
+                            iw[6, ts - 1] = 1
+                            n2 = nn // 2
+                            n2 -= n2 % 8
+                            iw[4, ts], iw[5, ts], iw[6, ts] = lo + n2, nn - n2, 0
+                            iw[4, ts + 1], iw[5, ts + 1], iw[6, ts + 1] = lo, n2, 0
+                            ts += 2
+                        else:  # both halves summed: the first plus the second
+                            ts -= 1
+                            vs -= 1
+                            fw[5, vs - 1] = fw[5, vs - 1] + fw[5, vs]
+                    v = (fw[d, b] + fw[5, 0]) if cnt > 1 else fw[d, b]
+                    cen[j, d] = v / cnt
+                far = 0.0
+                for i in range(b, b + cnt):
+                    dx = fw[0, i] - cen[j, 0]
+                    dy = fw[1, i] - cen[j, 1]
+                    v = dx * dx + dy * dy
+                    if i == b or v > far or math.isnan(v):
+                        far = v
+                rad[j] = far
+            if chains:
+                chains = False
+                for c in range(k):
+                    if rad[c] <= lim:
+                        fw[4, c] = 1.0
+                continue
+            # cut every run over the bound near its s-midpoint, between its quarters: the new
+            # starts in the other row
+            dst = 3 if src == 2 else 2
+            n_new = 0
+            for j in range(ns):
+                b = iw[src, j]
+                cnt = iw[src, j + 1] - b
+                iw[dst, n_new] = b
+                n_new += 1
+                if rad[j] > lim:
+                    q = cnt // 4
+                    if q < 1:
+                        q = 1
+                    # np.searchsorted(s, key): the first s[i] not below the key, nan last
+                    key = 0.5 * (fw[2, b] + fw[2, b + cnt - 1])
+                    lo = 0
+                    hi = m
+                    while lo < hi:
+                        mid = (lo + hi) >> 1
+                        sm = fw[2, mid]
+                        if sm < key or (key != key and sm == sm):
+                            lo = mid + 1
+                        else:
+                            hi = mid
+                    if lo < b + q:
+                        lo = b + q
+                    if lo > b + cnt - q:
+                        lo = b + cnt - q
+                    iw[dst, n_new] = lo
+                    n_new += 1
+            if n_new == ns:
+                break
+            iw[dst, n_new] = m
+            src = dst
+            ns = n_new
+        for j in range(ns):
+            rad[j] = math.sqrt(rad[j])
+    # the labels: each kept point its run's, in beam order
     j = 0
     run = -1
-    for i in range(n):
-        if keep[i]:
-            if run + 1 < kk and j == starts[run + 1]:
-                run += 1
-            labels[i] = run
-            j += 1
-    return kk
+    for c in range(nc):
+        kept = iw[0, c + 1] - iw[0, c] >= min_points or min_points <= 1
+        for i in range(iw[0, c], iw[0, c + 1]):
+            if kept:
+                if j == iw[src, run + 1]:
+                    run += 1
+                labels[i] = run
+                j += 1
+            else:
+                labels[i] = -1
+    return ns
