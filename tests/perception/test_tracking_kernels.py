@@ -55,7 +55,7 @@ def _numpy_as_kernels() -> bool:
     for _ in range(200):
         a, b = rng.normal(size=(4, 4)), rng.normal(size=(4, 4))
         out = np.empty((4, 4))
-        k.mm(a, b, out, False)
+        k.mm(a, b, out, 4, 4, 4, False)
         s = a[:2, :2] @ a[:2, :2].T + 0.1 * np.eye(2)
         inv = np.empty((2, 2))
         k.inv2(s, inv)
@@ -218,7 +218,7 @@ def test_the_primitives_equal_numpys_products() -> None:
         pts, th = rng.normal(size=(n, 2)), float(rng.uniform(-3, 3))
         c, s = math.cos(th), math.sin(th)
         out = np.empty((n, 2))
-        k.transform(pts, c, s, 0.3, -0.2, True, out)
+        k.transform(pts, c, s, 0.3, -0.2, out)
         assert same(out, pts @ np.array([[c, -s], [s, c]]).T + np.array([0.3, -0.2]))
     for nt in range(1, 6):
         for nz in range(1, 6):
@@ -226,7 +226,7 @@ def test_the_primitives_equal_numpys_products() -> None:
             a = rng.normal(size=(nt, 4, 4))
             p = a @ np.transpose(a, (0, 2, 1))
             d2 = np.empty((nt, nz))
-            assert k._gate(x, p, z, 0.01, d2, np.empty(128))
+            assert k._gate(x, p, z, 0.01, d2, np.empty((12, 4, 4)))
             ref = ReferenceTracker()
             ref._x, ref._p = x, p
             assert same(d2, ref._gate(z, 0.1)), (nt, nz)

@@ -208,7 +208,7 @@ class Tracker:
     def __init__(self, params: TrackerParams | None = None) -> None:
         self.params = params or TrackerParams()
         self._next_id = 0
-        self._work = np.empty(128)  # the kernels' scratch
+        self._work = np.empty((12, 4, 4))  # the kernels' scratch matrices
         self.reset()
 
     def reset(self) -> None:
@@ -269,14 +269,16 @@ class Tracker:
             )  # fmt: skip
             _check(n_used >= 0)
         if detections is not None and len(detections) and n_tracks:
-            d = detections
+            d, n_d = detections, len(detections)
             _check(
                 kern.radial(
                     self._x, self._p, np.ascontiguousarray(d.points, dtype=np.float64),
                     np.ascontiguousarray(d.los, dtype=np.float64),
-                    np.ascontiguousarray(d.radial_velocity, dtype=np.float64), self._work, c, s, x, y,
-                    float(p.radar_sigma_m * p.radar_sigma_m), float(p.gate_chi2),
-                    float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2), float(p.radial_gate_chi2),
+                    np.ascontiguousarray(d.radial_velocity, dtype=np.float64), self._work,
+                    np.empty((n_tracks, n_d)), np.empty((n_d, 2)), np.empty((n_tracks, 4)),
+                    np.empty(n_d, dtype=np.int64), c, s, x, y, float(p.radar_sigma_m * p.radar_sigma_m),
+                    float(p.gate_chi2), float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2),
+                    float(p.radial_gate_chi2),
                 )
             )  # fmt: skip
         keep = np.empty(n_tracks, dtype=np.bool_)

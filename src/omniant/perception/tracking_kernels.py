@@ -22,6 +22,12 @@ These are the arithmetic of numpy 2.4 with its OpenBLAS 0.3 on x86-64 with FMA, 
 experiment and held to numpy by ``tests/perception/test_tracking_kernels.py``, which tells when an
 upgrade (or another machine's BLAS) sums otherwise.
 
+Compile time: numba compiles every jitted function apart (and links it into each caller), each a
+few tenths of a second on a cold cache, and every statement adds to it: the kernels allocate
+nothing (the caller passes the scratch: ``work`` ``(12, 4, 4)``, whose matrices are slots), call
+few helpers, each with one signature (``mm`` takes the shapes as arguments, so every matrix is a
+C-contiguous 4x4 slot), and no numpy routine but scalar ``np.rint``.
+
 Over 400 lines because the primitives and the kernels calling them share one file: numba's cache
 of a kernel notices edits of the kernel's own file only, not of another module it calls.
 """
@@ -60,19 +66,17 @@ libm's ``fma`` where there is none; the same number either way)."""
 
 
 @njit
-def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray, b_t: bool) -> None:
-    """``out = a @ b`` (``a @ b.T`` with ``b_t``) as dgemm sums it."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
+def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray, n: int, m: int, q: int, b_t: bool) -> None:
+    """``out[:n, :m] = a[:n, :q] @ b[:q, :m]`` (``a[:n, :q] @ b[:m, :q].T`` with ``b_t``) as dgemm
+    sums it. The kernels pass the shapes and the flag as run-time values (``work.shape[1]``, 4, and
+    comparisons of it), not literals: numba compiles a function once for every distinct literal
+    argument, a few tenths of a second each on a cold cache."""
+    for i in range(n):
+        for j in range(m):
             acc = 0.0
-            for k in range(a.shape[1]):
+            for k in range(q):
                 acc = fma(a[i, k], b[j, k] if b_t else b[k, j], acc)
             out[i, j] = acc
-
-
-@njit
-def gemv2(a0: float, a1: float, b0: float, b1: float) -> float:
-    return 0.0 + fma(a0, b0, a1 * b1)
 
 
 @njit
@@ -83,8 +87,8 @@ def gemv4(a: np.ndarray, b: np.ndarray) -> float:
 
 @njit
 def inv2(m: np.ndarray, out: np.ndarray) -> bool:
-    """``out = inv(m)`` of a 2x2 as LAPACK dgesv; False (nothing written) if an exact zero pivot
-    makes ``m`` singular."""
+    """``out[:2, :2] = inv(m[:2, :2])`` as LAPACK dgesv; False (nothing written) if an exact zero
+    pivot makes ``m`` singular."""
     a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
     swap = abs(c) > abs(a)
     if swap:
@@ -120,62 +124,20 @@ def quad(a0: float, a1: float, m: np.ndarray, b0: float, b1: float, inner: bool)
 
 
 @njit
-def transform(
-    pts: np.ndarray, c: float, s: float, ox: float, oy: float, shift: bool, out: np.ndarray
-) -> None:
-    """``out = pts @ rot.T (+ [ox, oy])`` with ``rot = [[c, -s], [s, c]]``, as numpy's matmul sums it."""
+def transform(pts: np.ndarray, c: float, s: float, ox: float, oy: float, out: np.ndarray) -> None:
+    """``out = pts @ rot.T + [ox, oy]`` with ``rot = [[c, -s], [s, c]]``, as numpy's matmul sums it:
+    a vector times a matrix (one point) as dgemv, ``fma(a0, b0, a1 b1)`` added to +0, else dgemm."""
     n = pts.shape[0]
-    r00, r01, r10, r11 = c, -s, s, c
     for i in range(n):
         a0, a1 = pts[i, 0], pts[i, 1]
-        if n == 1:  # a vector times a matrix: dgemv
-            out[i, 0] = gemv2(a0, a1, r00, r01)
-            out[i, 1] = gemv2(a0, a1, r10, r11)
+        if n == 1:
+            out[i, 0] = 0.0 + fma(a0, c, a1 * -s)
+            out[i, 1] = 0.0 + fma(a0, s, a1 * c)
         else:
-            out[i, 0] = fma(a1, r01, fma(a0, r00, 0.0))
-            out[i, 1] = fma(a1, r11, fma(a0, r10, 0.0))
-        if shift:
-            out[i, 0] += ox
-            out[i, 1] += oy
-
-
-@njit
-def _m(work: np.ndarray, offset: int, rows: int, cols: int) -> np.ndarray:
-    """A C-contiguous ``(rows, cols)`` matrix of the flat scratch ``work`` from ``offset`` (one layout
-    for every matrix: numba compiles each helper once)."""
-    return work[offset : offset + rows * cols].reshape((rows, cols))
-
-
-@njit
-def _predict(
-    x: np.ndarray, p: np.ndarray, dt: float, qa: float, qb: float, qc: float, work: np.ndarray
-) -> None:
-    """Constant-velocity prediction by ``dt`` in place: ``x = x @ f.T``, ``p = f @ p @ f.T + Q``
-    with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb, 0, qc, 0], [0, qb, 0, qc]]``."""
-    f, q, fp, row = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4), _m(work, 48, 1, 4)
-    f[:, :] = 0.0
-    q[:, :] = 0.0
-    for i in range(4):
-        f[i, i] = 1.0
-    f[0, 2] = f[1, 3] = dt
-    q[0, 0] = q[1, 1] = qa
-    q[0, 2] = q[1, 3] = q[2, 0] = q[3, 1] = qb
-    q[2, 2] = q[3, 3] = qc
-    n = x.shape[0]
-    for t in range(n):
-        if n == 1:  # a vector times a matrix: dgemv
-            for i in range(4):
-                row[0, i] = gemv4(x[0], f[i])
-        else:
-            mm(x[t : t + 1], f, row, True)
-        for i in range(4):  # (element by element: numba compiles array-to-array copies slowly)
-            x[t, i] = row[0, i]
-    for t in range(n):
-        mm(f, p[t], fp, False)
-        mm(fp, f, p[t], True)
-        for i in range(4):
-            for j in range(4):
-                p[t, i, j] += q[i, j]
+            out[i, 0] = fma(a1, -s, fma(a0, c, 0.0))
+            out[i, 1] = fma(a1, c, fma(a0, s, 0.0))
+        out[i, 0] += ox
+        out[i, 1] += oy
 
 
 @njit
@@ -183,7 +145,7 @@ def _gate(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: float, d2: np.ndarra
     """``d2`` ``(T, M)``: squared Mahalanobis distances of points ``z`` to the tracks' positions
     with measurement variance ``var``; False if an innovation covariance is singular."""
     nt, nz = x.shape[0], z.shape[0]
-    s, inv = _m(work, 0, 2, 2), _m(work, 4, 2, 2)
+    s, inv = work[4], work[5]
     inner = nz == 2 or (nt == 1 and nz == 1)
     for t in range(nt):
         s[0, 0] = p[t, 0, 0] + var
@@ -204,14 +166,41 @@ def front(
     dt: float, qa: float, qb: float, qc: float, c: float, s: float, px: float, py: float, var: float,
     gate_chi2: float, infeasible: float,
 ) -> bool:  # fmt: skip
-    """The cycle up to the assignment: the prediction by ``dt`` (if positive; ``qa``, ``qb``, ``qc``
-    as in ``_predict``), the robot-frame centroids ``cen`` in the world (``z``, pose ``c``, ``s``,
-    ``px``, ``py``) and, if there are tracks and clusters, the assignment ``cost`` ``(T, M)``: the
-    gated squared distance, ``infeasible`` outside the gate. False if a covariance is singular."""
-    if dt > 0.0 and x.shape[0]:
-        _predict(x, p, dt, qa, qb, qc, work)
-    transform(cen, c, s, px, py, True, z)
-    if x.shape[0] == 0 or z.shape[0] == 0:
+    """The cycle up to the assignment: the constant-velocity prediction by ``dt`` (if positive) in
+    place, ``x = x @ f.T``, ``p = f @ p @ f.T + Q`` with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb,
+    0, qc, 0], [0, qb, 0, qc]]``; the robot-frame centroids ``cen`` in the world (``z``, pose ``c``,
+    ``s``, ``px``, ``py``) and, if there are tracks and clusters, the assignment ``cost`` ``(T, M)``:
+    the gated squared distance, ``infeasible`` outside the gate. False if a covariance is singular."""
+    n = x.shape[0]
+    if dt > 0.0 and n:
+        f, q, fp, row = work[0], work[1], work[2], work[3]
+        four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
+        for i in range(4):
+            for j in range(4):
+                f[i, j] = 1.0 if i == j else 0.0
+                q[i, j] = 0.0
+        f[0, 2] = f[1, 3] = dt
+        q[0, 0] = q[1, 1] = qa
+        q[0, 2] = q[1, 3] = q[2, 0] = q[3, 1] = qb
+        q[2, 2] = q[3, 3] = qc
+        for t in range(n):
+            for i in range(4):
+                if n == 1:  # a vector times a matrix: dgemv
+                    row[0, i] = gemv4(x[0], f[i])
+                else:
+                    acc = 0.0
+                    for k in range(4):
+                        acc = fma(x[t, k], f[i, k], acc)
+                    row[0, i] = acc
+            for i in range(4):
+                x[t, i] = row[0, i]
+            mm(f, p[t], fp, four, four, four, no)
+            mm(fp, f, p[t], four, four, four, yes)
+            for i in range(4):
+                for j in range(4):
+                    p[t, i, j] += q[i, j]
+    transform(cen, c, s, px, py, z)
+    if n == 0 or z.shape[0] == 0:
         return True
     if not _gate(x, p, z, var, cost, work):
         return False
@@ -232,40 +221,39 @@ def update_positions(
     cost ``infeasible`` are left out), ``H = [I 0]``, ``R = var I``, the covariance in Joseph form;
     each such track takes its cluster's radius and is ``hit``, the cluster ``used``. Returns how
     many clusters were used, -1 if an innovation covariance is singular."""
-    ikh, a, b, c = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4), _m(work, 48, 4, 4)
-    ph, k, kr = _m(work, 64, 4, 2), _m(work, 72, 4, 2), _m(work, 80, 4, 2)
-    s, inv, r = _m(work, 88, 2, 2), _m(work, 92, 2, 2), _m(work, 96, 2, 2)
-    h, dx = _m(work, 100, 2, 4), work[108:112]
-    h[:, :] = 0.0
-    h[0, 0] = h[1, 1] = 1.0
-    r[0, 0], r[0, 1], r[1, 0], r[1, 1] = var, 0.0, 0.0, var
+    ikh, a, b, c, ph, k, kr = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    s, inv, r, h = work[7], work[8], work[9], work[10]  # ph, k, kr 4x2; s, inv, r 2x2; h 2x4
+    four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
+    two = four // 2
+    for i in range(2):
+        for j in range(4):
+            h[i, j] = 1.0 if i == j else 0.0
+            r[i, j] = var if i == j else 0.0
     n_used = 0
     for n in range(rows.shape[0]):
         t, m = rows[n], cols[n]
         if not cost[t, m] < infeasible:
             continue
         pt = p[t]
-        mm(pt, h, ph, True)
-        mm(h, ph, s, False)
+        mm(pt, h, ph, four, two, four, yes)
+        mm(h, ph, s, two, two, four, no)
         for i in range(2):
             for j in range(2):
                 s[i, j] += r[i, j]
         if not inv2(s, inv):
             return -1
-        mm(ph, inv, k, False)
+        mm(ph, inv, k, four, two, two, no)
         nu0, nu1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
         for i in range(4):
-            dx[i] = (0.0 + k[i, 0] * nu0) + k[i, 1] * nu1
-        for i in range(4):
-            x[t, i] += dx[i]
-        mm(k, h, ikh, False)
+            x[t, i] += (0.0 + k[i, 0] * nu0) + k[i, 1] * nu1
+        mm(k, h, ikh, four, four, two, no)
         for i in range(4):
             for j in range(4):
                 ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
-        mm(ikh, pt, a, False)
-        mm(a, ikh, b, True)
-        mm(k, r, kr, False)
-        mm(kr, k, c, True)
+        mm(ikh, pt, a, four, four, four, no)
+        mm(a, ikh, b, four, four, four, yes)
+        mm(k, r, kr, four, two, two, no)
+        mm(kr, k, c, four, four, two, yes)
         for i in range(4):
             for j in range(4):
                 pt[i, j] = b[i, j] + c[i, j]
@@ -276,74 +264,22 @@ def update_positions(
 
 
 @njit
-def _update_radial(
-    x: np.ndarray,
-    p: np.ndarray,
-    rows: np.ndarray,
-    u: np.ndarray,
-    vr: np.ndarray,
-    var: float,
-    work: np.ndarray,
-) -> bool:
-    """The Kalman update of tracks ``rows`` by radial velocities ``vr`` along unit ``u`` (world
-    axes), ``H = [0 0 ux uy]``, ``R = var``, Joseph form; False if ``H P H' + R`` is zero."""
-    ikh, a, b = _m(work, 0, 4, 4), _m(work, 16, 4, 4), _m(work, 32, 4, 4)
-    h, ph, k, kr = work[48:52], work[52:56], work[56:60], work[60:64]
-    h[:] = 0.0
-    for n in range(rows.shape[0]):
-        t = rows[n]
-        pt = p[t]
-        h[2], h[3] = u[n, 0], u[n, 1]
-        nu = vr[n] - ((((0.0 + h[0] * x[t, 0]) + h[1] * x[t, 1]) + h[2] * x[t, 2]) + h[3] * x[t, 3])
-        for i in range(4):
-            ph[i] = gemv4(pt[i], h)
-        s = 0.0
-        for i in range(4):
-            s = fma(h[i], ph[i], s)
-        s = (0.0 + s) + var
-        if s == 0.0:
-            return False
-        inv = 1.0 / s
-        for i in range(4):
-            k[i] = 0.0 + ph[i] * inv
-        for i in range(4):
-            x[t, i] += 0.0 + k[i] * nu
-        for i in range(4):
-            for j in range(4):
-                ikh[i, j] = (1.0 if i == j else 0.0) - (0.0 + k[i] * h[j])
-        mm(ikh, pt, a, False)
-        mm(a, ikh, b, True)
-        for i in range(4):
-            kr[i] = 0.0 + k[i] * var
-        for i in range(4):
-            for j in range(4):
-                pt[i, j] = b[i, j] + (0.0 + kr[i] * k[j])
-    return True
-
-
-@njit
 def radial(
     x: np.ndarray, p: np.ndarray, points: np.ndarray, los: np.ndarray, rv: np.ndarray, work: np.ndarray,
-    c: float, s: float, ox: float, oy: float, radar_var: float, gate_chi2: float, unambiguous: float,
-    radial_var: float, radial_gate: float,
+    d2: np.ndarray, pts: np.ndarray, acc: np.ndarray, tgt: np.ndarray, c: float, s: float, ox: float,
+    oy: float, radar_var: float, gate_chi2: float, unambiguous: float, radial_var: float,
+    radial_gate: float,
 ) -> bool:  # fmt: skip
     """``Tracker._radial``: each detection (robot frame; ``c``, ``s``, ``ox``, ``oy`` the pose) in a
     track's position gate, its radial velocity unwrapped to the interval nearest the prediction,
     kept if its innovation passes ``radial_gate``; a track's kept detections averaged into one
-    measurement (``_update_radial``). False if a covariance on the way is singular."""
+    measurement: the Kalman update by the radial velocity ``v`` along the unit ``u`` (world axes),
+    ``H = [0 0 ux uy]``, ``R = radial_var``, Joseph form. False if a covariance on the way is
+    singular. Scratch: ``d2`` ``(T, D)``, ``pts`` ``(D, 2)``, ``acc`` ``(T, 4)``, ``tgt`` ``(D,)``."""
     nt, nd = x.shape[0], points.shape[0]
-    buf = np.empty(nd * (nt + 5) + 6 * nt)  # one allocation, cut into the arrays below
-    d2 = buf[: nd * nt].reshape((nt, nd))
-    pts = buf[nd * nt : nd * (nt + 2)].reshape((nd, 2))
-    lo = buf[nd * (nt + 2) : nd * (nt + 4)].reshape((nd, 2))
-    vr = buf[nd * (nt + 4) : nd * (nt + 5)]
-    acc = buf[nd * (nt + 5) :].reshape((6, nt))
-    cnt, ux, uy, sv, mean = acc[0], acc[1], acc[2], acc[3], acc[4]
-    transform(points, c, s, ox, oy, True, pts)
+    transform(points, c, s, ox, oy, pts)
     if not _gate(x, p, pts, radar_var, d2, work):
         return False
-    idx = np.empty(nd + nt, dtype=np.int64)
-    tgt, rows = idx[:nd], idx[nd:]
     n = 0
     for m in range(nd):  # argmin over the tracks of the gated distance (inf outside the gate)
         best, bv = 0, (d2[0, m] if d2[0, m] <= gate_chi2 else math.inf)
@@ -351,25 +287,27 @@ def radial(
             v = d2[t, m] if d2[t, m] <= gate_chi2 else math.inf
             if v < bv:
                 best, bv = t, v
-        if math.isfinite(bv):
-            tgt[n] = best
-            lo[n, 0], lo[n, 1], vr[n] = los[m, 0], los[m, 1], rv[m]
-            n += 1
+        tgt[m] = best if math.isfinite(bv) else -1
+        n += tgt[m] >= 0
     if n == 0:
         return True
-    lw = pts[:n]  # the lines of sight in world axes (the points are not needed any more)
-    transform(lo[:n], c, s, 0.0, 0.0, False, lw)
-    cnt[:] = 0.0
-    ux[:] = 0.0
-    uy[:] = 0.0
-    sv[:] = 0.0
-    pv = _m(work, 8, 2, 2)
-    for i in range(n):
-        t = tgt[i]
-        pred = (0.0 + lw[i, 0] * x[t, 2]) + lw[i, 1] * x[t, 3]
+    for t in range(nt):
+        for i in range(4):
+            acc[t, i] = 0.0
+    pv = work[6]
+    for m in range(nd):
+        t = tgt[m]
+        if t < 0:
+            continue
+        a0, a1 = los[m, 0], los[m, 1]  # the line of sight in world axes (transform, n points)
+        if n == 1:
+            l0, l1 = 0.0 + fma(a0, c, a1 * -s), 0.0 + fma(a0, s, a1 * c)
+        else:
+            l0, l1 = fma(a1, -s, fma(a0, c, 0.0)), fma(a1, c, fma(a0, s, 0.0))
+        pred = (0.0 + l0 * x[t, 2]) + l1 * x[t, 3]
         pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
-        var = quad(lw[i, 0], lw[i, 1], pv, lw[i, 0], lw[i, 1], n == 1)
-        v = vr[i]
+        var = quad(l0, l1, pv, l0, l1, n == 1)
+        v = rv[m]
         keep = True
         if unambiguous > 0.0:  # Doppler aliasing: the measurement is known modulo 2 V
             span = 2.0 * unambiguous
@@ -377,21 +315,46 @@ def radial(
             keep = 3.0 * math.sqrt(var) < unambiguous  # the prediction must tell which
         e = v - pred
         if keep and e * e <= radial_gate * (var + radial_var):
-            cnt[t] += 1.0
-            ux[t] += lw[i, 0]
-            uy[t] += lw[i, 1]
-            sv[t] += v
-    u = lo  # the unit measurement directions, one row per updated track
-    k = 0
+            acc[t, 0] += 1.0
+            acc[t, 1] += l0
+            acc[t, 2] += l1
+            acc[t, 3] += v
+    ikh, a, b, hv = work[8], work[9], work[10], work[7]
+    four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
+    h, ph, k, kr = hv[0], hv[1], hv[2], hv[3]
+    h[0] = h[1] = 0.0
     for t in range(nt):
-        if cnt[t] != 0.0:
-            norm = math.hypot(ux[t], uy[t])
-            if norm > 1e-9:
-                rows[k] = t
-                u[k, 0], u[k, 1] = ux[t] / norm, uy[t] / norm
-                mean[k] = sv[t] / cnt[t]
-                k += 1
-    return _update_radial(x, p, rows[:k], u[:k], mean[:k], radial_var, work)
+        norm = math.hypot(acc[t, 1], acc[t, 2])
+        if acc[t, 0] == 0.0 or not norm > 1e-9:
+            continue
+        pt = p[t]
+        h[2], h[3] = acc[t, 1] / norm, acc[t, 2] / norm
+        vr = acc[t, 3] / acc[t, 0]
+        nu = vr - ((((0.0 + h[0] * x[t, 0]) + h[1] * x[t, 1]) + h[2] * x[t, 2]) + h[3] * x[t, 3])
+        for i in range(4):
+            ph[i] = gemv4(pt[i], h)
+        sh = 0.0
+        for i in range(4):
+            sh = fma(h[i], ph[i], sh)
+        sh = (0.0 + sh) + radial_var
+        if sh == 0.0:
+            return False
+        inv = 1.0 / sh
+        for i in range(4):
+            k[i] = 0.0 + ph[i] * inv
+        for i in range(4):
+            x[t, i] += 0.0 + k[i] * nu
+        for i in range(4):
+            for j in range(4):
+                ikh[i, j] = (1.0 if i == j else 0.0) - (0.0 + k[i] * h[j])
+        mm(ikh, pt, a, four, four, four, no)
+        mm(a, ikh, b, four, four, four, yes)
+        for i in range(4):
+            kr[i] = 0.0 + k[i] * radial_var
+        for i in range(4):
+            for j in range(4):
+                pt[i, j] = b[i, j] + (0.0 + kr[i] * k[j])
+    return True
 
 
 @njit
@@ -402,7 +365,7 @@ def moving(
     """``out``: ``Tracks.moving``, confirmed, faster than ``min_speed`` and ``v' P_v⁻¹ v >
     gate_chi2``; False if a velocity covariance is singular."""
     n = x.shape[0]
-    pv, inv = _m(work, 0, 2, 2), _m(work, 4, 2, 2)
+    pv, inv = work[0], work[1]
     for t in range(n):
         pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
         if not inv2(pv, inv):
