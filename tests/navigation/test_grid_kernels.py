@@ -6,6 +6,7 @@ recomputation. A broken kernel fails here: the last test breaks one on purpose."
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import numpy as np
 import pytest
@@ -86,10 +87,11 @@ def test_a_broken_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
     from omniant.navigation import grid_kernels
 
     real = grid_kernels.scan_update
+    miss = list(inspect.signature(real.py_func).parameters).index("miss_lo")
 
     def off(*args: object) -> int:
         a = list(args)
-        a[14] = float(a[14]) + 1e-12  # miss_lo as the kernel gets it
+        a[miss] = float(a[miss]) + 1e-12  # type: ignore[arg-type]
         return int(real(*a))
 
     monkeypatch.setattr(grid_kernels, "scan_update", off)

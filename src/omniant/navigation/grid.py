@@ -117,12 +117,7 @@ class LocalGrid:
         sx = float(pose[0]) + c * mx - s * my
         sy = float(pose[1]) + s * mx + c * my
         ranges = np.asarray(scan.ranges, dtype=np.float64)
-        with np.errstate(invalid="ignore"):
-            valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= scan.range_max)
-        if not valid.any():
-            return
-        r = ranges[valid]
-        a = scan.angles[valid] + (th + float(mount[2]))
+        a = scan.angles + (th + float(mount[2]))
         from omniant.navigation import grid_kernels  # first use: compiles or loads numba's cache
 
         self._scans += 1
@@ -130,9 +125,10 @@ class LocalGrid:
             self._mark[:], self._scans = 0, 1
         grid_kernels.scan_update(
             self._lo.reshape(-1), self._seen.reshape(-1), self._mark, self._scans,
-            self._values.reshape(-1), np.cos(a), np.sin(a), r,
-            sx - float(self.origin[0]), sy - float(self.origin[1]), self.cell_m, self.n,
-            p.map_range_m, p.hit_log_odds, p.miss_log_odds, p.min_log_odds, p.max_log_odds,
+            self._values.reshape(-1), np.cos(a), np.sin(a), ranges, float(scan.range_min),
+            float(scan.range_max), sx - float(self.origin[0]), sy - float(self.origin[1]),
+            self.cell_m, self.n, p.map_range_m, p.hit_log_odds, p.miss_log_odds, p.min_log_odds,
+            p.max_log_odds,
         )  # fmt: skip
 
     def update_points(self, points: FloatArray, log_odds: float) -> None:
@@ -142,7 +138,7 @@ class LocalGrid:
         if pts.shape[0] == 0 or log_odds == 0.0:
             return
         self._received = None
-        cells = np.flatnonzero(self._cells(pts[:, 0], pts[:, 1]))
+        cells = self._cell_indices(pts[:, 0], pts[:, 1])
         lo = self._lo.reshape(-1)
         lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
         self._seen.reshape(-1)[cells] = True
@@ -165,15 +161,13 @@ class LocalGrid:
         lo = self._lo.reshape(-1)[flat]
         self._values.reshape(-1)[flat] = np.rint(100.0 / (1.0 + np.exp(-lo))).astype(np.int8)
 
-    def _cells(self, x: FloatArray, y: FloatArray) -> BoolArray:
-        """Flat mask ``(n * n,)`` of the cells holding points ``x, y`` (points outside the window
-        mark nothing); a cell holding several points is marked once."""
+    def _cell_indices(self, x: FloatArray, y: FloatArray) -> IntArray:
+        """Sorted flat indices of the cells holding points ``x, y``, each once (points outside the
+        window mark nothing)."""
         j = np.floor((x - self.origin[0]) / self.cell_m).astype(np.int64)
         i = np.floor((y - self.origin[1]) / self.cell_m).astype(np.int64)
         ok = (i >= 0) & (i < self.n) & (j >= 0) & (j < self.n)
-        mask = np.zeros(self.n * self.n, dtype=np.bool_)
-        mask[i[ok] * self.n + j[ok]] = True
-        return mask
+        return np.unique(i[ok] * self.n + j[ok])
 
     # -- views ----------------------------------------------------------------------------------
     def values(self) -> np.ndarray:

@@ -41,6 +41,8 @@ def scan_update(
     ux: np.ndarray,
     uy: np.ndarray,
     r: np.ndarray,
+    range_min: float,
+    range_max: float,
     rx: float,
     ry: float,
     cell: float,
@@ -52,7 +54,8 @@ def scan_update(
     max_lo: float,
 ) -> int:
     """Update the flat log odds ``lo`` and ``seen`` ``(n * n,)`` for beams ``(ux, uy, r)`` (unit
-    directions and ranges, valid returns only) from the sensor at ``(rx, ry)`` relative to the
+    directions and ranges; only ranges in ``[range_min, range_max]`` count: not ``inf``, not
+    ``nan``) from the sensor at ``(rx, ry)`` relative to the
     window's origin: each cell once, a hit (a beam ending in it within ``map_range``) winning over
     crossings; ``values`` ``(n * n,)`` int8, the occupancy percentages, follow (``percent``).
     ``mark`` ``(n * n,)`` int32 holds, per cell, how the last scan marked it: ``2 stamp`` a beam
@@ -61,13 +64,15 @@ def scan_update(
     hit, done = 2 * stamp, 2 * stamp + 1
     count = 0
     for b in range(r.shape[0]):  # the cells beams end in
-        if r[b] <= map_range:
+        if range_min <= r[b] <= range_max and r[b] <= map_range:
             j = math.floor((rx + ux[b] * r[b]) / cell)
             i = math.floor((ry + uy[b] * r[b]) / cell)
             if 0 <= i < n and 0 <= j < n:
                 mark[i * n + j] = hit
     i0, j0 = math.floor(ry / cell), math.floor(rx / cell)
     for b in range(r.shape[0]):  # the cells beams cross
+        if not range_min <= r[b] <= range_max:  # False for nan
+            continue
         length = min(r[b], map_range) - cell / 2.0
         if length <= TOUCH_M:
             continue
@@ -105,7 +110,7 @@ def scan_update(
             else:
                 i, ty = i + si, ty + dty
     for b in range(r.shape[0]):  # raise the hit cells, once each
-        if r[b] <= map_range:
+        if range_min <= r[b] <= range_max and r[b] <= map_range:
             j = math.floor((rx + ux[b] * r[b]) / cell)
             i = math.floor((ry + uy[b] * r[b]) / cell)
             if 0 <= i < n and 0 <= j < n:
