@@ -78,5 +78,5 @@ def test_bad_crowd_parameters_are_refused_where_they_are_built() -> None:
     for bad in (dict(min_walkers=0), dict(min_walkers=5, max_walkers=4), dict(min_speed_mps=0.0),
                 dict(min_speed_mps=1.0, max_speed_mps=0.5), dict(radius_m=0.0), dict(approach_share=1.5),
                 dict(sample_s=0.0)):  # fmt: skip
-        with pytest.raises(ConfigError, match="crowd"):
+        with pytest.raises(ConfigError, match=r"^CrowdParams\."):
             CrowdParams(**bad)  # type: ignore[arg-type]

@@ -36,10 +36,11 @@ Sources and assumptions:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from omniant.core.config import check_fields, check_order
 from omniant.core.errors import ConfigError
 from omniant.robot.params import RobotParams
 from omniant.sim.course import Course
@@ -64,28 +65,34 @@ _PARK_SPACING_M = 50.0
 class CrowdParams:
     """How crowd scenes are drawn (see the module docstring)."""
 
-    min_walkers: int = 5
-    max_walkers: int = 20
-    min_speed_mps: float = 0.3
-    max_speed_mps: float = 1.4
-    radius_m: float = 0.25
-    approach_share: float = 0.3
-    timing_spread_s: float = 6.0
-    duration_s: float = 100.0
-    sample_s: float = 0.1
+    min_walkers: int = field(default=5, metadata={"min": 1, "max": 200, "doc": "fewest walkers a scene"})
+    max_walkers: int = field(default=20, metadata={"min": 1, "max": 200, "doc": "most walkers a scene"})
+    min_speed_mps: float = field(
+        default=0.3, metadata={"min": 0.01, "max": 3.0, "doc": "slowest walker's speed (m/s)"}
+    )
+    max_speed_mps: float = field(
+        default=1.4, metadata={"min": 0.01, "max": 3.0, "doc": "fastest walker's speed (m/s)"}
+    )
+    radius_m: float = field(
+        default=0.25, metadata={"min": 0.05, "max": 1.0, "doc": "walker disk radius (Fruin's body ellipse)"}
+    )
+    approach_share: float = field(
+        default=0.3, metadata={"min": 0.0, "max": 1.0, "doc": "share of walkers approaching head-on"}
+    )
+    timing_spread_s: float = field(
+        default=6.0, metadata={"min": 0.0, "max": 600.0, "doc": "spread of the meeting time (s)"}
+    )
+    duration_s: float = field(
+        default=100.0, metadata={"min": 1.0, "max": 3600.0, "doc": "how long the walkers are simulated (s)"}
+    )
+    sample_s: float = field(
+        default=0.1, metadata={"min": 0.01, "max": 1.0, "doc": "ORCA's step and the trajectory samples (s)"}
+    )
 
     def __post_init__(self) -> None:
-        checks = [
-            (1 <= self.min_walkers <= self.max_walkers, "need 1 <= min_walkers <= max_walkers"),
-            (0.0 < self.min_speed_mps <= self.max_speed_mps, "need 0 < min_speed_mps <= max_speed_mps"),
-            (0.0 < self.radius_m <= 1.0, "radius_m must be in (0, 1] m"),
-            (0.0 <= self.approach_share <= 1.0, "approach_share must be in [0, 1]"),
-            (self.timing_spread_s >= 0.0, "timing_spread_s must be >= 0"),
-            (self.duration_s > 0.0 and 0.0 < self.sample_s <= 1.0, "need duration_s > 0, 0 < sample_s <= 1"),
-        ]
-        for ok, message in checks:
-            if not ok:
-                raise ConfigError("crowd", f"{message}, got {self}")
+        check_fields(self)
+        check_order(self, "min_walkers", "max_walkers", strict=False)
+        check_order(self, "min_speed_mps", "max_speed_mps", strict=False)
 
 
 @dataclass(frozen=True, slots=True)
