@@ -32,6 +32,24 @@ SERIAL_MODULES = frozenset(
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "serial: runs alone, after the parallel pass (tests/conftest.py)")
+    if not hasattr(config, "workerinput"):  # the controlling process, before any worker starts
+        _warm_kernels()
+
+
+def _warm_kernels() -> None:
+    """Compile numba's kernels once into its cache (short trials that reach them all: each preset
+    with kernels of its own, every sensor set, movers), so that the workers load them rather than
+    each compiling the same ones at once. On a new clone that is about a minute on 2 cores; with
+    the cache warm, about two seconds."""
+    from omniant.sim.course import load_course
+    from omniant.trials.config import resolve_config
+    from omniant.trials.runner import simulate
+
+    course = load_course("course2")
+    for planner in ("thesis", "omniant"):
+        for sensors in ("lidar", "radar", "fusion"):
+            layers = {"navigation": {"planner": planner}, "loop": {"timeout_s": 2.0}}
+            simulate(course, resolve_config(course, "ideal", layers), moving=True, seed=0, sensors=sensors)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
