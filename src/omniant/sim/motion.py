@@ -28,8 +28,35 @@ State: TypeAlias = tuple[float, float, float, float]
 """``(x, y, vx, vy)`` of an obstacle's origin at one time (m, m/s)."""
 
 
+class _Queries:
+    """``positions``, ``position`` and ``velocity`` of a motion, from its ``positions_xy`` and
+    ``state`` (which every motion defines)."""
+
+    def positions_xy(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        raise NotImplementedError
+
+    def state(self, t: float) -> State:
+        raise NotImplementedError
+
+    def positions(self, times: ArrayLike) -> FloatArray:
+        """Origin positions ``(n, 2)`` at ``times`` ``(n,)``."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
+        x, y = self.positions_xy(t)
+        return np.stack([x, y], axis=-1)
+
+    def position(self, t: float) -> FloatArray:
+        """Origin position ``(2,)`` at time ``t``."""
+        x, y, _, _ = self.state(float(t))
+        return np.array([x, y])
+
+    def velocity(self, t: float) -> FloatArray:
+        """Origin velocity ``(2,)`` at time ``t``."""
+        _, _, vx, vy = self.state(float(t))
+        return np.array([vx, vy])
+
+
 @dataclass(frozen=True, eq=False)
-class PathMotion:
+class PathMotion(_Queries):
     """Constant-speed motion along the polyline ``points`` (P, 2), P >= 2, starting at ``points[0]``.
 
     ``loop`` closes the path (last point back to the first) and goes round; ``bounce`` runs to the
@@ -118,12 +145,6 @@ class PathMotion:
                 return x, y
         return np.interp(s, self._cum, self._xs), np.interp(s, self._cum, self._ys)
 
-    def positions(self, times: ArrayLike) -> FloatArray:
-        """Origin positions ``(n, 2)`` at ``times`` ``(n,)``."""
-        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
-        x, y = self.positions_xy(t)
-        return np.stack([x, y], axis=-1)
-
     def velocities(self, times: ArrayLike) -> FloatArray:
         """Origin velocities ``(n, 2)`` (the right derivative at a corner; zero before the start)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
@@ -164,19 +185,9 @@ class PathMotion:
         ds = s - cum[leg]
         return (x0 + ds * ux, y0 + ds * uy, speed * ux, speed * uy)
 
-    def position(self, t: float) -> FloatArray:
-        """Origin position ``(2,)`` at time ``t``."""
-        x, y, _, _ = self.state(float(t))
-        return np.array([x, y])
-
-    def velocity(self, t: float) -> FloatArray:
-        """Origin velocity ``(2,)`` at time ``t``."""
-        _, _, vx, vy = self.state(float(t))
-        return np.array([vx, vy])
-
 
 @dataclass(frozen=True, eq=False)
-class TrajectoryMotion:
+class TrajectoryMotion(_Queries):
     """Timestamped samples ``times`` (T,) strictly increasing, ``points`` (T, 2), linearly interpolated;
     held at the first sample before it and at the last after it (zero velocity there)."""
 
@@ -217,12 +228,6 @@ class TrajectoryMotion:
         """Origin coordinates ``x`` ``(n,)`` and ``y`` ``(n,)`` at float64 ``times`` ``(n,)``."""
         return np.interp(times, self.times, self._xs), np.interp(times, self.times, self._ys)
 
-    def positions(self, times: ArrayLike) -> FloatArray:
-        """Origin positions ``(n, 2)`` at ``times`` ``(n,)``."""
-        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
-        x, y = self.positions_xy(t)
-        return np.stack([x, y], axis=-1)
-
     def velocities(self, times: ArrayLike) -> FloatArray:
         """Origin velocities ``(n, 2)``: the slope of the sample interval holding ``t`` (right derivative)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
@@ -247,23 +252,13 @@ class TrajectoryMotion:
         vx, vy = self._v_list[k]
         return (x0 + w * (x1 - x0), y0 + w * (y1 - y0), vx, vy)
 
-    def position(self, t: float) -> FloatArray:
-        """Origin position ``(2,)`` at time ``t``."""
-        x, y, _, _ = self.state(float(t))
-        return np.array([x, y])
-
-    def velocity(self, t: float) -> FloatArray:
-        """Origin velocity ``(2,)`` at time ``t``."""
-        _, _, vx, vy = self.state(float(t))
-        return np.array([vx, vy])
-
 
 PARKED_XY = (1.0e4, 1.0e4)
 """Where an obstacle is outside its lifetime: 10 km away, beyond every sensor and every course."""
 
 
 @dataclass(frozen=True, eq=False)
-class Lifetime:
+class Lifetime(_Queries):
     """``motion`` while ``appear_s <= t < leave_s``; outside that the obstacle is gone: parked at
     :data:`PARKED_XY`, still. A walker that enters a scene and leaves it, or a door that opens.
 
@@ -303,12 +298,6 @@ class Lifetime:
         gone = (times < self.appear_s) | (times >= self.leave_s)
         return np.where(gone, PARKED_XY[0], x), np.where(gone, PARKED_XY[1], y)
 
-    def positions(self, times: ArrayLike) -> FloatArray:
-        """Origin positions ``(n, 2)`` at ``times`` ``(n,)``."""
-        t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
-        x, y = self.positions_xy(t)
-        return np.stack([x, y], axis=-1)
-
     def velocities(self, times: ArrayLike) -> FloatArray:
         """Origin velocities ``(n, 2)``; zero outside the lifetime."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64)).reshape(-1)
@@ -320,16 +309,6 @@ class Lifetime:
         if self.appear_s <= t < self.leave_s:
             return self.motion.state(t)
         return (*PARKED_XY, 0.0, 0.0)
-
-    def position(self, t: float) -> FloatArray:
-        """Origin position ``(2,)`` at time ``t``."""
-        x, y, _, _ = self.state(float(t))
-        return np.array([x, y])
-
-    def velocity(self, t: float) -> FloatArray:
-        """Origin velocity ``(2,)`` at time ``t``."""
-        _, _, vx, vy = self.state(float(t))
-        return np.array([vx, vy])
 
 
 Motion: TypeAlias = PathMotion | TrajectoryMotion | Lifetime
