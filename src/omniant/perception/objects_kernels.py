@@ -8,7 +8,7 @@ the same operands in the same order (sums from 0.0 in beam order, as ``np.bincou
 
 from __future__ import annotations
 
-import math
+from math import hypot, inf, isfinite, isnan
 
 import numpy as np
 
@@ -38,8 +38,9 @@ def scan_objects(
     rows of ``cen`` ``(N // 2 + 1, 2)`` and ``rad`` ``(N // 2 + 1,)``; returns ``K``.
 
     One function that allocates nothing (numba compiles each helper and each array constructor
-    apart, a few tenths of a second each on a cold cache): a beam's point ``(mx + r cos a, my + r
-    sin a)`` is computed where it is needed, the same operations each time. Beside a segment, an
+    apart, a few tenths of a second each on a cold cache, and each statement adds: the conditions
+    are ``&`` of booleans, not ``and`` chains, which branch): a beam's point ``(mx + r cos a, my +
+    r sin a)`` is computed where it is needed, the same operations each time. Beside a segment, an
     error (nan) or a too-close return counts as near (range 0): it may hide a foreground."""
     n = r.shape[0]
     m = 0
@@ -47,54 +48,42 @@ def scan_objects(
     sx = sy = 0.0
     prev_linked = False  # beams i - 1 and i linked
     ri = r[0] if n else 0.0
-    ok_i = math.isfinite(ri) and ri >= range_min and ri <= upper
+    ok_i = isfinite(ri) & (ri >= range_min) & (ri <= upper)
     for i in range(n):
-        rr_i = 0.0 if (math.isnan(ri) or ri < range_min) else ri
+        rn = r[i + 1] if i < n - 1 else inf
+        ok_n = isfinite(rn) & (rn >= range_min) & (rn <= upper)
         linked = False
-        ok_n = False
-        if i < n - 1:
-            rn = r[i + 1]
-            ok_n = math.isfinite(rn) and rn >= range_min and rn <= upper
-            if ok_i and ok_n:
-                rr_n = 0.0 if (math.isnan(rn) or rn < range_min) else rn
-                limit = jump_m + jump_per_m * min(rr_i, rr_n)
-                dx = (mx + rn * cos_a[i + 1]) - (mx + ri * cos_a[i])
-                dy = (my + rn * sin_a[i + 1]) - (my + ri * sin_a[i])
-                # math.hypot(dx, dy) <= limit, decided from dx² + dy² where that is a billionth or
-                # more away from limit² (its rounding errors are a few 1e-16 of it, the hypot's one
-                # ulp: the answer is the hypot's), by the hypot itself otherwise (nan, inf, extremes)
-                decided = False
-                if 1e-100 < limit < 1e100:
-                    sq = dx * dx + dy * dy
-                    lim2 = limit * limit
-                    if sq < lim2 * (1.0 - 1e-9):
-                        linked = decided = True
-                    elif sq > lim2 * (1.0 + 1e-9):
-                        decided = True
-                if not decided:
-                    linked = math.hypot(dx, dy) <= limit
-        if ok_i and not prev_linked:
+        if ok_i & ok_n:
+            limit = jump_m + jump_per_m * (rn if rn < ri else ri)  # min(ri, rn)
+            dx = (mx + rn * cos_a[i + 1]) - (mx + ri * cos_a[i])
+            dy = (my + rn * sin_a[i + 1]) - (my + ri * sin_a[i])
+            # hypot(dx, dy) <= limit, decided from dx² + dy² where that is a billionth or more away
+            # from limit² (its rounding errors are a few 1e-16 of it, the hypot's one ulp: the
+            # answer is the hypot's), by the hypot itself otherwise (nan, inf, extremes)
+            sq, lim2 = dx * dx + dy * dy, limit * limit
+            fair = (limit > 1e-100) & (limit < 1e100)
+            if fair & (sq < lim2 * (1.0 - 1e-9)):
+                linked = True
+            elif not (fair & (sq > lim2 * (1.0 + 1e-9))):
+                linked = hypot(dx, dy) <= limit
+        if ok_i & (not prev_linked):
             s = i
-            sx = 0.0
-            sy = 0.0
+            sx = sy = 0.0
         if ok_i:
             sx += mx + ri * cos_a[i]
             sy += my + ri * sin_a[i]
-        if ok_i and not linked and i > s:  # segment s..i, more than one beam
-            rb = r[s - 1] if s > 0 else math.inf
-            before = 0.0 if (math.isnan(rb) or rb < range_min) else rb
+        if ok_i & (not linked) & (i > s):  # segment s..i, more than one beam
+            rb = r[s - 1] if s > 0 else inf
+            before = 0.0 if isnan(rb) | (rb < range_min) else rb
+            after = 0.0 if isnan(rn) | (rn < range_min) else rn
             rs = r[s]  # (in the segment: a valid return, its own near range)
-            ra = r[i + 1] if i < n - 1 else math.inf
-            after = 0.0 if (math.isnan(ra) or ra < range_min) else ra
-            front = before > rs + (jump_m + jump_per_m * rs)
-            if front and after > ri + (jump_m + jump_per_m * ri):
+            if (before > rs + (jump_m + jump_per_m * rs)) & (after > ri + (jump_m + jump_per_m * ri)):
                 cnt = float(i - s + 1)
-                cx = sx / cnt
-                cy = sy / cnt
+                cx, cy = sx / cnt, sy / cnt
                 far = 0.0
                 for j in range(s, i + 1):
-                    d = math.hypot((mx + r[j] * cos_a[j]) - cx, (my + r[j] * sin_a[j]) - cy)
-                    if d > far or math.isnan(d):
+                    d = hypot((mx + r[j] * cos_a[j]) - cx, (my + r[j] * sin_a[j]) - cy)
+                    if (d > far) | isnan(d):
                         far = d
                 if far <= max_radius:
                     cen[m, 0] = cx
@@ -102,6 +91,5 @@ def scan_objects(
                     rad[m] = far
                     m += 1
         prev_linked = linked
-        ri = r[i + 1] if i < n - 1 else 0.0
-        ok_i = ok_n
+        ri, ok_i = rn, ok_n
     return m
