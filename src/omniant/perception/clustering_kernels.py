@@ -36,7 +36,7 @@ def ordered_clusters(
     their arc length ``s``, each chain's length and run count, the pairwise sums' stack), ``iw``
     ``(7, N + 1)`` ints (the chains' first points, before and after dropping the short ones, two
     rows of run starts, the pairwise sums' stack), each list of starts closed by its end."""
-    n = p.shape[0]
+    n, two = p.shape[0], p.shape[1]
     link2 = link * link
     # the chains: iw[0, :nc + 1], first points and the end
     iw[0, 0] = 0
@@ -130,7 +130,7 @@ def ordered_clusters(
             for j in range(ns):
                 b = iw[src, j]
                 cnt = iw[src, j + 1] - b
-                for d in range(2):
+                for d in range(two):  # (a run-time bound: LLVM would copy the loop's body for a literal 2)
                     # numpy's pairwise sum of fw[d, b + 1 : b + cnt], its recursion on a stack of
                     # tasks (iw[4:7]: first, count, halves pushed) and of partial sums (fw[5])
                     iw[4, 0] = b + 1
@@ -151,7 +151,7 @@ def ordered_clusters(
                         elif nn <= 128:  # 8 accumulators over the whole blocks of 8, then the rest
                             ts -= 1
                             nb = lo + nn - (nn % 8)
-                            for q in range(8):
+                            for q in range(4 * two):
                                 acc = fw[d, lo + q]
                                 for i in range(lo + q + 8, nb, 8):
                                     acc += fw[d, i]
