@@ -54,13 +54,15 @@ def _numpy_as_kernels() -> bool:
     rng = np.random.default_rng(99)
     for _ in range(200):
         a, b = rng.normal(size=(4, 4)), rng.normal(size=(4, 4))
-        out = np.empty((4, 4))
-        k.mm(a, b, out, 4, 4, 4, False)
+        out = np.empty((1, 4, 4))
+        k.mm(a[None], 0, b[None], 0, out, 0, 4, 4, 4, False)
         s = a[:2, :2] @ a[:2, :2].T + 0.1 * np.eye(2)
-        inv = np.empty((2, 2))
-        k.inv2(s, inv)
+        inv = np.empty((1, 2, 2))
+        k.inv2(s[0, 0], s[0, 1], s[1, 0], s[1, 1], inv, 0)
         v = rng.normal(size=(1, 4))
-        row = np.array([k.gemv4(v[0], b[i].copy()) for i in range(4)])
+        w = v[0]  # a vector times a matrix, dgemv, as step writes it
+        row = np.array([0.0 + ((w[0] * r[0] + w[2] * r[2]) + (w[1] * r[1] + w[3] * r[3])) for r in b])
+        out, inv = out[0], inv[0]
         if not (same(out, a @ b) and same(inv, np.linalg.inv(s)) and same(row, (v @ b.T)[0])):
             return False
     return True
@@ -217,16 +219,18 @@ def test_the_primitives_equal_numpys_products() -> None:
     for n in [1, 2, 3, 7]:
         pts, th = rng.normal(size=(n, 2)), float(rng.uniform(-3, 3))
         c, s = math.cos(th), math.sin(th)
-        out = np.empty((n, 2))
-        k.transform(pts, c, s, 0.3, -0.2, out)
+        out, work = np.empty((n, 2)), np.empty((12, 4, 4))
+        no_tracks = (np.zeros((0, 4)), np.zeros((0, 4, 4)))
+        assert k.gate(*no_tracks, pts, out, np.empty((0, n)), work, c, s, 0.3, -0.2, 0.01, 0)
         assert same(out, pts @ np.array([[c, -s], [s, c]]).T + np.array([0.3, -0.2]))
     for nt in range(1, 6):
         for nz in range(1, 6):
             x, z = rng.normal(size=(nt, 4)), rng.normal(size=(nz, 2))
             a = rng.normal(size=(nt, 4, 4))
             p = a @ np.transpose(a, (0, 2, 1))
-            d2 = np.empty((nt, nz))
-            assert k._gate(x, p, z, 0.01, d2, np.empty((12, 4, 4)))
+            zt, d2 = np.empty((nz, 2)), np.empty((nt, nz))
+            assert k.gate(x, p, z, zt, d2, np.empty((12, 4, 4)), 1.0, 0.0, -0.0, -0.0, 0.01, 0)
+            assert same(zt, z)  # (x + -0.0 is x)
             ref = ReferenceTracker()
             ref._x, ref._p = x, p
             assert same(d2, ref._gate(z, 0.1)), (nt, nz)
@@ -251,14 +255,14 @@ def test_a_kernel_off_by_one_ulp_is_seen(monkeypatch: pytest.MonkeyPatch) -> Non
     if not NUMPY_AS_KERNELS:
         pytest.skip("bit-for-bit only where numpy sums like the kernels")
     assert run(3, check=False) == {}
-    real = tracking_kernels.update_positions
+    real = tracking_kernels.back
 
-    def off(*a: object) -> int:
+    def off(*a: object) -> bool:
         b = list(a)
-        b[-2] = float(np.nextafter(float(b[-2]), np.inf))  # the measurement variance, one ulp up
-        return int(real(*b))
+        b[29] = float(np.nextafter(float(b[29]), np.inf))  # type: ignore[arg-type]  # the variance, one ulp up
+        return bool(real(*b))
 
-    monkeypatch.setattr(tracking_kernels, "update_positions", off)
+    monkeypatch.setattr(tracking_kernels, "back", off)
     assert run(3, check=False) == {"differ": 1}
 
 

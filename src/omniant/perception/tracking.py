@@ -57,6 +57,8 @@ __all__ = ["Tracker", "TrackerParams", "Tracks"]
 Source = Literal["lidar", "radar"]
 
 _INFEASIBLE = 1e12
+_NO_1D, _NO_2D = np.zeros(0), np.zeros((0, 2))  # the kernels' arrays a cycle does not need
+_NO_INT = np.zeros(0, dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,6 +211,7 @@ class Tracker:
         self.params = params or TrackerParams()
         self._next_id = 0
         self._work = np.empty((12, 4, 4))  # the kernels' scratch matrices
+        self._counts = np.zeros(2, dtype=np.int64)  # back's counts: clusters used, tracks kept
         self.reset()
 
     def reset(self) -> None:
@@ -221,6 +224,7 @@ class Tracker:
         self._hits = np.zeros(0, dtype=np.int64)
         self._misses = np.zeros(0, dtype=np.int64)
         self._age = np.zeros(0, dtype=np.int64)
+        self._moving = np.zeros(0, dtype=np.bool_)
         self._t: float | None = None
 
     def update(
@@ -238,7 +242,6 @@ class Tracker:
         frame, ``omniant.perception.radar.detect_radar``), if given, add their radial velocities to
         the tracks whose gate they fall in. Returns every track after the update. A singular
         innovation covariance raises ``numpy.linalg.LinAlgError``."""
-        kern = _kernels()
         p = self.params
         if self._t is not None and t_s < self._t:
             raise ValueError(f"tracker time went back: {t_s} s after {self._t} s")
@@ -247,49 +250,45 @@ class Tracker:
         if step > 0.0:
             q = p.accel_sigma_mps2**2
             qa, qb, qc = step**4 / 4.0 * q, step**3 / 2.0 * q, step**2 * q
-        dt = float(step)
         self._t = t_s
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        c, s = math.cos(th), math.sin(th)
+        th = float(pose[2])
+        c, sn, ox, oy = math.cos(th), math.sin(th), float(pose[0]), float(pose[1])
         sigma = p.lidar_sigma_m if source == "lidar" else p.radar_sigma_m
         var = float(sigma * sigma)  # (floats throughout: one compiled specialization)
         cen = np.ascontiguousarray(clusters.centroid, dtype=np.float64)
         radius = np.ascontiguousarray(clusters.radius, dtype=np.float64)
         n_tracks, n_z = self._x.shape[0], cen.shape[0]
         z, cost = np.empty((n_z, 2)), np.empty((n_tracks, n_z))
-        args = (dt, float(qa), float(qb), float(qc), c, s, x, y, var, float(p.gate_chi2), _INFEASIBLE)
-        _check(kern.front(self._x, self._p, cen, z, cost, self._work, *args))
-        hit, used = np.zeros(n_tracks, dtype=np.bool_), np.zeros(n_z, dtype=np.bool_)
-        n_used = 0
-        if n_tracks and n_z:
-            ti, zi = linear_sum_assignment(cost)
-            n_used = kern.update_positions(
-                self._x, self._p, self._radius, hit, used, ti, zi, cost, _INFEASIBLE, z, radius, var,
-                self._work,
-            )  # fmt: skip
-            _check(n_used >= 0)
-        if detections is not None and len(detections) and n_tracks:
-            d, n_d = detections, len(detections)
-            _check(
-                kern.radial(
-                    self._x, self._p, np.ascontiguousarray(d.points, dtype=np.float64),
-                    np.ascontiguousarray(d.los, dtype=np.float64),
-                    np.ascontiguousarray(d.radial_velocity, dtype=np.float64), self._work,
-                    np.empty((n_tracks, n_d)), np.empty((n_d, 2)), np.empty((n_tracks, 4)),
-                    np.empty(n_d, dtype=np.int64), c, s, x, y, float(p.radar_sigma_m * p.radar_sigma_m),
-                    float(p.gate_chi2), float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2),
-                    float(p.radial_gate_chi2),
-                )
-            )  # fmt: skip
-        keep = np.empty(n_tracks, dtype=np.bool_)
-        kept = kern.manage(
-            hit, self._confirmed, self._hits, self._misses, self._age, keep,
-            p.confirm_hits, p.confirm_window, p.max_misses,
+        kern = _kernels()
+        ok = kern.front(
+            self._x, self._p, cen, z, cost, self._work, float(step), float(qa), float(qb), float(qc), c, sn,
+            ox, oy, var, float(p.gate_chi2), _INFEASIBLE,
         )  # fmt: skip
+        _check(ok)
+        ti, zi = linear_sum_assignment(cost) if n_tracks and n_z else (_NO_INT, _NO_INT)
+        points, los, rv, pts, d2, acc, tgt = _NO_2D, _NO_2D, _NO_1D, _NO_2D, _NO_2D, _NO_2D, _NO_INT
+        if detections is not None and len(detections) and n_tracks:
+            d, n_d, f64 = detections, len(detections), np.float64
+            points, los = np.ascontiguousarray(d.points, dtype=f64), np.ascontiguousarray(d.los, dtype=f64)
+            rv, pts = np.ascontiguousarray(d.radial_velocity, dtype=f64), np.empty((n_d, 2))
+            d2, acc, tgt = np.empty((n_tracks, n_d)), np.empty((n_tracks, 4)), np.empty(n_d, dtype=np.int64)
+        hit, used = np.zeros(n_tracks, dtype=np.bool_), np.zeros(n_z, dtype=np.bool_)
+        keep, moving = np.empty(n_tracks, dtype=np.bool_), np.zeros(n_tracks, dtype=np.bool_)
+        ok = kern.back(
+            self._x, self._p, self._radius, self._confirmed, self._hits, self._misses, self._age, self._work,
+            self._counts, ti, zi, cost, z, radius, hit, used, keep, moving, points, los, rv, pts, d2, acc,
+            tgt, c, sn, ox, oy, var, float(p.radar_sigma_m**2), float(p.gate_chi2), _INFEASIBLE,
+            float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2), float(p.radial_gate_chi2),
+            float(p.moving_speed_mps), p.confirm_hits, p.confirm_window, p.max_misses, p.max_tracks,
+        )  # fmt: skip
+        _check(ok)
+        n_used, kept = int(self._counts[0]), int(self._counts[1])
+        self._moving = moving
         if kept < n_tracks:
             self._x, self._p, self._id = self._x[keep], self._p[keep], self._id[keep]
             self._radius, self._confirmed = self._radius[keep], self._confirmed[keep]
             self._hits, self._misses, self._age = self._hits[keep], self._misses[keep], self._age[keep]
+            self._moving = moving[keep]
         if n_used < n_z:
             self._birth(z[~used], radius[~used], sigma)
         return self.tracks()
@@ -316,22 +315,10 @@ class Tracker:
         self._hits = np.concatenate((self._hits, one))
         self._misses = np.concatenate((self._misses, np.zeros(m, dtype=np.int64)))
         self._age = np.concatenate((self._age, one))
+        self._moving = np.concatenate((self._moving, np.zeros(m, dtype=np.bool_)))  # at rest
 
     def tracks(self) -> Tracks:
         """The current tracks (copies)."""
-        moving = np.empty(self._x.shape[0], dtype=np.bool_)
-        p = self.params
-        _check(
-            _kernels().moving(
-                self._x,
-                self._p,
-                self._confirmed,
-                moving,
-                self._work,
-                float(p.moving_speed_mps),
-                float(p.gate_chi2),
-            )
-        )
         return Tracks(
             id=self._id.copy(),
             position=self._x[:, :2].copy(),
@@ -339,7 +326,7 @@ class Tracker:
             covariance=self._p.copy(),
             radius=self._radius.copy(),
             confirmed=self._confirmed.copy(),
-            moving=moving,
+            moving=self._moving.copy(),
             hits=self._hits.copy(),
             misses=self._misses.copy(),
             age=self._age.copy(),
@@ -356,6 +343,7 @@ def _kernels() -> ModuleType:
 
         _KERNELS.append(tracking_kernels)
     return _KERNELS[0]
+
 
 
 def _check(ok: bool) -> None:

@@ -10,7 +10,7 @@ Which order numpy sums in is not one order for all:
 
 - ``@`` of two matrices is BLAS ``dgemm``: OpenBLAS sums each element from +0 by fused
   multiply-adds in ``k`` order (``mm``). A vector times a matrix is ``dgemv``: two products as
-  ``fma(a0, b0, a1 b1)``, four as ``(p0 + p2) + (p1 + p3)``, added to +0 (``gemv2``, ``gemv4``);
+  ``fma(a0, b0, a1 b1)``, four as ``(p0 + p2) + (p1 + p3)``, added to +0 (``gate``, ``front``);
   a row times a column is ``ddot`` (an fma chain from +0); a column times a row multiplies only.
 - ``np.linalg.inv`` of a 2x2 is LAPACK ``dgesv`` (``inv2``): LU with partial pivoting, reciprocal
   pivots, fma in the back substitution; an exact zero pivot is numpy's ``LinAlgError``.
@@ -22,11 +22,14 @@ These are the arithmetic of numpy 2.4 with its OpenBLAS 0.3 on x86-64 with FMA, 
 experiment and held to numpy by ``tests/perception/test_tracking_kernels.py``, which tells when an
 upgrade (or another machine's BLAS) sums otherwise.
 
-Compile time: numba compiles every jitted function apart (and links it into each caller), each a
-few tenths of a second on a cold cache, and every statement adds to it: the kernels allocate
-nothing (the caller passes the scratch: ``work`` ``(12, 4, 4)``, whose matrices are slots), call
-few helpers, each with one signature (``mm`` takes the shapes as arguments, so every matrix is a
-C-contiguous 4x4 slot), and no numpy routine but scalar ``np.rint``.
+Compile time (a first run on a machine, numba's cache empty) grows with every statement, every
+jitted function (compiled apart, then linked into and optimised again with each caller) and every
+distinct literal argument (a specialisation each), and every array view (reference counted on
+every path out); a call costs about 0.25 us per array argument. So the tracker is two kernels,
+``front`` and ``back`` (before and after the assignment); they allocate nothing and take no views
+(the caller passes the scratch: ``work`` ``(12, 4, 4)``, whose 4x4 matrices are indexed in place)
+and call four helpers, each with one signature: the shapes, flags and slot numbers they get are
+run-time values (``four = work.shape[1]``, not the literal 4).
 
 Over 400 lines because the primitives and the kernels calling them share one file: numba's cache
 of a kernel notices edits of the kernel's own file only, not of another module it calls.
@@ -66,30 +69,24 @@ libm's ``fma`` where there is none; the same number either way)."""
 
 
 @njit
-def mm(a: np.ndarray, b: np.ndarray, out: np.ndarray, n: int, m: int, q: int, b_t: bool) -> None:
-    """``out[:n, :m] = a[:n, :q] @ b[:q, :m]`` (``a[:n, :q] @ b[:m, :q].T`` with ``b_t``) as dgemm
-    sums it. The kernels pass the shapes and the flag as run-time values (``work.shape[1]``, 4, and
-    comparisons of it), not literals: numba compiles a function once for every distinct literal
-    argument, a few tenths of a second each on a cold cache."""
+def mm(
+    a: np.ndarray, ia: int, b: np.ndarray, ib: int, out: np.ndarray, io: int, n: int, m: int, q: int,
+    b_t: bool,
+) -> None:  # fmt: skip
+    """``out[io, :n, :m] = a[ia, :n, :q] @ b[ib, :q, :m]`` (``@ b[ib, :m, :q].T`` with ``b_t``) as
+    dgemm sums it."""
     for i in range(n):
         for j in range(m):
             acc = 0.0
             for k in range(q):
-                acc = fma(a[i, k], b[j, k] if b_t else b[k, j], acc)
-            out[i, j] = acc
+                acc = fma(a[ia, i, k], b[ib, j, k] if b_t else b[ib, k, j], acc)
+            out[io, i, j] = acc
 
 
 @njit
-def gemv4(a: np.ndarray, b: np.ndarray) -> float:
-    r: float = 0.0 + ((a[0] * b[0] + a[2] * b[2]) + (a[1] * b[1] + a[3] * b[3]))
-    return r
-
-
-@njit
-def inv2(m: np.ndarray, out: np.ndarray) -> bool:
-    """``out[:2, :2] = inv(m[:2, :2])`` as LAPACK dgesv; False (nothing written) if an exact zero
-    pivot makes ``m`` singular."""
-    a, b, c, d = m[0, 0], m[0, 1], m[1, 0], m[1, 1]
+def inv2(a: float, b: float, c: float, d: float, out: np.ndarray, io: int) -> bool:
+    """``out[io, :2, :2] = inv([[a, b], [c, d]])`` as LAPACK dgesv; False (nothing written) if an
+    exact zero pivot makes the matrix singular."""
     swap = abs(c) > abs(a)
     if swap:
         a, b, c, d = c, d, a, b
@@ -105,106 +102,100 @@ def inv2(m: np.ndarray, out: np.ndarray) -> bool:
         y0 = 1.0 if (j == 1) == swap else 0.0
         y1 = (1.0 if (j == 0) == swap else 0.0) - lo * y0
         x1 = y1 * ru
-        out[0, j] = fma(-b, x1, y0) * rp
-        out[1, j] = x1
+        out[io, 0, j] = fma(-b, x1, y0) * rp
+        out[io, 1, j] = x1
     return True
 
 
 @njit
-def quad(a0: float, a1: float, m: np.ndarray, b0: float, b1: float, inner: bool) -> float:
+def quad(
+    a0: float, a1: float, m00: float, m01: float, m10: float, m11: float, b0: float, b1: float, inner: bool
+) -> float:
     """``einsum`` of ``a_i m_ij b_j`` (terms ``(a_i m_ij) b_j``), with ``inner``: summed over ``j``
     first."""
-    p00: float = (a0 * m[0, 0]) * b0
-    p01: float = (a0 * m[0, 1]) * b1
-    p10: float = (a1 * m[1, 0]) * b0
-    p11: float = (a1 * m[1, 1]) * b1
+    p00: float = (a0 * m00) * b0
+    p01: float = (a0 * m01) * b1
+    p10: float = (a1 * m10) * b0
+    p11: float = (a1 * m11) * b1
     if inner:
         return (0.0 + ((0.0 + p00) + p01)) + ((0.0 + p10) + p11)
     return (((0.0 + p00) + p01) + p10) + p11
 
 
 @njit
-def transform(pts: np.ndarray, c: float, s: float, ox: float, oy: float, out: np.ndarray) -> None:
-    """``out = pts @ rot.T + [ox, oy]`` with ``rot = [[c, -s], [s, c]]``, as numpy's matmul sums it:
-    a vector times a matrix (one point) as dgemv, ``fma(a0, b0, a1 b1)`` added to +0, else dgemm."""
-    n = pts.shape[0]
-    for i in range(n):
-        a0, a1 = pts[i, 0], pts[i, 1]
-        if n == 1:
-            out[i, 0] = 0.0 + fma(a0, c, a1 * -s)
-            out[i, 1] = 0.0 + fma(a0, s, a1 * c)
+def gate(
+    x: np.ndarray, p: np.ndarray, src: np.ndarray, dst: np.ndarray, dd: np.ndarray, work: np.ndarray,
+    c: float, s: float, ox: float, oy: float, var: float, slot: int,
+) -> bool:  # fmt: skip
+    """``dst = src @ rot.T + [ox, oy]``, ``rot = [[c, -s], [s, c]]`` (a vector times a matrix, one
+    point, as dgemv) and, if there are points, ``dd`` ``(T, M)``: their squared Mahalanobis
+    distances to the tracks' positions, measurement variance ``var`` (the innovation covariances'
+    inverses in ``work[slot]``); False if one of those is singular."""
+    nt, nz = x.shape[0], src.shape[0]
+    for i in range(nz):
+        a0, a1 = src[i, 0], src[i, 1]
+        if nz == 1:
+            dst[i, 0] = (0.0 + fma(a0, c, a1 * -s)) + ox
+            dst[i, 1] = (0.0 + fma(a0, s, a1 * c)) + oy
         else:
-            out[i, 0] = fma(a1, -s, fma(a0, c, 0.0))
-            out[i, 1] = fma(a1, c, fma(a0, s, 0.0))
-        out[i, 0] += ox
-        out[i, 1] += oy
-
-
-@njit
-def _gate(x: np.ndarray, p: np.ndarray, z: np.ndarray, var: float, d2: np.ndarray, work: np.ndarray) -> bool:
-    """``d2`` ``(T, M)``: squared Mahalanobis distances of points ``z`` to the tracks' positions
-    with measurement variance ``var``; False if an innovation covariance is singular."""
-    nt, nz = x.shape[0], z.shape[0]
-    s, inv = work[4], work[5]
+            dst[i, 0] = fma(a1, -s, fma(a0, c, 0.0)) + ox
+            dst[i, 1] = fma(a1, c, fma(a0, s, 0.0)) + oy
     inner = nz == 2 or (nt == 1 and nz == 1)
-    for t in range(nt):
-        s[0, 0] = p[t, 0, 0] + var
-        s[0, 1] = p[t, 0, 1] + 0.0
-        s[1, 0] = p[t, 1, 0] + 0.0
-        s[1, 1] = p[t, 1, 1] + var
-        if not inv2(s, inv):
+    for t in range(nt if nz else 0):
+        if not inv2(p[t, 0, 0] + var, p[t, 0, 1] + 0.0, p[t, 1, 0] + 0.0, p[t, 1, 1] + var, work, slot):
             return False
+        g00, g01, g10, g11 = work[slot, 0, 0], work[slot, 0, 1], work[slot, 1, 0], work[slot, 1, 1]
         for m in range(nz):
-            n0, n1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
-            d2[t, m] = quad(n0, n1, inv, n0, n1, inner)
+            n0, n1 = dst[m, 0] - x[t, 0], dst[m, 1] - x[t, 1]
+            dd[t, m] = quad(n0, n1, g00, g01, g10, g11, n0, n1, inner)
     return True
 
 
 @njit
 def front(
     x: np.ndarray, p: np.ndarray, cen: np.ndarray, z: np.ndarray, cost: np.ndarray, work: np.ndarray,
-    dt: float, qa: float, qb: float, qc: float, c: float, s: float, px: float, py: float, var: float,
+    dt: float, qa: float, qb: float, qc: float, c: float, s: float, ox: float, oy: float, var: float,
     gate_chi2: float, infeasible: float,
 ) -> bool:  # fmt: skip
-    """The cycle up to the assignment: the constant-velocity prediction by ``dt`` (if positive) in
-    place, ``x = x @ f.T``, ``p = f @ p @ f.T + Q`` with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb,
-    0, qc, 0], [0, qb, 0, qc]]``; the robot-frame centroids ``cen`` in the world (``z``, pose ``c``,
-    ``s``, ``px``, ``py``) and, if there are tracks and clusters, the assignment ``cost`` ``(T, M)``:
-    the gated squared distance, ``infeasible`` outside the gate. False if a covariance is singular."""
-    n = x.shape[0]
-    if dt > 0.0 and n:
-        f, q, fp, row = work[0], work[1], work[2], work[3]
-        four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
+    """``Tracker.update`` up to the assignment, on the tracks ``x`` ``(T, 4)``, ``p`` ``(T, 4, 4)``:
+    the constant-velocity prediction by ``dt`` (if positive) in place, ``x = x @ f.T``, ``p = f @
+    p @ f.T + Q`` with ``Q = [[qa, 0, qb, 0], [0, qa, 0, qb], [qb, 0, qc, 0], [0, qb, 0, qc]]``; the
+    robot-frame centroids ``cen`` in the world (``z``, pose ``c``, ``s``, ``ox``, ``oy``) and the
+    assignment ``cost`` ``(T, M)``: the gated squared distance (``gate``), ``infeasible`` outside
+    ``gate_chi2``. False if a covariance is singular."""
+    nt = x.shape[0]
+    four = work.shape[1]  # 4: see the module docstring
+    o = four - four
+    f, q, fp, xr = o, o + 1, o + 2, o + 3  # the slots of f, Q, f @ p and the new x (row 0)
+    if dt > 0.0 and nt:
         for i in range(4):
             for j in range(4):
-                f[i, j] = 1.0 if i == j else 0.0
-                q[i, j] = 0.0
-        f[0, 2] = f[1, 3] = dt
-        q[0, 0] = q[1, 1] = qa
-        q[0, 2] = q[1, 3] = q[2, 0] = q[3, 1] = qb
-        q[2, 2] = q[3, 3] = qc
-        for t in range(n):
+                work[f, i, j] = 1.0 if i == j else 0.0
+                work[q, i, j] = 0.0
+        work[f, 0, 2] = work[f, 1, 3] = dt
+        work[q, 0, 0] = work[q, 1, 1] = qa
+        work[q, 0, 2] = work[q, 1, 3] = work[q, 2, 0] = work[q, 3, 1] = qb
+        work[q, 2, 2] = work[q, 3, 3] = qc
+        for t in range(nt):
             for i in range(4):
-                if n == 1:  # a vector times a matrix: dgemv
-                    row[0, i] = gemv4(x[0], f[i])
+                if nt == 1:  # a vector times a matrix: dgemv
+                    v = x[0, 0] * work[f, i, 0] + x[0, 2] * work[f, i, 2]
+                    v = 0.0 + (v + (x[0, 1] * work[f, i, 1] + x[0, 3] * work[f, i, 3]))
                 else:
-                    acc = 0.0
-                    for k in range(4):
-                        acc = fma(x[t, k], f[i, k], acc)
-                    row[0, i] = acc
+                    v = 0.0
+                    for j in range(4):
+                        v = fma(x[t, j], work[f, i, j], v)
+                work[xr, 0, i] = v
             for i in range(4):
-                x[t, i] = row[0, i]
-            mm(f, p[t], fp, four, four, four, no)
-            mm(fp, f, p[t], four, four, four, yes)
+                x[t, i] = work[xr, 0, i]
+            mm(work, f, p, t, work, fp, four, four, four, four < o)
+            mm(work, fp, work, f, p, t, four, four, four, four > o)
             for i in range(4):
                 for j in range(4):
-                    p[t, i, j] += q[i, j]
-    transform(cen, c, s, px, py, z)
-    if n == 0 or z.shape[0] == 0:
-        return True
-    if not _gate(x, p, z, var, cost, work):
+                    p[t, i, j] += work[q, i, j]
+    if not gate(x, p, cen, z, cost, work, c, s, ox, oy, var, o + 4):
         return False
-    for t in range(cost.shape[0]):
+    for t in range(nt):
         for m in range(cost.shape[1]):
             if not cost[t, m] <= gate_chi2:
                 cost[t, m] = infeasible
@@ -212,76 +203,83 @@ def front(
 
 
 @njit
-def update_positions(
-    x: np.ndarray, p: np.ndarray, radius: np.ndarray, hit: np.ndarray, used: np.ndarray, rows: np.ndarray,
-    cols: np.ndarray, cost: np.ndarray, infeasible: float, z: np.ndarray, z_radius: np.ndarray, var: float,
-    work: np.ndarray,
-) -> int:  # fmt: skip
-    """The Kalman update of tracks ``rows`` by positions ``z[cols]`` (the assignment; pairs that
-    cost ``infeasible`` are left out), ``H = [I 0]``, ``R = var I``, the covariance in Joseph form;
-    each such track takes its cluster's radius and is ``hit``, the cluster ``used``. Returns how
-    many clusters were used, -1 if an innovation covariance is singular."""
-    ikh, a, b, c, ph, k, kr = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
-    s, inv, r, h = work[7], work[8], work[9], work[10]  # ph, k, kr 4x2; s, inv, r 2x2; h 2x4
-    four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
-    two = four // 2
+def back(
+    x: np.ndarray, p: np.ndarray, radius: np.ndarray, confirmed: np.ndarray, hits: np.ndarray,
+    misses: np.ndarray, age: np.ndarray, work: np.ndarray, counts: np.ndarray, rows: np.ndarray,
+    cols: np.ndarray, cost: np.ndarray, z: np.ndarray, z_radius: np.ndarray, hit: np.ndarray,
+    used: np.ndarray, keep: np.ndarray, moving: np.ndarray, points: np.ndarray, los: np.ndarray,
+    rv: np.ndarray, pts: np.ndarray, d2: np.ndarray, acc: np.ndarray, tgt: np.ndarray, c: float,
+    s: float, ox: float, oy: float, var: float, radar_var: float, gate_chi2: float, infeasible: float,
+    unambiguous: float, radial_var: float, radial_gate: float, min_speed: float, confirm_hits: int,
+    confirm_window: int, max_misses: int, max_tracks: int,
+) -> bool:  # fmt: skip
+    """``Tracker.update`` after the assignment, on the tracks ``x``, ``p`` (in place); False if a
+    covariance on the way is singular (numpy's ``LinAlgError``).
+
+    1. The Kalman update of tracks ``rows`` by positions ``z[cols]`` (pairs that cost ``infeasible``
+       left out), ``H = [I 0]``, ``R = var I``, Joseph form; each such track takes its cluster's
+       radius and is ``hit``, the cluster ``used`` (``counts[0]`` of them).
+    2. ``Tracker._radial`` if there are tracks and RADAR detections ``points`` (robot frame, pose
+       ``c``, ``s``, ``ox``, ``oy``; lines of sight ``los``, radial velocities ``rv``): each
+       detection in a track's position gate (variance ``radar_var``), its radial velocity unwrapped
+       to the interval nearest the prediction, kept if its innovation passes ``radial_gate``; a
+       track's kept ones averaged into one measurement ``v`` along the unit ``u`` (world axes), ``H
+       = [0 0 ux uy]``, ``R = radial_var``, Joseph form. Scratch: ``pts`` ``(D, 2)``, ``d2`` ``(T,
+       D)``, ``acc`` ``(T, 4)``, ``tgt`` ``(D,)``.
+    3. Every track's counts (``hit``: it had a cluster); ``keep``: neither hopeless (too few updates
+       left to confirm) nor lost (``max_misses`` in a row once confirmed), ``counts[1]`` of them.
+    4. ``moving`` of the kept tracks, ``Tracks.moving``: confirmed, faster than ``min_speed`` and
+       ``v' P_v⁻¹ v > gate_chi2``, as numpy sums it over the tracks there will be after the births
+       (up to ``max_tracks``; a new track is at rest).
+    """
+    nt = x.shape[0]
+    four = work.shape[1]  # 4: see the module docstring
+    o = four - four
+    two, yes, no = four // 2, four > o, four < o
+    ikh, ma, mb, mc, ph, kg, kr = o, o + 1, o + 2, o + 3, o + 4, o + 5, o + 6  # ph, kg, kr 4x2
+    sm, sinv, r, h, hv = o + 7, o + 8, o + 9, o + 10, o + 11  # sm, sinv, r 2x2; h 2x4; hv rows
     for i in range(2):
         for j in range(4):
-            h[i, j] = 1.0 if i == j else 0.0
-            r[i, j] = var if i == j else 0.0
+            work[h, i, j] = 1.0 if i == j else 0.0
+            work[r, i, j] = var if i == j else 0.0
+    ok = True  # (one way out: numba releases every array argument on each)
     n_used = 0
     for n in range(rows.shape[0]):
         t, m = rows[n], cols[n]
         if not cost[t, m] < infeasible:
             continue
-        pt = p[t]
-        mm(pt, h, ph, four, two, four, yes)
-        mm(h, ph, s, two, two, four, no)
+        mm(p, t, work, h, work, ph, four, two, four, yes)
+        mm(work, h, work, ph, work, sm, two, two, four, no)
         for i in range(2):
             for j in range(2):
-                s[i, j] += r[i, j]
-        if not inv2(s, inv):
-            return -1
-        mm(ph, inv, k, four, two, two, no)
+                work[sm, i, j] += work[r, i, j]
+        if not inv2(work[sm, 0, 0], work[sm, 0, 1], work[sm, 1, 0], work[sm, 1, 1], work, sinv):
+            ok = False
+            break
+        mm(work, ph, work, sinv, work, kg, four, two, two, no)
         nu0, nu1 = z[m, 0] - x[t, 0], z[m, 1] - x[t, 1]
         for i in range(4):
-            x[t, i] += (0.0 + k[i, 0] * nu0) + k[i, 1] * nu1
-        mm(k, h, ikh, four, four, two, no)
+            x[t, i] += (0.0 + work[kg, i, 0] * nu0) + work[kg, i, 1] * nu1
+        mm(work, kg, work, h, work, ikh, four, four, two, no)
         for i in range(4):
             for j in range(4):
-                ikh[i, j] = (1.0 if i == j else 0.0) - ikh[i, j]
-        mm(ikh, pt, a, four, four, four, no)
-        mm(a, ikh, b, four, four, four, yes)
-        mm(k, r, kr, four, two, two, no)
-        mm(kr, k, c, four, four, two, yes)
+                work[ikh, i, j] = (1.0 if i == j else 0.0) - work[ikh, i, j]
+        mm(work, ikh, p, t, work, ma, four, four, four, no)
+        mm(work, ma, work, ikh, work, mb, four, four, four, yes)
+        mm(work, kg, work, r, work, kr, four, two, two, no)
+        mm(work, kr, work, kg, work, mc, four, four, two, yes)
         for i in range(4):
             for j in range(4):
-                pt[i, j] = b[i, j] + c[i, j]
+                p[t, i, j] = work[mb, i, j] + work[mc, i, j]
         radius[t] = z_radius[m]
         hit[t] = used[m] = True
         n_used += 1
-    return n_used
-
-
-@njit
-def radial(
-    x: np.ndarray, p: np.ndarray, points: np.ndarray, los: np.ndarray, rv: np.ndarray, work: np.ndarray,
-    d2: np.ndarray, pts: np.ndarray, acc: np.ndarray, tgt: np.ndarray, c: float, s: float, ox: float,
-    oy: float, radar_var: float, gate_chi2: float, unambiguous: float, radial_var: float,
-    radial_gate: float,
-) -> bool:  # fmt: skip
-    """``Tracker._radial``: each detection (robot frame; ``c``, ``s``, ``ox``, ``oy`` the pose) in a
-    track's position gate, its radial velocity unwrapped to the interval nearest the prediction,
-    kept if its innovation passes ``radial_gate``; a track's kept detections averaged into one
-    measurement: the Kalman update by the radial velocity ``v`` along the unit ``u`` (world axes),
-    ``H = [0 0 ux uy]``, ``R = radial_var``, Joseph form. False if a covariance on the way is
-    singular. Scratch: ``d2`` ``(T, D)``, ``pts`` ``(D, 2)``, ``acc`` ``(T, 4)``, ``tgt`` ``(D,)``."""
-    nt, nd = x.shape[0], points.shape[0]
-    transform(points, c, s, ox, oy, pts)
-    if not _gate(x, p, pts, radar_var, d2, work):
-        return False
+    nd = points.shape[0] if ok and nt else 0
+    if nd and not gate(x, p, points, pts, d2, work, c, s, ox, oy, radar_var, sinv):
+        ok = False
+        nd = 0
     n = 0
-    for m in range(nd):  # argmin over the tracks of the gated distance (inf outside the gate)
+    for m in range(nd):  # the radial velocities: argmin over the tracks of the gated distance
         best, bv = 0, (d2[0, m] if d2[0, m] <= gate_chi2 else math.inf)
         for t in range(1, nt):
             v = d2[t, m] if d2[t, m] <= gate_chi2 else math.inf
@@ -289,103 +287,66 @@ def radial(
                 best, bv = t, v
         tgt[m] = best if math.isfinite(bv) else -1
         n += tgt[m] >= 0
-    if n == 0:
-        return True
-    for t in range(nt):
+    for t in range(nt if nd else 0):
         for i in range(4):
             acc[t, i] = 0.0
-    pv = work[6]
     for m in range(nd):
         t = tgt[m]
         if t < 0:
             continue
-        a0, a1 = los[m, 0], los[m, 1]  # the line of sight in world axes (transform, n points)
+        a0, a1 = los[m, 0], los[m, 1]  # the line of sight in world axes (one of n: see gate)
         if n == 1:
             l0, l1 = 0.0 + fma(a0, c, a1 * -s), 0.0 + fma(a0, s, a1 * c)
         else:
             l0, l1 = fma(a1, -s, fma(a0, c, 0.0)), fma(a1, c, fma(a0, s, 0.0))
         pred = (0.0 + l0 * x[t, 2]) + l1 * x[t, 3]
-        pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
-        var = quad(l0, l1, pv, l0, l1, n == 1)
+        lv = quad(l0, l1, p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3], l0, l1, n == 1)
         v = rv[m]
-        keep = True
+        sure = True
         if unambiguous > 0.0:  # Doppler aliasing: the measurement is known modulo 2 V
             span = 2.0 * unambiguous
             v = v + span * np.rint((pred - v) / span)
-            keep = 3.0 * math.sqrt(var) < unambiguous  # the prediction must tell which
+            sure = 3.0 * math.sqrt(lv) < unambiguous  # the prediction must tell which
         e = v - pred
-        if keep and e * e <= radial_gate * (var + radial_var):
+        if sure and e * e <= radial_gate * (lv + radial_var):
             acc[t, 0] += 1.0
             acc[t, 1] += l0
             acc[t, 2] += l1
             acc[t, 3] += v
-    ikh, a, b, hv = work[8], work[9], work[10], work[7]
-    four, yes, no = work.shape[1], work.shape[1] > 0, work.shape[1] < 0  # 4, True, False: see mm
-    h, ph, k, kr = hv[0], hv[1], hv[2], hv[3]
-    h[0] = h[1] = 0.0
-    for t in range(nt):
+    work[hv, 3, 0] = work[hv, 3, 1] = 0.0  # the rows of hv: P H', K, K R and H
+    for t in range(nt if nd else 0):
         norm = math.hypot(acc[t, 1], acc[t, 2])
         if acc[t, 0] == 0.0 or not norm > 1e-9:
             continue
-        pt = p[t]
-        h[2], h[3] = acc[t, 1] / norm, acc[t, 2] / norm
+        u0, u1 = acc[t, 1] / norm, acc[t, 2] / norm
+        work[hv, 3, 2], work[hv, 3, 3] = u0, u1
         vr = acc[t, 3] / acc[t, 0]
-        nu = vr - ((((0.0 + h[0] * x[t, 0]) + h[1] * x[t, 1]) + h[2] * x[t, 2]) + h[3] * x[t, 3])
-        for i in range(4):
-            ph[i] = gemv4(pt[i], h)
+        nu = vr - ((((0.0 + 0.0 * x[t, 0]) + 0.0 * x[t, 1]) + u0 * x[t, 2]) + u1 * x[t, 3])
         sh = 0.0
-        for i in range(4):
-            sh = fma(h[i], ph[i], sh)
+        for i in range(4):  # P H' (dgemv) and H P H' (ddot)
+            v = 0.0 + ((p[t, i, 0] * 0.0 + p[t, i, 2] * u0) + (p[t, i, 1] * 0.0 + p[t, i, 3] * u1))
+            work[hv, 0, i] = v
+            sh = fma(work[hv, 3, i], v, sh)
         sh = (0.0 + sh) + radial_var
         if sh == 0.0:
-            return False
-        inv = 1.0 / sh
+            ok = False
+            break
+        inv_sh = 1.0 / sh
         for i in range(4):
-            k[i] = 0.0 + ph[i] * inv
-        for i in range(4):
-            x[t, i] += 0.0 + k[i] * nu
-        for i in range(4):
-            for j in range(4):
-                ikh[i, j] = (1.0 if i == j else 0.0) - (0.0 + k[i] * h[j])
-        mm(ikh, pt, a, four, four, four, no)
-        mm(a, ikh, b, four, four, four, yes)
-        for i in range(4):
-            kr[i] = 0.0 + k[i] * radial_var
+            kv = 0.0 + work[hv, 0, i] * inv_sh
+            work[hv, 1, i] = kv
+            x[t, i] += 0.0 + kv * nu
+            work[hv, 2, i] = 0.0 + kv * radial_var
         for i in range(4):
             for j in range(4):
-                pt[i, j] = b[i, j] + (0.0 + kr[i] * k[j])
-    return True
-
-
-@njit
-def moving(
-    x: np.ndarray, p: np.ndarray, confirmed: np.ndarray, out: np.ndarray, work: np.ndarray, min_speed: float,
-    gate_chi2: float,
-) -> bool:  # fmt: skip
-    """``out``: ``Tracks.moving``, confirmed, faster than ``min_speed`` and ``v' P_v⁻¹ v >
-    gate_chi2``; False if a velocity covariance is singular."""
-    n = x.shape[0]
-    pv, inv = work[0], work[1]
-    for t in range(n):
-        pv[0, 0], pv[0, 1], pv[1, 0], pv[1, 1] = p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3]
-        if not inv2(pv, inv):
-            return False
-        v0, v1 = x[t, 2], x[t, 3]
-        sig = quad(v0, v1, inv, v0, v1, n == 1)
-        out[t] = confirmed[t] and math.hypot(v0, v1) > min_speed and sig > gate_chi2
-    return True
-
-
-@njit
-def manage(
-    hit: np.ndarray, confirmed: np.ndarray, hits: np.ndarray, misses: np.ndarray, age: np.ndarray,
-    keep: np.ndarray, confirm_hits: int, confirm_window: int, max_misses: int,
-) -> int:  # fmt: skip
-    """One update of every track's counts in place (``hit``: it had a cluster); ``keep``: the tracks
-    neither hopeless (too few updates left to confirm) nor lost (``max_misses`` in a row once
-    confirmed). Returns how many are kept."""
+                work[ikh, i, j] = (1.0 if i == j else 0.0) - (0.0 + work[hv, 1, i] * work[hv, 3, j])
+        mm(work, ikh, p, t, work, ma, four, four, four, no)
+        mm(work, ma, work, ikh, work, mb, four, four, four, yes)
+        for i in range(4):
+            for j in range(4):
+                p[t, i, j] = work[mb, i, j] + (0.0 + work[hv, 2, i] * work[hv, 1, j])
     kept = 0
-    for t in range(hit.shape[0]):
+    for t in range(nt if ok else 0):  # the counts
         age[t] += 1
         if hit[t]:
             hits[t] += 1
@@ -396,4 +357,18 @@ def manage(
         hopeless = not confirmed[t] and age[t] - hits[t] > confirm_window - confirm_hits
         keep[t] = not (hopeless or (confirmed[t] and misses[t] >= max_misses))
         kept += keep[t]
-    return kept
+    born = used.shape[0] - n_used  # the unused clusters, tracks if there is room
+    room = max_tracks - kept
+    n_after = kept + (born if born < room else (room if room > 0 else 0))
+    for t in range(nt if ok else 0):  # Tracks.moving
+        if not keep[t]:
+            continue
+        if not inv2(p[t, 2, 2], p[t, 2, 3], p[t, 3, 2], p[t, 3, 3], work, sinv):
+            ok = False
+            break
+        v0, v1 = x[t, 2], x[t, 3]
+        i00, i01, i10, i11 = work[sinv, 0, 0], work[sinv, 0, 1], work[sinv, 1, 0], work[sinv, 1, 1]
+        sig = quad(v0, v1, i00, i01, i10, i11, v0, v1, n_after == 1)
+        moving[t] = confirmed[t] and math.hypot(v0, v1) > min_speed and sig > gate_chi2
+    counts[0], counts[1] = n_used, kept
+    return ok
