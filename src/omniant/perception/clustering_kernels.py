@@ -17,9 +17,10 @@ machine), and linked into each caller again; the caller passes the scratch buffe
 
 from __future__ import annotations
 
-import math
+from math import isnan, sqrt
 
 import numpy as np
+from numpy import ceil, floor
 
 from omniant.core.jit import njit
 
@@ -37,9 +38,11 @@ def ordered_clusters(
     ``(7, N + 1)`` ints (the chains' first points, before and after dropping the short ones, two
     rows of run starts, the pairwise sums' stack), each list of starts closed by its end."""
     n, two = p.shape[0], p.shape[1]
+    xs, ys, sa, ln, nrun, vals = fw[0], fw[1], fw[2], fw[3], fw[4], fw[5]
+    cs, ks, t_lo, t_n, t_split = iw[0], iw[1], iw[4], iw[5], iw[6]
     link2 = link * link
-    # the chains: iw[0, :nc + 1], first points and the end
-    iw[0, 0] = 0
+    # the chains: cs[:nc + 1], first points and the end
+    cs[0] = 0
     nc = 1
     for i in range(n - 1):
         dx = p[i + 1, 0] - p[i, 0]
@@ -47,194 +50,192 @@ def ordered_clusters(
         dx *= dx
         dy *= dy
         if dx + dy > link2:
-            iw[0, nc] = i + 1
+            cs[nc] = i + 1
             nc += 1
-    iw[0, nc] = n
-    # the kept chains' points (fw[0], fw[1]) and first points (iw[1, :k + 1]) among the kept
+    cs[nc] = n
+    # the kept chains' points (xs, ys) and first points among the kept (ks[:k + 1])
     m = 0
     k = 0
     for c in range(nc):
-        if iw[0, c + 1] - iw[0, c] >= min_points or min_points <= 1:
-            iw[1, k] = m
+        if (cs[c + 1] - cs[c] >= min_points) | (min_points <= 1):
+            ks[k] = m
             k += 1
-            for i in range(iw[0, c], iw[0, c + 1]):
-                fw[0, m] = p[i, 0]
-                fw[1, m] = p[i, 1]
+            for i in range(cs[c], cs[c + 1]):
+                xs[m] = p[i, 0]
+                ys[m] = p[i, 1]
                 m += 1
-    iw[1, k] = m
-    src = 1  # the row of the current run starts
+    ks[k] = m
+    st = ks  # the current run starts, closed by m
     ns = 0  # their number
     if m > 0:
-        # s, the smoothed arc length (fw[2], the reference's _arc_steps accumulated), and each
-        # chain's length (fw[3]) and number of runs (fw[4])
+        # sa, the smoothed arc length s (the reference's _arc_steps accumulated), each chain's
+        # length (ln) and number of runs (nrun)
         h = half_window
         lim = max_r * max_r
         inv_len = 1.0 / (2.0 * fill * max_r)
-        fw[2, 0] = 0.0
+        sa[0] = 0.0
         any_multi = False
         unproven = False
         for c in range(k):
-            lo = iw[1, c]
-            hi = iw[1, c + 1] - 1
+            lo = ks[c]
+            hi = ks[c + 1] - 1
             for i in range(lo, hi + 1 if hi + 1 < m else m - 1):
                 step = 0.0  # a chain's last point: no step into the next chain
                 if i != hi:
                     a = i - (h - 1)
-                    if a < lo:
-                        a = lo
+                    a = lo if a < lo else a
                     e = i + h
-                    if e > hi:
-                        e = hi
-                    tx = fw[0, e] - fw[0, a]
-                    ty = fw[1, e] - fw[1, a]
+                    e = hi if e > hi else e
+                    tx = xs[e] - xs[a]
+                    ty = ys[e] - ys[a]
                     tx *= tx
                     ty *= ty
-                    step = math.sqrt(tx + ty) / (e - a)
-                fw[2, i + 1] = step if i == 0 else fw[2, i] + step
-            length = fw[2, hi] - fw[2, lo]
-            nr = np.ceil(length * inv_len)
+                    step = sqrt(tx + ty) / (e - a)
+                sa[i + 1] = step if i == 0 else sa[i] + step
+            length = sa[hi] - sa[lo]
+            nr = ceil(length * inv_len)
             nr = 1.0 if nr < 1.0 else nr  # np.maximum(n, 1.0), nan included
-            fw[3, c] = length
-            fw[4, c] = nr
+            ln[c] = length
+            nrun[c] = nr
             if nr > 1.0:
                 any_multi = True
-                ex = fw[0, hi] - fw[0, lo]
-                ey = fw[1, hi] - fw[1, lo]
+                ex = xs[hi] - xs[lo]
+                ey = ys[hi] - ys[lo]
                 ex *= ex
                 ey *= ey
-                if ex + ey <= (4.0 + 1e-6) * lim:
-                    unproven = True
+                unproven |= ex + ey <= (4.0 + 1e-6) * lim
         ns = k
         chains = unproven  # first the chains' statistics: the exact test, a chain within the bound is one run
         runs = any_multi  # then the chains cut into runs of equal s-length
+        row = 1  # the row of iw that st is
         while True:
-            if runs and not chains:
+            if runs & (not chains):
                 runs = False
-                src = 2
+                row = 2
+                st = iw[row]
                 ns = 0
                 for c in range(k):
                     # a hair over S / n, so that the chain's last point (at S) falls in run n - 1, not n
-                    width = fw[3, c] * (1.0 + 1e-9) / fw[4, c]
-                    if fw[3, c] <= 0.0:
-                        width = 1.0
-                    s0 = fw[2, iw[1, c]]
+                    width = ln[c] * (1.0 + 1e-9) / nrun[c]
+                    width = 1.0 if ln[c] <= 0.0 else width
+                    s0 = sa[ks[c]]
                     prev = 0.0
-                    for i in range(iw[1, c], iw[1, c + 1]):
-                        run = np.floor((fw[2, i] - s0) / width)
-                        if i == iw[1, c] or run != prev:
-                            iw[2, ns] = i
+                    for i in range(ks[c], ks[c + 1]):
+                        rk = floor((sa[i] - s0) / width)
+                        if (i == ks[c]) | (rk != prev):
+                            st[ns] = i
                             ns += 1
-                        prev = run
-                iw[2, ns] = m
+                        prev = rk
+                st[ns] = m
             # the runs' centroids (cen) and squared radii (rad): np.add.reduceat, np.maximum.reduceat
             for j in range(ns):
-                b = iw[src, j]
-                cnt = iw[src, j + 1] - b
+                b = st[j]
+                cnt = st[j + 1] - b
                 for d in range(two):  # (a run-time bound: LLVM would copy the loop's body for a literal 2)
-                    # numpy's pairwise sum of fw[d, b + 1 : b + cnt], its recursion on a stack of
-                    # tasks (iw[4:7]: first, count, halves pushed) and of partial sums (fw[5])
-                    iw[4, 0] = b + 1
-                    iw[5, 0] = cnt - 1
-                    iw[6, 0] = 0
+                    a = fw[d]
+                    # numpy's pairwise sum of a[b + 1 : b + cnt], its recursion on a stack of tasks
+                    # (first t_lo, count t_n, halves pushed t_split) and of partial sums (vals)
+                    t_lo[0] = b + 1
+                    t_n[0] = cnt - 1
+                    t_split[0] = 0
                     ts = 1
                     vs = 0
                     while ts > 0:
-                        lo = iw[4, ts - 1]
-                        nn = iw[5, ts - 1]
+                        lo = t_lo[ts - 1]
+                        nn = t_n[ts - 1]
                         if nn < 8:
                             ts -= 1
                             res: float = -0.0
                             for i in range(lo, lo + nn):
-                                res += fw[d, i]
-                            fw[5, vs] = res
+                                res += a[i]
+                            vals[vs] = res
                             vs += 1
                         elif nn <= 128:  # 8 accumulators over the whole blocks of 8, then the rest
                             ts -= 1
                             nb = lo + nn - (nn % 8)
                             for q in range(4 * two):
-                                acc = fw[d, lo + q]
+                                acc = a[lo + q]
                                 for i in range(lo + q + 8, nb, 8):
-                                    acc += fw[d, i]
-                                fw[5, vs + q] = acc
-                            res = ((fw[5, vs] + fw[5, vs + 1]) + (fw[5, vs + 2] + fw[5, vs + 3])) + (
-                                (fw[5, vs + 4] + fw[5, vs + 5]) + (fw[5, vs + 6] + fw[5, vs + 7])
+                                    acc += a[i]
+                                vals[vs + q] = acc
+                            res = ((vals[vs] + vals[vs + 1]) + (vals[vs + 2] + vals[vs + 3])) + (
+                                (vals[vs + 4] + vals[vs + 5]) + (vals[vs + 6] + vals[vs + 7])
                             )
                             for i in range(nb, lo + nn):
-                                res += fw[d, i]
-                            fw[5, vs] = res
+                                res += a[i]
+                            vals[vs] = res
                             vs += 1
-                        elif iw[6, ts - 1] == 0:  # the halves: the second below, the first on top
-                            iw[6, ts - 1] = 1
+                        elif t_split[ts - 1] == 0:  # the halves: the second below, the first on top
+                            t_split[ts - 1] = 1
                             n2 = nn // 2
                             n2 -= n2 % 8
-                            iw[4, ts], iw[5, ts], iw[6, ts] = lo + n2, nn - n2, 0
-                            iw[4, ts + 1], iw[5, ts + 1], iw[6, ts + 1] = lo, n2, 0
+                            t_lo[ts], t_n[ts], t_split[ts] = lo + n2, nn - n2, 0
+                            t_lo[ts + 1], t_n[ts + 1], t_split[ts + 1] = lo, n2, 0
                             ts += 2
                         else:  # both halves summed: the first plus the second
                             ts -= 1
                             vs -= 1
-                            fw[5, vs - 1] = fw[5, vs - 1] + fw[5, vs]
-                    v = (fw[d, b] + fw[5, 0]) if cnt > 1 else fw[d, b]
+                            vals[vs - 1] = vals[vs - 1] + vals[vs]
+                    v = (a[b] + vals[0]) if cnt > 1 else a[b]
                     cen[j, d] = v / cnt
                 far = 0.0
+                cx, cy = cen[j, 0], cen[j, 1]
                 for i in range(b, b + cnt):
-                    dx = fw[0, i] - cen[j, 0]
-                    dy = fw[1, i] - cen[j, 1]
+                    dx = xs[i] - cx
+                    dy = ys[i] - cy
                     v = dx * dx + dy * dy
-                    if i == b or v > far or math.isnan(v):
+                    if (i == b) | (v > far) | isnan(v):
                         far = v
                 rad[j] = far
             if chains:
                 chains = False
                 for c in range(k):
                     if rad[c] <= lim:
-                        fw[4, c] = 1.0
+                        nrun[c] = 1.0
                 continue
             # cut every run over the bound near its s-midpoint, between its quarters: the new
             # starts in the other row
-            dst = 3 if src == 2 else 2
+            nw = iw[3 if row == 2 else 2]
             n_new = 0
             for j in range(ns):
-                b = iw[src, j]
-                cnt = iw[src, j + 1] - b
-                iw[dst, n_new] = b
+                b = st[j]
+                cnt = st[j + 1] - b
+                nw[n_new] = b
                 n_new += 1
                 if rad[j] > lim:
                     q = cnt // 4
-                    if q < 1:
-                        q = 1
+                    q = 1 if q < 1 else q
                     # np.searchsorted(s, key): the first s[i] not below the key, nan last
-                    key = 0.5 * (fw[2, b] + fw[2, b + cnt - 1])
+                    key = 0.5 * (sa[b] + sa[b + cnt - 1])
                     lo = 0
                     hi = m
                     while lo < hi:
                         mid = (lo + hi) >> 1
-                        sm = fw[2, mid]
-                        if sm < key or (key != key and sm == sm):
+                        sm = sa[mid]
+                        if (sm < key) | ((key != key) & (sm == sm)):
                             lo = mid + 1
                         else:
                             hi = mid
-                    if lo < b + q:
-                        lo = b + q
-                    if lo > b + cnt - q:
-                        lo = b + cnt - q
-                    iw[dst, n_new] = lo
+                    lo = b + q if lo < b + q else lo
+                    lo = b + cnt - q if lo > b + cnt - q else lo
+                    nw[n_new] = lo
                     n_new += 1
             if n_new == ns:
                 break
-            iw[dst, n_new] = m
-            src = dst
+            nw[n_new] = m
+            row = 3 if row == 2 else 2
+            st = nw
             ns = n_new
         for j in range(ns):
-            rad[j] = math.sqrt(rad[j])
+            rad[j] = sqrt(rad[j])
     # the labels: each kept point its run's, in beam order
     j = 0
     run = -1
     for c in range(nc):
-        kept = iw[0, c + 1] - iw[0, c] >= min_points or min_points <= 1
-        for i in range(iw[0, c], iw[0, c + 1]):
+        kept = (cs[c + 1] - cs[c] >= min_points) | (min_points <= 1)
+        for i in range(cs[c], cs[c + 1]):
             if kept:
-                if j == iw[src, run + 1]:
+                if j == st[run + 1]:
                     run += 1
                 labels[i] = run
                 j += 1

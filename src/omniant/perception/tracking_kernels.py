@@ -37,8 +37,8 @@ of a kernel notices edits of the kernel's own file only, not of another module i
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
+from math import hypot, inf, isfinite, sqrt
 from typing import Any, cast
 
 import numpy as np
@@ -140,7 +140,7 @@ def gate(
         else:
             dst[i, 0] = fma(a1, -s, fma(a0, c, 0.0)) + ox
             dst[i, 1] = fma(a1, c, fma(a0, s, 0.0)) + oy
-    inner = nz == 2 or (nt == 1 and nz == 1)
+    inner = (nz == 2) | ((nt == 1) & (nz == 1))
     for t in range(nt if nz else 0):
         if not inv2(p[t, 0, 0] + var, p[t, 0, 1] + 0.0, p[t, 1, 0] + 0.0, p[t, 1, 1] + var, work, slot):
             return False
@@ -167,7 +167,7 @@ def front(
     four = work.shape[1]  # 4: see the module docstring
     o = four - four
     f, q, fp, xr = o, o + 1, o + 2, o + 3  # the slots of f, Q, f @ p and the new x (row 0)
-    if dt > 0.0 and nt:
+    if (dt > 0.0) & (nt > 0):
         for i in range(4):
             for j in range(4):
                 work[f, i, j] = 1.0 if i == j else 0.0
@@ -274,18 +274,18 @@ def back(
         radius[t] = z_radius[m]
         hit[t] = used[m] = True
         n_used += 1
-    nd = points.shape[0] if ok and nt else 0
+    nd = points.shape[0] if ok & (nt > 0) else 0
     if nd and not gate(x, p, points, pts, d2, work, c, s, ox, oy, radar_var, sinv):
         ok = False
         nd = 0
     n = 0
     for m in range(nd):  # the radial velocities: argmin over the tracks of the gated distance
-        best, bv = 0, (d2[0, m] if d2[0, m] <= gate_chi2 else math.inf)
+        best, bv = 0, (d2[0, m] if d2[0, m] <= gate_chi2 else inf)
         for t in range(1, nt):
-            v = d2[t, m] if d2[t, m] <= gate_chi2 else math.inf
+            v = d2[t, m] if d2[t, m] <= gate_chi2 else inf
             if v < bv:
                 best, bv = t, v
-        tgt[m] = best if math.isfinite(bv) else -1
+        tgt[m] = best if isfinite(bv) else -1
         n += tgt[m] >= 0
     for t in range(nt if nd else 0):
         for i in range(4):
@@ -306,17 +306,17 @@ def back(
         if unambiguous > 0.0:  # Doppler aliasing: the measurement is known modulo 2 V
             span = 2.0 * unambiguous
             v = v + span * np.rint((pred - v) / span)
-            sure = 3.0 * math.sqrt(lv) < unambiguous  # the prediction must tell which
+            sure = 3.0 * sqrt(lv) < unambiguous  # the prediction must tell which
         e = v - pred
-        if sure and e * e <= radial_gate * (lv + radial_var):
+        if sure & (e * e <= radial_gate * (lv + radial_var)):
             acc[t, 0] += 1.0
             acc[t, 1] += l0
             acc[t, 2] += l1
             acc[t, 3] += v
     work[hv, 3, 0] = work[hv, 3, 1] = 0.0  # the rows of hv: P H', K, K R and H
     for t in range(nt if nd else 0):
-        norm = math.hypot(acc[t, 1], acc[t, 2])
-        if acc[t, 0] == 0.0 or not norm > 1e-9:
+        norm = hypot(acc[t, 1], acc[t, 2])
+        if (acc[t, 0] == 0.0) | (not norm > 1e-9):
             continue
         u0, u1 = acc[t, 1] / norm, acc[t, 2] / norm
         work[hv, 3, 2], work[hv, 3, 3] = u0, u1
@@ -353,9 +353,9 @@ def back(
             misses[t] = 0
         else:
             misses[t] += 1
-        confirmed[t] = confirmed[t] or hits[t] >= confirm_hits
-        hopeless = not confirmed[t] and age[t] - hits[t] > confirm_window - confirm_hits
-        keep[t] = not (hopeless or (confirmed[t] and misses[t] >= max_misses))
+        confirmed[t] = confirmed[t] | (hits[t] >= confirm_hits)
+        hopeless = (not confirmed[t]) & (age[t] - hits[t] > confirm_window - confirm_hits)
+        keep[t] = not (hopeless | (confirmed[t] & (misses[t] >= max_misses)))
         kept += keep[t]
     born = used.shape[0] - n_used  # the unused clusters, tracks if there is room
     room = max_tracks - kept
@@ -369,6 +369,6 @@ def back(
         v0, v1 = x[t, 2], x[t, 3]
         i00, i01, i10, i11 = work[sinv, 0, 0], work[sinv, 0, 1], work[sinv, 1, 0], work[sinv, 1, 1]
         sig = quad(v0, v1, i00, i01, i10, i11, v0, v1, n_after == 1)
-        moving[t] = confirmed[t] and math.hypot(v0, v1) > min_speed and sig > gate_chi2
+        moving[t] = confirmed[t] & (hypot(v0, v1) > min_speed) & (sig > gate_chi2)
     counts[0], counts[1] = n_used, kept
     return ok
