@@ -31,8 +31,8 @@ every path out); a call costs about 0.25 us per array argument. So the tracker i
 and call four helpers, each with one signature: the shapes, flags and slot numbers they get are
 run-time values (``four = work.shape[1]``, not the literal 4).
 
-Over 400 lines because the primitives and the kernels calling them share one file: numba's cache
-of a kernel notices edits of the kernel's own file only, not of another module it calls.
+The primitives and the kernels calling them share one file: numba's cache of a kernel notices
+edits of the kernel's own file only, not of another module it calls.
 """
 
 from __future__ import annotations
