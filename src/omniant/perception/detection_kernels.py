@@ -9,7 +9,7 @@ match too).
 
 from __future__ import annotations
 
-from math import isfinite
+import math
 
 import numpy as np
 
@@ -35,13 +35,16 @@ def detect_points(
     sin a)``; then, with ``turn``, ``(c x - s y + x0, s x + c y + y0)``, else ``x + x0``, ``y + y0``
     (each shift skipped when it is zero)."""
     n = r.shape[0]
-    infinite_upper = not isfinite(upper)
+    finite_upper = math.isfinite(upper)
     j = 0
     for i in range(n):
         ri = r[i]
-        if (ri >= range_min) & (ri <= upper) & (isfinite(ri) | (not infinite_upper)):
-            px = cos_a[i] * ri
-            py = sin_a[i] * ri
+        good = ri >= range_min and ri <= upper
+        if not finite_upper:
+            good = good and math.isfinite(ri)
+        if good:
+            px = cos_a[i] * r[i]
+            py = sin_a[i] * r[i]
             if turn:
                 out[j, 0] = c * px - s * py + x0
                 out[j, 1] = s * px + c * py + y0
