@@ -89,10 +89,10 @@ def test_a_broken_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
     real = grid_kernels.scan_update
     miss = list(inspect.signature(real.py_func).parameters).index("miss_lo")
 
-    def off(*args: object) -> int:
+    def off(*args: object) -> None:
         a = list(args)
         a[miss] = float(a[miss]) + 1e-12  # type: ignore[arg-type]
-        return int(real(*a))
+        real(*a)
 
     monkeypatch.setattr(grid_kernels, "scan_update", off)
     assert not run(grid, np.random.default_rng(1), 5, check=False)

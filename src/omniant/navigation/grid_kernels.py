@@ -32,6 +32,18 @@ def percent(log_odds: float) -> np.int8:
 
 
 @njit
+def axis_start(p: float, k0: int, d: float, cell: float) -> tuple[int, float, float]:
+    """One axis of a beam's traversal set-up: from coordinate ``p`` in cell ``k0`` along direction
+    component ``d``, the step (``1``, ``-1`` or ``0``), the beam length at which it first crosses a
+    cell boundary on this axis, and the length between two such crossings (``inf`` for ``d == 0``)."""
+    if d > 0.0:
+        return 1, ((k0 + 1) * cell - p) / d, cell / d
+    if d < 0.0:
+        return -1, (k0 * cell - p) / d, -cell / d
+    return 0, math.inf, math.inf
+
+
+@njit
 def scan_update(
     lo: np.ndarray,
     seen: np.ndarray,
@@ -52,17 +64,15 @@ def scan_update(
     miss_lo: float,
     min_lo: float,
     max_lo: float,
-) -> int:
+) -> None:
     """Update the flat log odds ``lo`` and ``seen`` ``(n * n,)`` for beams ``(ux, uy, r)`` (unit
     directions and ranges; only ranges in ``[range_min, range_max]`` count: not ``inf``, not
     ``nan``) from the sensor at ``(rx, ry)`` relative to the
     window's origin: each cell once, a hit (a beam ending in it within ``map_range``) winning over
     crossings; ``values`` ``(n * n,)`` int8, the occupancy percentages, follow (``percent``).
     ``mark`` ``(n * n,)`` int32 holds, per cell, how the last scan marked it: ``2 stamp`` a beam
-    of scan ``stamp`` (a new number from 1 each scan) ends in it, ``2 stamp + 1`` it was updated.
-    Returns how many cells were updated."""
+    of scan ``stamp`` (a new number from 1 each scan) ends in it, ``2 stamp + 1`` it was updated."""
     hit, done = 2 * stamp, 2 * stamp + 1
-    count = 0
     for b in range(r.shape[0]):  # the cells beams end in
         if range_min <= r[b] <= range_max and r[b] <= map_range:
             j = math.floor((rx + ux[b] * r[b]) / cell)
@@ -76,20 +86,9 @@ def scan_update(
         length = min(r[b], map_range) - cell / 2.0
         if length <= TOUCH_M:
             continue
-        dx, dy = ux[b], uy[b]
         i, j = i0, j0
-        if dx > 0.0:
-            sj, tx, dtx = 1, ((j0 + 1) * cell - rx) / dx, cell / dx
-        elif dx < 0.0:
-            sj, tx, dtx = -1, (j0 * cell - rx) / dx, -cell / dx
-        else:
-            sj, tx, dtx = 0, math.inf, math.inf
-        if dy > 0.0:
-            si, ty, dty = 1, ((i0 + 1) * cell - ry) / dy, cell / dy
-        elif dy < 0.0:
-            si, ty, dty = -1, (i0 * cell - ry) / dy, -cell / dy
-        else:
-            si, ty, dty = 0, math.inf, math.inf
+        sj, tx, dtx = axis_start(rx, j0, ux[b], cell)
+        si, ty, dty = axis_start(ry, i0, uy[b], cell)
         while True:
             if 0 <= i < n and 0 <= j < n:  # inline: a call per cell would cost more than the cell
                 m = i * n + j
@@ -100,7 +99,6 @@ def scan_update(
                         lo[m] = v
                         seen[m] = True
                         values[m] = percent(v)
-                    count += 1
             if min(tx, ty) >= length - TOUCH_M:
                 break
             if abs(tx - ty) <= TOUCH_M:  # through a corner
@@ -122,5 +120,3 @@ def scan_update(
                         lo[m] = v
                         seen[m] = True
                         values[m] = percent(v)
-                    count += 1
-    return count
