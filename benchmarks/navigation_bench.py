@@ -65,13 +65,14 @@ def cycle_times(build: Callable[[], Any], inputs: Inputs, passes: int = 3) -> tu
     best = [float("inf")] * len(inputs)
     planned = [False] * len(inputs)
     clock = time.perf_counter
-    for _ in range(passes + 1):  # the first pass warms caches and compiled kernels, untimed
+    for pass_no in range(passes + 1):  # pass 0 warms caches and compiled kernels, untimed
         controller = build()
         for k, (counts, scan, cloud) in enumerate(inputs):
             t0 = clock()
             out = controller.step(counts, scan, cloud)
             dt = clock() - t0
-            best[k] = min(best[k], dt) if _ > 0 else best[k]
+            if pass_no > 0:
+                best[k] = min(best[k], dt)
             g = out.guidance
             planned[k] = bool(g is not None and g.replanned)
     return best, planned
