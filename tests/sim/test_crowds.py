@@ -48,22 +48,35 @@ def test_walkers_are_in_number_and_speed_appear_leave_and_meet_the_robot_in_time
     assert total > 40 and met / total > 0.6
 
 
+def live_gaps(params: CrowdParams, n: int = 4, seed: int = 2) -> np.ndarray:
+    """Distances between the centres of every two walkers in scenes ``0 .. n-1``, at each sample
+    time both are in the scene and each has been for a second (ORCA resolves in its first steps
+    the overlaps walkers may appear in)."""
+    gaps = []
+    t = np.arange(0.0, params.duration_s, params.sample_s)
+    for scene in crowd_scenes(n, seed=seed, params=params):
+        live = []
+        for m in scene.moving:
+            life = m.motion
+            assert isinstance(life, Lifetime)
+            live.append(((t >= life.appear_s + 1.0) & (t < life.leave_s), life.positions(t)))
+        for i, (alive_i, pos_i) in enumerate(live):
+            for alive_j, pos_j in live[i + 1 :]:
+                both = alive_i & alive_j
+                gaps.append(np.hypot(*(pos_i[both] - pos_j[both]).T))
+    return np.concatenate(gaps)
+
+
 def test_walkers_avoid_each_other() -> None:
-    """ORCA: two live walkers' centres stay at least nearly two radii apart (ORCA's guarantee is
-    up to its time step and the start overlaps it resolves)."""
-    close = pairs = 0
-    for scene in crowd_scenes(4, seed=2):
-        t = np.arange(0.0, 100.0, 0.5)
-        pos = [m.motion.positions(t) for m in scene.moving]
-        alive = [np.array([m.alive(float(x)) for x in t]) for m in scene.moving]
-        for i in range(len(pos)):
-            for j in range(i + 1, len(pos)):
-                both = alive[i] & alive[j]
-                if both.any():
-                    d = np.hypot(*(pos[i][both] - pos[j][both]).T)
-                    pairs += int(both.sum())
-                    close += int((d < 2 * 0.25 - 0.05).sum())
-    assert pairs > 100 and close / pairs < 0.01
+    """ORCA: two live walkers' centres stay two radii apart (up to its time step), where the same
+    walkers without it (neighbour distance 0) walk into each other."""
+    with_orca = CrowdParams()
+    without = CrowdParams(neighbour_distance_m=0.0)
+    contact = 2 * with_orca.radius_m
+    avoided, unavoided = live_gaps(with_orca), live_gaps(without)
+    assert avoided.size > 10_000 and unavoided.size > 10_000
+    assert (unavoided < contact).sum() > 100 and unavoided.min() < contact / 2  # they do overlap
+    assert avoided.min() > contact - 0.02  # with ORCA they do not
 
 
 def test_a_scene_is_a_valid_course_with_the_goal_ten_metres_ahead() -> None:
@@ -77,6 +90,6 @@ def test_a_scene_is_a_valid_course_with_the_goal_ten_metres_ahead() -> None:
 def test_bad_crowd_parameters_are_refused_where_they_are_built() -> None:
     for bad in (dict(min_walkers=0), dict(min_walkers=5, max_walkers=4), dict(min_speed_mps=0.0),
                 dict(min_speed_mps=1.0, max_speed_mps=0.5), dict(radius_m=0.0), dict(approach_share=1.5),
-                dict(sample_s=0.0)):  # fmt: skip
+                dict(sample_s=0.0), dict(neighbour_distance_m=-1.0)):  # fmt: skip
         with pytest.raises(ConfigError, match=r"^CrowdParams\."):
             CrowdParams(**bad)  # type: ignore[arg-type]

@@ -27,7 +27,8 @@ Sources and assumptions:
   half-breadth (0.305 m) less the arms' swing inwards. *Assumption* beyond that.
 - Speeds 0.3-1.4 m/s (the issue's range; 1.2-1.4 m/s is a normal walking pace, Fruin's free-flow
   mean is about 1.35 m/s).
-- ORCA settings: neighbour distance 3 m, 10 neighbours, time horizon 2 s: RVO2's own examples
+- ORCA settings: neighbour distance 3 m (``neighbour_distance_m``; 0 turns the avoidance off,
+  walkers then walk through each other), 10 neighbours, time horizon 2 s: RVO2's own examples
   use 15 m / 10 / 10 s for its circle scenario at 2 m/s; a 2 s horizon at walking speed (2-3 m of
   look-ahead) is *assumption*, so that walkers swerve late, as people do.
 - ``ROBOT_SPEED_MPS`` = 0.2 m/s: the avoidance's default cruise speed (docs/avoidance.md).
@@ -88,6 +89,14 @@ class CrowdParams:
     sample_s: float = field(
         default=0.1, metadata={"min": 0.01, "max": 1.0, "doc": "ORCA's step and the trajectory samples (s)"}
     )
+    neighbour_distance_m: float = field(
+        default=3.0,
+        metadata={
+            "min": 0.0,
+            "max": 100.0,
+            "doc": "ORCA's neighbour distance (m): walkers avoid those this near; 0 turns avoidance off",
+        },
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -135,7 +144,7 @@ def _walk(walkers: list[_Walker], p: CrowdParams) -> list[tuple[np.ndarray, np.n
             "crowd", "crowd scenes need RVO2's bindings: pip install 'omniant[crowds]' (pyrvo)"
         ) from None
     vmax = max(w.speed for w in walkers)
-    sim = pyrvo.RVOSimulator(p.sample_s, 3.0, 10, 2.0, 2.0, p.radius_m, vmax)
+    sim = pyrvo.RVOSimulator(p.sample_s, p.neighbour_distance_m, 10, 2.0, 2.0, p.radius_m, vmax)
     park = [(1.0e4 + _PARK_SPACING_M * k, 1.0e4) for k in range(len(walkers))]
     ids = [sim.add_agent(list(xy)) for xy in park]
     for i, w in zip(ids, walkers, strict=True):
