@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -62,6 +62,7 @@ _TOP_KEYS = (
     "robot",
     "plant",
     "sensors",
+    "navigation",
 )
 _SHAPE_KEYS = {
     "circle": ("center", "radius"),
@@ -77,7 +78,10 @@ class Course:
     ``start_pose`` (3,) ``[x, y, theta]`` (rad), ``waypoints`` (W, 2). ``arena`` is ``(x_min, y_min,
     x_max, y_max)`` or None. ``plant_overrides`` (validated against ``PlantParams``) and
     ``radar_overrides`` (validated against ``RadarParams``) are raw mappings for the layers that own
-    those parameters."""
+    those parameters. ``navigation_overrides`` (the ``navigation:`` section) is checked only as a
+    mapping here: ``sim`` does not know the navigation layer, so ``trials.config.resolve_config``
+    checks its names and values against ``NavigationParams`` and reports them with :meth:`relocate`.
+    ``lines``: the YAML line of each field path (``navigation.planner``) of the file."""
 
     name: str
     description: str
@@ -93,6 +97,17 @@ class Course:
     lidar: LidarParams
     radar_overrides: dict[str, Any]
     arena: tuple[float, float, float, float] | None = None
+    navigation_overrides: dict[str, Any] = field(default_factory=dict)
+    lines: dict[str, int] = field(default_factory=dict, repr=False)
+
+    def relocate(self, e: ConfigError) -> ConfigError:
+        """``e``, raised for a field of this course's file (``where`` = ``"<source>: <path>"``), with
+        the field's YAML line added to its message where it is known."""
+        prefix = f"{self.source}: "
+        path = e.where[len(prefix) :] if e.where.startswith(prefix) else ""
+        while path and path not in self.lines:
+            path = path.rpartition(".")[0]
+        return ConfigError(e.where, f"{e.message} (line {self.lines[path]})") if path else e
 
     def world(self, moving: bool = False) -> World:
         """The course's world: walls and static obstacles, plus the moving obstacles if ``moving``."""
@@ -454,6 +469,12 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
     if not isinstance(radar, Mapping):
         raise doc.error("sensors.radar", f"expected a mapping of radar parameters, got {quote(radar)}")
     _overrides(doc, RadarParams(), radar, "sensors.radar")  # validated here, applied per trial
+    navigation = top.get("navigation", {}) or {}
+    if not isinstance(navigation, Mapping):  # its fields are checked by trials.config.resolve_config
+        raise doc.error(
+            "navigation",
+            f"expected a mapping of navigation parameters (planner, ...), got {quote(navigation)}",
+        )
     course = Course(
         name=name,
         description=description.strip(),
@@ -471,6 +492,8 @@ def parse_course(text: str, source: str = "<string>", label: str | None = None) 
         lidar=_overrides(doc, LidarParams(), sensors.get("lidar"), "sensors.lidar"),
         radar_overrides=dict(radar),
         arena=arena,
+        navigation_overrides=dict(navigation),
+        lines=dict(doc.lines),
     )
     _check_geometry(doc, course)
     return course

@@ -6,8 +6,11 @@ overrides it. :func:`control_config` gives the controller's part of a resolved c
 
 Resolution order, each step validated (unknown names get a suggestion, bad values name where they
 came from): package defaults -> the course file's ``robot:``, ``plant:`` and ``sensors:`` sections
--> the plant preset (``ideal`` / ``prototype``) under the course's plant overrides -> a parameter
-file (``--config``) -> command-line ``--set section.field=value`` overrides. The resolved tree is
+-> the plant preset (``ideal`` / ``prototype``) under the course's plant overrides -> the defaults
+of the navigation preset (``PRESET_DEFAULTS``; the preset is ``navigation.planner`` from the layers
+above it, else the course's, else the package default) -> the course file's ``navigation:`` section
+-> a parameter file (``--config``) -> command-line ``--set section.field=value`` overrides (and
+``--planner NAME``, which is ``--set navigation.planner=NAME`` and wins over it). The resolved tree is
 saved in every ``result.json``. Parameter files are plain YAML (``core.files``: at most 1 MiB, no
 anchors or aliases); every section is checked when built (``core.config.check_fields``), and the
 tree as a whole checks the relations between sections (``TrialConfig.__post_init__``).
@@ -171,16 +174,61 @@ def resolve_config(
         radar=apply_overrides(RadarParams(), course.radar_overrides, f"{course.source}: sensors.radar"),
         plant=plant_params(plant_preset, course.plant_overrides, f"{course.source}: plant"),
     )
+    navigation: dict[str, Any] = dict(course.navigation_overrides)
+    if navigation:
+        try:  # the course's navigation: section, named (with its line) as the course file's key
+            apply_overrides(base.navigation, navigation, f"{course.source}: navigation")
+        except ConfigError as e:
+            raise course.relocate(e) from None
+    return with_preset(base, overrides, navigation)
+
+
+def with_preset(
+    base: TrialConfig,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    navigation: Mapping[str, Any] | None = None,
+) -> TrialConfig:
+    """``base`` (the package defaults and what a course or a command's options set) under the
+    layers above it: the defaults of the navigation preset (``navigation.planner`` of
+    ``overrides``, else of ``navigation``, else of ``base``), then ``navigation`` (a course's
+    ``navigation:`` fields, already checked), then ``overrides`` (a parameter file and ``--set``)."""
     if overrides:
         _check_sections(overrides, "--set")
-    planner = (overrides or {}).get("navigation", {}).get("planner", base.navigation.planner)
-    navigation = apply_overrides(base.navigation, {"planner": planner}, "--set: navigation")
-    preset = PRESET_DEFAULTS[navigation.planner]
+    planner = (navigation or {}).get("planner", base.navigation.planner)
+    planner = (overrides or {}).get("navigation", {}).get("planner", planner)
+    chosen = apply_overrides(base.navigation, {"planner": planner}, "--set: navigation")
+    preset = PRESET_DEFAULTS[chosen.planner]
     if preset:
-        base = apply_overrides(base, preset, f"navigation.planner={navigation.planner}:")
+        base = apply_overrides(base, preset, f"navigation.planner={chosen.planner}:")
+    if navigation:
+        base = apply_overrides(base, {"navigation": navigation}, "course:")
     if not overrides:
         return base
     return apply_overrides(base, overrides, "--set:")
+
+
+def override_recorded(config: TrialConfig, overrides: Mapping[str, Mapping[str, Any]] | None) -> TrialConfig:
+    """A recorded (resolved) configuration with ``overrides`` on top, for ``replay``. When they
+    change ``navigation.planner``, the fields the recorded preset set that still hold its values
+    take the new preset's (or the package default): a recording of ``reactive`` replayed with
+    ``navigation.planner=thesis`` loses the obstacle memory, as a ``thesis`` run would; a field the
+    recording had at another value (set by its course, file or ``--set``) keeps it."""
+    if not overrides:
+        return config
+    _check_sections(overrides, "--set")
+    old = config.navigation.planner
+    asked = overrides.get("navigation", {}).get("planner", old)
+    new = apply_overrides(config.navigation, {"planner": asked}, "--set: navigation").planner
+    if new != old:
+        defaults, switch = TrialConfig(), dict[str, dict[str, Any]]()
+        for section in {*PRESET_DEFAULTS[old], *PRESET_DEFAULTS[new]}:
+            before, after = PRESET_DEFAULTS[old].get(section, {}), PRESET_DEFAULTS[new].get(section, {})
+            for name in {*before, *after}:
+                default = getattr(getattr(defaults, section), name)
+                if getattr(getattr(config, section), name) == before.get(name, default):
+                    switch.setdefault(section, {})[name] = after.get(name, default)
+        config = apply_overrides(config, switch, f"navigation.planner={new}:")
+    return apply_overrides(config, overrides, "--set:")
 
 
 def sensor_layout(config: TrialConfig) -> SensorLayout:
