@@ -1,16 +1,27 @@
 """``omniant bench-nav``: its files, the presets on the same worlds, --set reaching the config,
-bad input refused before anything is written, a dead worker, determinism, the summary's numbers."""
+bad input refused before anything is written, a dead worker, determinism, the summary's numbers,
+goal changes on the way (--goal-changes)."""
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from omniant.cli import main
-from omniant.commands.benchnav import DEFAULT_PLANNERS, RUN_KEYS, summary_rows, summary_table
+from omniant.commands.benchnav import (
+    DEFAULT_PLANNERS,
+    GOAL_CHANGE_KEYS,
+    RUN_KEYS,
+    goal_changes,
+    summary_rows,
+    summary_table,
+)
+from omniant.sim.worlds import cluttered_worlds
 from omniant.trials.config import PRESET_DEFAULTS
 
 TINY = ["bench-nav", "--worlds", "2", "--timeout", "3", "--jobs", "1"]
@@ -102,6 +113,9 @@ def test_set_reaches_the_config(tmp_path: Path) -> None:
         (["--set", "avoidance.no_such_field=1"], "no_such_field"),
         (["--set", "robot.body_radius_m"], "expected SECTION.FIELD=VALUE"),
         (["--set", "avoidance.memory_s=-1"], "memory_s"),
+        (["--goal-changes", "-1"], "--goal-changes: expected 0 (none) to 10 changes, got -1"),
+        (["--goal-changes", "11"], "--goal-changes: expected 0 (none) to 10 changes, got 11"),
+        (["--goal-changes", "--scenes", "crowds"], "--goal-changes: for the cluttered worlds only"),
     ],
 )
 def test_bad_input_exits_2_and_writes_nothing(
@@ -145,9 +159,10 @@ def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
     assert (out / "results.json").read_text() == "{}\n"
 
 
-def test_same_arguments_same_results_whatever_the_workers(tmp_path: Path) -> None:
-    assert main([*TINY, "--out", str(tmp_path / "a")]) == 0
-    assert main([*TINY[:-1], "2", "--out", str(tmp_path / "b")]) == 0  # --jobs 2
+@pytest.mark.parametrize("extra", [[], ["--goal-changes"]])
+def test_same_arguments_same_results_whatever_the_workers(tmp_path: Path, extra: list[str]) -> None:
+    assert main([*TINY, "--out", str(tmp_path / "a"), *extra]) == 0
+    assert main([*TINY[:-1], "2", "--out", str(tmp_path / "b"), *extra]) == 0  # --jobs 2
     for name in ("results.json", "summary.md"):  # neither holds a wall time
         assert (tmp_path / "a" / name).read_text() == (tmp_path / "b" / name).read_text(), name
 
@@ -210,3 +225,60 @@ def test_walker_speeds_out_of_range_are_refused(tmp_path: Path, capsys: pytest.C
     assert main([*TINY, "--scenes", "crowds", "--walker-speed", "1.0", "0.5", "--out", str(out)]) == 2
     assert "--walker-speed: expected 0 < MIN <= MAX <= 3 m/s, got 1 0.5" in _one_line_error(capsys)
     assert not out.exists()
+
+
+def test_goal_changes_are_seeded_one_to_max_in_the_first_part_of_the_run_some_goals_in_obstacles() -> None:
+    worlds = cluttered_worlds(10, seed=0)
+    drawn = {(i, s): goal_changes(w, i, s, 100.0) for i, w in enumerate(worlds) for s in range(3)}
+    again = goal_changes(worlds[4], 4, 1, 100.0)
+    assert [(c.t_s, c.waypoints.tolist()) for c in again] == [
+        (c.t_s, c.waypoints.tolist()) for c in drawn[4, 1]
+    ]
+    assert {len(c) for c in drawn.values()} == {1, 2, 3}
+    assert len({c[0].t_s for c in drawn.values()}) == len(drawn)  # every world and seed its own
+    inside = beyond = 0
+    for (i, _), changes in drawn.items():
+        times = [c.t_s for c in changes]
+        assert times == sorted(times) and 5.0 <= times[0] <= 25.0 and times[-1] <= 45.0
+        assert all(2.0 <= b - a <= 10.0 for a, b in itertools.pairwise(times))
+        arena = worlds[i].arena
+        assert arena is not None
+        x0, y0, x1, y1 = arena
+        for c in changes:
+            assert c.waypoints.shape == (1, 2)
+            ((x, y),) = c.waypoints.tolist()
+            inside += worlds[i].world().distance_static(c.waypoints)[0] <= 0.0
+            beyond += not (x0 <= x <= x1 and y0 <= y <= y1)
+    assert inside >= 3 and beyond >= 1  # as random_goal_changes draws them
+    assert len(goal_changes(worlds[0], 0, 0, 100.0, max_changes=1)) == 1
+
+
+def test_goal_changes_are_recorded_followed_and_the_run_judged_on_the_last_goal(tmp_path: Path) -> None:
+    """Worlds 0-2, 20 s, 1-3 goal changes: every planner gets the generator's changes, all given;
+    the straight robot (no avoidance) follows them to its last goal on world 2, 8.6 m from the
+    original one (which it could not reach in 20 s at 0.2 m/s): a success; it hits an obstacle on
+    world 1, where omniant, redirected the same way, does not (nor anywhere)."""
+    out = tmp_path / "g"
+    code = main(["bench-nav", "--worlds", "3", "--timeout", "20", "--goal-changes", "--jobs", "2",
+                 "--planner", "straight", "--planner", "omniant", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert doc["goal_changes"] == 3
+    assert "1-3 goal changes per run" in (out / "summary.md").read_text(encoding="utf-8")
+    worlds = cluttered_worlds(3, seed=0)
+    runs = {(r["world"], r["planner"]): r for r in doc["runs"]}
+    assert len(runs) == 6
+    for (name, _), r in runs.items():
+        assert tuple(r) == (*RUN_KEYS, *GOAL_CHANGE_KEYS)
+        i = int(name.split("-")[1])
+        drawn = goal_changes(worlds[i], i, 0, 20.0)
+        assert r["goal_changes"] == [{"t_s": c.t_s, "waypoints": c.waypoints.tolist()} for c in drawn]
+        assert r["goal_changes_given"] == len(drawn) and r["goal"] == drawn[-1].waypoints[-1].tolist()
+    followed = runs["cluttered-0002", "straight"]
+    assert followed["success"] and followed["end_reason"] == "goal" and followed["time_s"] < 20.0
+    assert followed["goal_error_m"] <= 0.1 and math.dist(followed["goal"], (10.0, 0.0)) > 8.0
+    hit = runs["cluttered-0001", "straight"]
+    assert hit["collided"] and hit["collision"] == "static" and hit["end_reason"] == "collision"
+    assert not any(r["collided"] for (_, planner), r in runs.items() if planner == "omniant")
+    rows = {r["planner"]: r for r in doc["summary"]}
+    assert (rows["straight"]["collisions"], rows["omniant"]["collisions"]) == (1, 0)

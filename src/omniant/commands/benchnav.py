@@ -7,6 +7,9 @@ start (0, 0), goal 10 m ahead, static obstacles) or, with ``--scenes crowds``, o
 ``crowd_scenes(--worlds, WORLD_SEED)`` (walkers crossing and approaching the path), for one seed of
 the simulation's noise, ``loop.timeout_s`` = ``--timeout``. ``--planner straight`` is the baseline
 with no avoidance: the thesis controller blind to every obstacle, driving straight at the goal.
+``--goal-changes [MAX]`` (cluttered worlds) redirects each run 1 to MAX times (default 3) at seeded
+random times to seeded random goals (``goal_changes``: the same for every planner), as ``omniant
+send-waypoint`` redirects a running robot; the run is judged on its last goal.
 Runs go to worker processes as ``omniant trials``' do; results do not depend on how many.
 
 Wiring into ``omniant.cli`` (one line each): ``add_bench_nav_parser(sub)`` in ``_parser`` and
@@ -25,14 +28,24 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from omniant.core.errors import OmniantError
 from omniant.core.sensors import SENSOR_SETS
 from omniant.navigation.params import PLANNERS
 from omniant.sim.course import Course
 
-__all__ = ["DEFAULT_PLANNERS", "add_bench_nav_parser", "run_bench_nav", "summary_rows", "summary_table"]
+if TYPE_CHECKING:
+    from omniant.trials.redirect import GoalChange
+
+__all__ = [
+    "DEFAULT_PLANNERS",
+    "add_bench_nav_parser",
+    "goal_changes",
+    "run_bench_nav",
+    "summary_rows",
+    "summary_table",
+]
 
 WORLD_SEED = 0
 """The seed of ``cluttered_worlds``: world ``i`` is the same world in every benchmark."""
@@ -46,6 +59,11 @@ SCENES = ("cluttered", "crowds")
 RUN_KEYS = ("world", "seed", "planner", "end_reason", "success", "time_s", "path_length_m",
             "min_distance_m", "collided", "collision")  # fmt: skip
 """The keys of each run in ``results.json``."""
+GOAL_CHANGE_KEYS = ("goal_changes", "goal_changes_given", "goal", "goal_error_m")
+"""The keys a run has besides ``RUN_KEYS`` with ``--goal-changes``."""
+MAX_GOAL_CHANGES = 10
+GOAL_CHANGE_STREAM = 1
+"""Leads the goal changes' seed (``goal_changes``), so that they are a stream of their own."""
 COLLISION_KINDS = ("towards", "unseen", "walked_into")
 """How a collision with a walker happened (``collision_kind``)."""
 
@@ -55,6 +73,7 @@ examples:
   omniant bench-nav --worlds 12 --jobs 2 --out out/bench12
   omniant bench-nav --planner omniant --set robot.body_radius_m=0.25 --seeds 3
   omniant bench-nav --planner thesis --planner reactive --planner omniant
+  omniant bench-nav --goal-changes --planner straight --planner omniant   (1-3 new goals per run)
 """
 
 
@@ -95,6 +114,16 @@ def add_bench_nav_parser(subparsers: Any) -> None:
         help="walkers' speeds in crowd scenes, m/s (default: 0.3 1.4)",
     )
     p.add_argument(
+        "--goal-changes",
+        type=int,
+        nargs="?",
+        const=3,
+        default=0,
+        metavar="MAX",
+        help="cluttered worlds: give each run 1 to MAX new goals (default MAX: 3) at seeded random times, "
+        "the first at 5-25 %% of the timeout, then after 2-10 %% each; the run is judged on the last goal",
+    )
+    p.add_argument(
         "--timeout", type=float, default=100.0, metavar="S", help="end a run after S s (default: 100)"
     )
     p.add_argument(
@@ -127,24 +156,62 @@ class Job:
     sensors: str
     plant: str
     moving: bool = False
+    changes: tuple[GoalChange, ...] = ()
+    """The run's goal changes (``--goal-changes``), in time order."""
+
+
+def goal_changes(
+    course: Course, world_index: int, seed: int, timeout_s: float, max_changes: int = 3
+) -> list[GoalChange]:
+    """The goal changes of the runs on world ``world_index`` (``course``) for noise ``seed``, the
+    same for every planner: 1 to ``max_changes`` of them, the first at 5-25 % of ``timeout_s``, each
+    next 2-10 % of it later (so the last goal comes by 45 % of the timeout with 3 changes), to goals
+    drawn by ``random_goal_changes`` (half near or inside a static obstacle, the others anywhere in
+    the arena widened by 0.2 m, some beyond its walls). Drawn from
+    ``default_rng([GOAL_CHANGE_STREAM, WORLD_SEED, world_index, seed])``."""
+    import numpy as np
+
+    from omniant.trials.redirect import random_goal_changes
+
+    rng = np.random.default_rng([GOAL_CHANGE_STREAM, WORLD_SEED, world_index, seed])
+    n = int(rng.integers(1, max_changes + 1))
+    t0 = float(rng.uniform(0.05, 0.25)) * timeout_s
+    gaps = (0.02 * timeout_s, 0.1 * timeout_s)
+    return random_goal_changes(course, rng, t0_s=t0, n_changes=n, gap_s=gaps)
 
 
 def _run_job(job: Job) -> dict[str, Any]:
-    """One ``simulate``; the run's row of ``results.json``."""
+    """One ``simulate`` (with ``job.changes``, a ``TrialRun`` given them on the way); the run's row
+    of ``results.json``."""
     import numpy as np
 
     from omniant.trials.config import resolve_config
     from omniant.trials.metrics import compute_metrics
-    from omniant.trials.runner import simulate
+    from omniant.trials.redirect import apply_goal_changes
+    from omniant.trials.runner import TrialRun, simulate
 
     config = resolve_config(job.course, job.plant, job.overrides)
     drive = _blind if job.planner == BASELINE else None
-    trace = simulate(job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive)
     goal = np.asarray(job.course.waypoints, dtype=np.float64)[-1]
+    if not job.changes:
+        trace = simulate(
+            job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive
+        )
+    else:
+        run = TrialRun(job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive)
+        given = apply_goal_changes(run, job.changes)
+        trace = run.run()
+        goal = job.changes[-1].waypoints[-1]
     m = compute_metrics(trace, config.robot.body_radius_m, goal)
     collision = _collision_kind(job, config, trace) if m["collided"] else None
     row = {"world": job.course.name, "seed": job.seed, "planner": job.planner, **m, "collision": collision}
-    return {k: row[k] for k in RUN_KEYS}
+    out = {k: row[k] for k in RUN_KEYS}
+    if job.changes:
+        out["goal_changes"] = [{"t_s": c.t_s, "waypoints": c.waypoints.tolist()} for c in job.changes]
+        out["goal_changes_given"] = given
+        out["goal"] = goal.tolist()
+        out["goal_error_m"] = m["goal_error_m"]
+    return out
 
 
 class _Blind:
@@ -271,6 +338,15 @@ def _check_args(args: argparse.Namespace) -> int:
     lo, hi = args.walker_speed
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi <= 3.0):
         raise OmniantError(f"--walker-speed: expected 0 < MIN <= MAX <= 3 m/s, got {lo:g} {hi:g}")
+    if not 0 <= args.goal_changes <= MAX_GOAL_CHANGES:
+        raise OmniantError(
+            f"--goal-changes: expected 0 (none) to {MAX_GOAL_CHANGES} changes, got {args.goal_changes}"
+        )
+    if args.goal_changes and args.scenes == "crowds":
+        raise OmniantError(
+            "--goal-changes: for the cluttered worlds only (crowd scenes have no static obstacles to put "
+            "goals near, and their walkers are timed to the straight path)"
+        )
     from omniant.trials.matrix import default_jobs
 
     jobs = default_jobs() if args.jobs is None else args.jobs
@@ -308,9 +384,15 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in planners}
     check_output_dir(args.out, "--out")
 
+    n_changes, timeout_s = int(args.goal_changes), float(args.timeout)
+    changes = {
+        (i, seed): tuple(goal_changes(world, i, seed, timeout_s, n_changes)) if n_changes else ()
+        for i, world in enumerate(worlds)
+        for seed in range(args.seeds)
+    }
     work = [
-        Job(world, seed, c, layers[c], args.sensors, args.plant, moving)
-        for world in worlds
+        Job(world, seed, c, layers[c], args.sensors, args.plant, moving, changes[i, seed])
+        for i, world in enumerate(worlds)
         for seed in range(args.seeds)
         for c in planners
     ]
@@ -320,6 +402,8 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         for done, (i, row) in enumerate(in_workers(_run_job, work, jobs), start=1):
             rows[i] = row
             verdict = "ok" if row["success"] else f"FAIL ({row['end_reason']})"
+            if n_changes:
+                verdict += f" ({row['goal_changes_given']}/{len(row['goal_changes'])} goal changes)"
             print(
                 f"[{done:>{len(str(total))}}/{total}] {row['world']} seed {row['seed']} {row['planner']}: "
                 f"{verdict} at {row['time_s']:.1f} s  ({time.perf_counter() - t0:.1f} s)",
@@ -338,9 +422,15 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         if moving
         else f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED}))"
     )
+    redirected = (
+        f", 1-{n_changes} goal changes per run (the first at 5-25 % of the timeout, then every 2-10 %; "
+        "judged on the last goal)"
+        if n_changes
+        else ""
+    )
     settings = (
         f"{what} x {args.seeds} seeds, "
-        f"sensors {args.sensors}, plant {args.plant}, timeout {args.timeout:g} s"
+        f"sensors {args.sensors}, plant {args.plant}, timeout {args.timeout:g} s{redirected}"
         + (f", --set {' '.join(args.overrides)}" if args.overrides else "")
     )
     document = {
@@ -350,6 +440,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         "worlds": args.worlds,
         "world_seed": WORLD_SEED,
         "walker_speed_mps": list(args.walker_speed) if moving else None,
+        "goal_changes": n_changes or None,
         "seeds": args.seeds,
         "sensors": args.sensors,
         "plant": args.plant,

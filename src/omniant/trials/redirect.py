@@ -73,17 +73,18 @@ def redirected_trial(
     return run
 
 
-def apply_goal_changes(run: TrialRun, changes: Sequence[GoalChange]) -> None:
+def apply_goal_changes(run: TrialRun, changes: Sequence[GoalChange]) -> int:
     """Step ``run`` through ``changes`` in time order, giving each one's waypoints at its time; until
-    the last, a robot that reached (or gave up) a goal waits there. Returns after the last change is
-    given, or as soon as the run ends."""
+    the last, a robot that reached (or gave up) a goal waits there. Returns how many changes were
+    given: all of them once the last is, fewer if the run ended before."""
     pending = sorted(changes, key=lambda c: c.t_s)
     run.wait_at_goal = bool(pending)
     for i, change in enumerate(pending):
         if run.run_until(change.t_s) is not None:
-            return
+            return i
         run.set_waypoints(change.waypoints)
         run.wait_at_goal = i + 1 < len(pending)
+    return len(pending)
 
 
 def random_goal_changes(
