@@ -22,6 +22,7 @@ SERIAL_MODULES = frozenset(
         "tests/nodes/test_send_waypoint.py",
         "tests/nodes/test_transport.py",
         "tests/nodes/test_zenoh_graph.py",
+        "tests/runtime/test_planner_robot.py",
         "tests/runtime/test_runtime.py",
         "tests/test_docs.py",
         "tests/test_mutation_script.py",

@@ -37,6 +37,7 @@ examples:
   omniant send-waypoint 1.0 0.5           (another shell: a new goal)
   omniant graph                           (the nodes and topics, like ros2 node/topic list)
   omniant run my_course.yaml --set avoidance.safety_margin_m=0.08 --set lidar.usable_range_m=3.0
+  omniant run course1 --planner omniant   (the navigation preset; also on replay, trials, robot, launch)
   omniant run course1 --sensors fusion --moving --record out/run.mcap
   omniant replay out/run.mcap --set avoidance.safety_margin_m=0.2
   omniant compare out/l.mcap --seeds 5    (a logged run against its simulation)
@@ -141,23 +142,10 @@ def _parser() -> argparse.ArgumentParser:
         add_node_parser,
         add_transport_args,
     )
+    from omniant.commands.params import add_parameter_args
 
     add_transport_args(run, with_transport=False)
-    run.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        metavar="FILE.yaml",
-        help="parameter file: sections (robot, avoidance, ...) of field overrides; --set wins over it",
-    )
-    run.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="override a parameter, e.g. avoidance.safety_margin_m=0.08 (repeatable)",
-    )
+    add_parameter_args(run, on="the course's")
 
     trials = sub.add_parser(
         "trials",
@@ -186,6 +174,7 @@ def _parser() -> argparse.ArgumentParser:
         help="worker processes (default: one per core); results do not depend on it",
     )
     trials.add_argument("--no-figures", action="store_true", help="skip the per-cell figures")
+    add_parameter_args(trials, on="every trial's (the matrix pins navigation.planner=thesis under them)")
 
     replay = sub.add_parser(
         "replay",
@@ -195,21 +184,7 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     replay.add_argument("log", type=Path, metavar="LOG.mcap", help="a recording of 'omniant run --record'")
-    replay.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        metavar="FILE.yaml",
-        help="parameter file applied on top of the recorded configuration; --set wins over it",
-    )
-    replay.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="override a recorded parameter, e.g. avoidance.safety_margin_m=0.2 (repeatable)",
-    )
+    add_parameter_args(replay, on="the recorded configuration")
 
     sub.add_parser("courses", help="list the shipped courses")
 
@@ -283,9 +258,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from omniant.commands.params import parameter_overrides
     from omniant.core.files import check_output_dir, check_output_file
     from omniant.sim.course import load_course
-    from omniant.trials.config import load_config_file, merge_overrides, parse_set_options, resolve_config
+    from omniant.trials.config import resolve_config
     from omniant.trials.runner import CycleRecord, Drive, Observer
     from omniant.trials.trial import run_trial, summary_line, write_result
 
@@ -293,8 +269,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # recording, and an --out that cannot be written fails before the trial runs, not after. (The
     # seed, as every command's, is checked by _dispatch.)
     course = load_course(args.course)
-    from_file = load_config_file(args.config) if args.config is not None else {}
-    overrides = merge_overrides(from_file, parse_set_options(args.overrides))
+    overrides = parameter_overrides(args)
     config = resolve_config(course, args.plant, overrides)  # every override and relation, as run_trial
     name = f"{course.name}{'-moving' if args.moving else ''}-{args.sensors}-{args.plant}-s{args.seed}"
     out = args.out if args.out is not None else Path("out") / name
@@ -442,8 +417,11 @@ def _cmd_trials(args: argparse.Namespace) -> int:
     import time
     from concurrent.futures.process import BrokenProcessPool
 
+    from omniant.commands.params import parameter_overrides
     from omniant.core.files import check_output_dir, staged_outputs
-    from omniant.trials.matrix import MAX_SEEDS, cells, default_jobs, run_matrix
+    from omniant.sim.course import load_course
+    from omniant.trials.config import resolve_config
+    from omniant.trials.matrix import MAX_SEEDS, cells, default_jobs, matrix_overrides, run_matrix
     from omniant.trials.report import write_reports
 
     if not 1 <= args.seeds <= MAX_SEEDS:
@@ -451,8 +429,13 @@ def _cmd_trials(args: argparse.Namespace) -> int:
     jobs = default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
-    check_output_dir(args.out, "--out")  # before hours of trials, not after
+    overrides = parameter_overrides(args)
     cell_list = cells(args.sensors)
+    layers = matrix_overrides(overrides)  # checked on every course of the matrix before any trial
+    courses = {c.course for c in cell_list}
+    configs = [resolve_config(load_course(name), args.plant, layers) for name in courses]
+    planners = sorted({config.navigation.planner for config in configs})
+    check_output_dir(args.out, "--out")  # before hours of trials, not after
     t0 = time.perf_counter()
 
     def progress(done: int, total: int, row: dict[str, Any]) -> None:
@@ -471,7 +454,13 @@ def _cmd_trials(args: argparse.Namespace) -> int:
             figures = None if args.no_figures else stage / "figures"
             rows.extend(
                 run_matrix(
-                    cell_list, args.seeds, plant=args.plant, figures_dir=figures, jobs=jobs, progress=progress
+                    cell_list,
+                    args.seeds,
+                    plant=args.plant,
+                    figures_dir=figures,
+                    jobs=jobs,
+                    progress=progress,
+                    overrides=overrides,
                 )
             )
             staged = write_reports(rows, stage, args.plant)
@@ -485,7 +474,8 @@ def _cmd_trials(args: argparse.Namespace) -> int:
         return 1
     failed = sum(not r["success"] for r in rows)
     print(
-        f"{len(rows)} trials ({len(cell_list)} cells x {args.seeds} seeds) in "
+        f"{len(rows)} trials ({len(cell_list)} cells x {args.seeds} seeds) with navigation preset "
+        f"{', '.join(planners)} in "
         f"{time.perf_counter() - t0:.1f} s: {len(rows) - failed} reached the waypoint, {failed} failed"
     )
     print(f"wrote {paths['summary']}, {paths['csv']}, {paths['json']}, {paths['html']}")
@@ -501,11 +491,10 @@ def _written(write: Callable[[], T], out: Path) -> T:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
+    from omniant.commands.params import parameter_overrides
     from omniant.nodes.replay import replay
-    from omniant.trials.config import load_config_file, merge_overrides, parse_set_options
 
-    from_file = load_config_file(args.config) if args.config is not None else {}
-    report = replay(args.log, merge_overrides(from_file, parse_set_options(args.overrides)))
+    report = replay(args.log, parameter_overrides(args))
     print(report.summary())
     return 0
 

@@ -4,6 +4,7 @@ recorded configuration whose preset a replay changes (``override_recorded``)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -96,3 +97,10 @@ def test_a_replay_that_changes_the_preset_swaps_the_preset_defaults() -> None:
     with pytest.raises(ConfigError) as e:
         override_recorded(reactive, {"navigation": {"planner": "omniantt"}})
     assert "did you mean 'omniant'" in e.value.message
+
+
+def test_the_courses_doc_example_chooses_its_preset() -> None:
+    docs = Path(__file__).resolve().parents[2] / "docs" / "courses.md"
+    example = re.findall(r"```yaml\n(.*?)```", docs.read_text(encoding="utf-8"), flags=re.S)[0]
+    config = resolve_config(parse_course(example, "example.yaml"))
+    assert config.navigation.planner == "thesis" and _has_preset(config, "thesis")

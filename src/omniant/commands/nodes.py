@@ -153,15 +153,12 @@ def run_launch(args: argparse.Namespace) -> int:
     """Run ``omniant launch``; returns the exit code (0: goal reached, no collision)."""
     import numpy as np
 
-    from omniant.avoidance.params import AvoidanceParams
+    from omniant.commands.robot import run_config
     from omniant.nodes.launch import launch, make_spec
-    from omniant.trials.config import TrialConfig, resolve_config
 
     if args.emulate:
-        from omniant.sim.course import load_course
-
-        course = load_course(args.course)
-        config = resolve_config(course, args.plant)
+        course, config = run_config(args)
+        assert course is not None  # --emulate
         waypoints = course.waypoints if not args.waypoints else np.asarray(args.waypoints, dtype=np.float64)
         tolerance, start, course_name = course.goal_tolerance_m, course.start_pose, args.course
         devices: dict[str, Any] = {"radar_cfg": args.radar_cfg} if args.radar_cfg else {}
@@ -170,7 +167,7 @@ def run_launch(args: argparse.Namespace) -> int:
 
         if not args.waypoints:
             raise ConfigError("--waypoints", "give at least one waypoint X,Y (metres, from the start pose)")
-        config = TrialConfig(avoidance=AvoidanceParams(waypoint_tolerance_m=args.goal_tolerance))
+        _, config = run_config(args)
         devices = real_devices(args)
         waypoints = np.asarray(args.waypoints, dtype=np.float64)
         tolerance, start, course_name = args.goal_tolerance, np.zeros(3), None
@@ -221,7 +218,7 @@ def run_launch(args: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.close()
         transport.close()
-    print(_summary(result, args))
+    print(_summary(result, args, config.navigation.planner))
     if recorder is not None:
         counts = ", ".join(f"{t} {n}" for t, n in sorted(recorder.counts.items()))
         print(f"recorded {args.record}: {counts}")
@@ -229,9 +226,9 @@ def run_launch(args: argparse.Namespace) -> int:
     return 0 if result.reached and not emu.get("collided", False) else 1
 
 
-def _summary(result: Any, args: argparse.Namespace) -> str:
+def _summary(result: Any, args: argparse.Namespace, planner: str) -> str:
     s = result.summaries
-    head = f"launch ({args.sensors}, {len(result.exit_codes)} processes): {result.reason}"
+    head = f"launch ({args.sensors}, {planner}, {len(result.exit_codes)} processes): {result.reason}"
     parts = [f"{head} after {result.time_s:.1f} s"]
     if "planner" in s:
         pub = s["planner"].get("published", {}).get("/cmd_vel", 0)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,7 +19,11 @@ from omniant.core.errors import ConfigError
 from omniant.core.sensors import SENSOR_SETS, SensorSet
 from omniant.core.types import FloatArray
 
-__all__ = ["add_robot_parser", "run_robot"]
+if TYPE_CHECKING:
+    from omniant.sim.course import Course
+    from omniant.trials.config import TrialConfig
+
+__all__ = ["add_robot_parser", "run_config", "run_robot"]
 
 EXAMPLES = """\
 examples:
@@ -63,6 +67,27 @@ def add_device_args(p: Any) -> None:
     p.add_argument(
         "--goal-bound", type=float, default=100.0, metavar="M", help="reject goals with |x| or |y| > M m"
     )
+    from omniant.commands.params import add_parameter_args
+
+    add_parameter_args(p, on="the course's (--emulate) or the package defaults")
+
+
+def run_config(args: argparse.Namespace) -> tuple[Course | None, TrialConfig]:
+    """``(course, configuration)`` of a ``robot`` or ``launch`` run: with ``--emulate``, the
+    course (``--course``) and its resolved configuration for ``--plant``; on the real robot, no
+    course and the package defaults with ``avoidance.waypoint_tolerance_m = --goal-tolerance``.
+    Either under the navigation preset, ``--config``, ``--set`` and ``--planner``
+    (``trials.config``), every one checked before any device or process starts."""
+    from omniant.avoidance.params import AvoidanceParams
+    from omniant.commands.params import parameter_overrides
+    from omniant.sim.course import load_course
+    from omniant.trials.config import TrialConfig, resolve_config, with_preset
+
+    if args.emulate:
+        course = load_course(args.course)
+        return course, resolve_config(course, args.plant, parameter_overrides(args))
+    base = TrialConfig(avoidance=AvoidanceParams(waypoint_tolerance_m=args.goal_tolerance))
+    return None, with_preset(base, parameter_overrides(args))
 
 
 def real_devices(args: argparse.Namespace) -> dict[str, Any]:
@@ -142,22 +167,18 @@ class _Live:
 class _Hooks:
     """The runtime's ``on_cycle`` / ``before_cycle`` hooks of ``--publish`` and ``--record``."""
 
-    def __init__(self, args: argparse.Namespace, source: str) -> None:
+    def __init__(
+        self, args: argparse.Namespace, source: str, config: TrialConfig, course: Course | None = None
+    ) -> None:
         self.live = _live(args)
         self.recorder: Any = None
         self.path = args.record
         if args.record:
             from omniant.commands.nodes import route_metadata
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
-            from omniant.trials.config import TrialConfig, resolve_config
 
-            config = TrialConfig()
             wps, start, tolerance = _waypoints(args), np.zeros(3), args.goal_tolerance
-            if args.emulate:
-                from omniant.sim.course import load_course
-
-                course = load_course(args.course)
-                config = resolve_config(course, args.plant)
+            if course is not None:
                 wps = course.waypoints if wps is None else wps
                 start, tolerance = course.start_pose, course.goal_tolerance_m
             self.recorder = McapRecorder(args.record).open()
@@ -229,12 +250,10 @@ def _waypoints(args: argparse.Namespace) -> FloatArray | None:
 
 def _run_emulated(args: argparse.Namespace) -> int:
     from omniant.emulation.robot import run_emulated
-    from omniant.sim.course import load_course
-    from omniant.trials.config import resolve_config
 
-    course = load_course(args.course)
-    config = resolve_config(course, args.plant)
-    live = _Hooks(args, "emulated")
+    course, config = run_config(args)
+    assert course is not None  # --emulate
+    live = _Hooks(args, "emulated", config, course)
     try:
         res = run_emulated(
             course,
@@ -253,7 +272,8 @@ def _run_emulated(args: argparse.Namespace) -> int:
         live.close()
     r = res.run
     print(
-        f"robot (emulated {course.name}, {args.sensors}): {r.reason} after {r.time_s:.1f} s, "
+        f"robot (emulated {course.name}, {args.sensors}, {config.navigation.planner}): {r.reason} after "
+        f"{r.time_s:.1f} s, "
         f"{r.cycles} cycles; "
         f"stale stops {r.counters.stale_stops}, encoder stops {r.counters.encoder_stops}, "
         f"read errors {r.counters.total_read_errors}, overruns {r.counters.overruns}; "
@@ -266,12 +286,11 @@ def _run_emulated(args: argparse.Namespace) -> int:
 
 
 def _run_real(args: argparse.Namespace) -> int:
-    from omniant.avoidance.params import AvoidanceParams
     from omniant.control.factory import build_controller
     from omniant.drivers.awr1642 import read_cfg
     from omniant.runtime.devices import open_devices, parse_md25
     from omniant.runtime.robot import Runtime
-    from omniant.trials.config import TrialConfig, control_config
+    from omniant.trials.config import control_config
 
     if not args.md25:
         raise ConfigError("--md25", "the robot needs the MD25 ports (PORT_A,PORT_B or i2c:BUS)")
@@ -288,7 +307,7 @@ def _run_real(args: argparse.Namespace) -> int:
             raise ConfigError(
                 args.radar_cfg, f"cannot read the RADAR configuration: {e.strerror or e}"
             ) from None
-    config = TrialConfig(avoidance=AvoidanceParams(waypoint_tolerance_m=args.goal_tolerance))
+    _, config = run_config(args)
     ctl_config = control_config(config)
     period = ctl_config.control_period_s(args.sensors)
     dev = open_devices(
@@ -303,7 +322,7 @@ def _run_real(args: argparse.Namespace) -> int:
     )
     live: _Hooks | None = None
     try:
-        live = _Hooks(args, "robot")
+        live = _Hooks(args, "robot", config)
         controller = build_controller(ctl_config, args.sensors, wps, np.zeros(3))
         timeout = config.loop.timeout_s if args.timeout is None else args.timeout
         runtime = Runtime(
@@ -322,7 +341,8 @@ def _run_real(args: argparse.Namespace) -> int:
         if live is not None:
             live.close()
     print(
-        f"robot: {r.reason} after {r.time_s:.1f} s, {r.cycles} cycles; stale stops {r.counters.stale_stops}, "
+        f"robot ({args.sensors}, {config.navigation.planner}): {r.reason} after {r.time_s:.1f} s, "
+        f"{r.cycles} cycles; stale stops {r.counters.stale_stops}, "
         f"encoder stops {r.counters.encoder_stops}, read errors {r.counters.read_errors}"
         + (live.summary() if live is not None else "")
         + (f"; {r.message}" if r.message else ""),

@@ -120,7 +120,7 @@ def _controller(
     """The controller of the recorded run: its course, sensor set and configuration (+ overrides)."""
     from omniant.control.factory import build_controller
     from omniant.sim.course import load_course
-    from omniant.trials.config import TrialConfig, control_config
+    from omniant.trials.config import TrialConfig, control_config, override_recorded
 
     missing = [k for k in ("course", "sensors", "config") if k not in run]
     if missing:
@@ -130,8 +130,7 @@ def _controller(
     except json.JSONDecodeError as exc:
         raise ReplayError(f"{where}: the recorded configuration is not JSON ({exc})") from None
     config = apply_overrides(TrialConfig(), recorded, f"{where}: recorded config:")
-    if overrides:
-        config = apply_overrides(config, overrides, "--set:")
+    config = override_recorded(config, overrides)  # a new navigation.planner brings its preset
     sensors = run["sensors"]
     if "waypoints" in run:  # a robot or launch recording: its own waypoints and start pose
         try:

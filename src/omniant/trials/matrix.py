@@ -3,19 +3,25 @@
 ``run_matrix`` runs every cell for seeds ``0..K-1`` (each trial beside the nominal model on the same
 course), in worker processes when asked, and returns one row per trial. Rows are identical for any
 number of workers: each trial depends only on its own cell and seed.
+
+The matrix is the thesis' experiment, so it runs the thesis' controller (``THESIS_PIN``:
+``navigation.planner = thesis``) whatever the package's default preset is, and reproduces
+docs/findings.md when that default changes; the caller's overrides (``--planner``, ``--set``,
+``--config``) go on top of the pin and may choose another preset.
 """
 
 from __future__ import annotations
 
 import itertools
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
 from omniant.sim.course import load_course
+from omniant.trials.config import merge_overrides
 from omniant.trials.trial import run_trial
 
 J = TypeVar("J")
@@ -23,6 +29,8 @@ R = TypeVar("R")
 
 COURSES: tuple[str, ...] = ("course1", "course2")
 OBSTACLE_SETS: tuple[bool, ...] = (False, True)
+THESIS_PIN: dict[str, dict[str, Any]] = {"navigation": {"planner": "thesis"}}
+"""The preset every trial of the matrix runs unless the caller's overrides choose another."""
 MAX_SEEDS = 10_000
 """Most seeds per cell the ``trials`` command accepts: 10000 seeds of the 12 cells are 120 000
 trials, days of computing on a workstation; more is a typo, not an experiment."""
@@ -58,13 +66,24 @@ class Job:
     seed: int
     plant: str
     figure: Path | None
+    overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
+def matrix_overrides(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
+    """The overrides of every trial of the matrix: ``THESIS_PIN`` under the caller's ``overrides``."""
+    return merge_overrides(THESIS_PIN, overrides or {})
 
 
 def _run_job(job: Job) -> dict[str, Any]:
     """Run one trial; write its figure if asked. Returns the ``result.json`` document."""
     course = load_course(job.cell.course)
     result = run_trial(
-        course, sensors=job.cell.sensors, moving=job.cell.moving, seed=job.seed, plant_preset=job.plant
+        course,
+        sensors=job.cell.sensors,
+        moving=job.cell.moving,
+        seed=job.seed,
+        plant_preset=job.plant,
+        overrides=job.overrides,
     )
     if job.figure is not None:
         from omniant.trials.plot import plot_trial
@@ -84,18 +103,21 @@ def run_matrix(
     figures_dir: Path | None = None,
     jobs: int = 1,
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every cell for seeds ``0..seeds-1``; one figure per cell (its first seed) if asked.
 
     Rows come back in cell-then-seed order whatever ``jobs`` is; ``progress(done, total, row)`` is
-    called as each trial finishes.
+    called as each trial finishes. Every trial runs with :func:`matrix_overrides` of ``overrides``.
     """
+    layers = matrix_overrides(overrides)
     work = [
         Job(
             cell,
             seed,
             plant,
             figures_dir / f"{cell.name}.png" if figures_dir is not None and seed == 0 else None,
+            layers,
         )
         for cell in cell_list
         for seed in range(seeds)
