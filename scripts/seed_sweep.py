@@ -3,7 +3,9 @@
 Usage: ``python scripts/seed_sweep.py [--seeds 20] [--sensors lidar]``. Every cell is
 course x {static, static+moving} x {ideal, prototype}; a trial counts as passed when it reaches the
 waypoint without collision and its centre never comes within 0.2 m of an obstacle. Exit status 1 if
-any trial fails. Used for the figures in docs/trials.md.
+any trial fails. Used for the figures in docs/trials.md, which are the thesis' controller: the
+sweep runs the ``thesis`` navigation preset whatever the package default is (``--planner`` chooses
+another).
 """
 
 from __future__ import annotations
@@ -14,16 +16,21 @@ import sys
 
 import numpy as np
 
+from omniant.navigation.params import PLANNERS
 from omniant.sim.course import load_course
 from omniant.trials.metrics import SAFE_DISTANCE_M
 from omniant.trials.trial import run_trial
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0..N-1 per cell (default 20)")
     parser.add_argument("--sensors", default="lidar")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--planner", choices=PLANNERS, default="thesis", help="navigation preset (default: thesis)"
+    )
+    args = parser.parse_args(argv)
+    overrides = {"navigation": {"planner": args.planner}}
     failures = 0
     print(
         "| course | obstacles | plant | passed | min distance (min / median) m | time median s "
@@ -35,7 +42,9 @@ def main() -> int:
     ):
         course = load_course(name)
         ms = [
-            run_trial(course, sensors=args.sensors, moving=moving, seed=s, plant_preset=plant).metrics
+            run_trial(
+                course, sensors=args.sensors, moving=moving, seed=s, plant_preset=plant, overrides=overrides
+            ).metrics
             for s in range(args.seeds)
         ]
         ok = [

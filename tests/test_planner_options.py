@@ -277,3 +277,36 @@ def test_the_matrix_keeps_the_thesis_preset_when_the_package_default_changes(
     monkeypatch.setattr(matrix, "THESIS_PIN", {})
     unpinned = rows()
     assert unpinned != today and json.loads(unpinned)[0]["config"]["navigation"]["planner"] == "omniant"
+
+
+@pytest.mark.parametrize(("options", "planner"), [([], "thesis"), (["--planner", "omniant"], "omniant")])
+def test_the_seed_sweep_of_the_trials_doc_pins_the_thesis_preset_too(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], options: list[str], planner: str
+) -> None:
+    """``scripts/seed_sweep.py`` (the tables of docs/trials.md), its trials stubbed: what it asks
+    ``run_trial`` for resolves to its preset even when the package default is another."""
+    import importlib.util
+    from types import SimpleNamespace
+
+    from omniant.sim.course import load_course
+    from omniant.trials.config import resolve_config
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "seed_sweep.py"
+    spec = importlib.util.spec_from_file_location("seed_sweep", path)
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    asked: list[Any] = []
+    metrics = {"success": True, "min_distance_m": 0.3, "safe_distance_violations": 0, "time_s": 20.0,
+               "final_odometry_error_m": 0.05, "smoothness": 1.0, "reverse_manoeuvres": 0}  # fmt: skip
+
+    def fake_trial(course: Any, **kwargs: Any) -> Any:
+        asked.append(kwargs["overrides"])
+        return SimpleNamespace(metrics=metrics)
+
+    monkeypatch.setattr(script, "run_trial", fake_trial)
+    _default_planner(monkeypatch, "reactive" if planner == "omniant" else "omniant")
+    assert script.main(["--seeds", "1", *options]) == 0
+    assert capsys.readouterr().out.count("| 1/1 |") == 8 and len(asked) == 8
+    course = load_course("course1")
+    assert all(resolve_config(course, "ideal", o).navigation.planner == planner for o in asked)
