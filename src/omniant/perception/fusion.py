@@ -95,56 +95,29 @@ def fuse(lidar: Clusters, det: RadarDetections, params: FusionParams) -> FusionR
       unmatched_radius_m)`` moving at ``w_j`` if ``|p_j| - unmatched_radius_m <= unmatched_range_m``
       or it approaches the sensor (``radial_velocity_j < 0``: moving points are past the threshold).
 
-    Frames: both inputs in the robot frame. Cost: one ``(M, K)`` distance matrix.
+    Frames: both inputs in the robot frame. Cost: ``M K`` gaps, in one compiled pass
+    (``fusion_kernels.fuse``).
     """
     k = len(lidar)
-    sel = det.moving.nonzero()[0]
-    m = sel.shape[0]
-    if m == 0:
+    moving = det.moving
+    if not np.count_nonzero(moving):  # most frames (faster than moving.any())
         return FusionResult(lidar, np.zeros(k, dtype=np.bool_), np.zeros((0, 2)))
-    p = det.points[sel]
-    vr = det.radial_velocity[sel]
-    w = det.los[sel] * vr[:, None]
-    if k:
-        cen = lidar.centroid
-        dx = p[:, 0][:, None] - cen[:, 0][None, :]
-        dy = p[:, 1][:, None] - cen[:, 1][None, :]
-        gap = np.sqrt(dx * dx + dy * dy)
-        gap -= lidar.radius[None, :]
-        best = gap.argmin(axis=1)
-        hit = gap[np.arange(m), best] <= params.match_distance_m
-        tgt = best[hit]
-        cnt = np.bincount(tgt, minlength=k)
-        matched: BoolArray = cnt > 0
+    from omniant.perception import fusion_kernels  # first use: compiles or loads numba's cache
+
+    n = moving.shape[0]
+    cv, rad, has = np.empty((2, k + n, 2)), np.empty(k + n), np.empty(k + n, dtype=np.bool_)
+    matched, un, added = np.empty(k, dtype=np.bool_), np.empty((n, 2)), np.empty(n, dtype=np.bool_)
+    n_un, n_add, any_matched = fusion_kernels.fuse(
+        det.points, det.radial_velocity, det.los, moving, lidar.centroid, lidar.radius,
+        lidar.velocity, lidar.has_velocity, float(params.match_distance_m), bool(params.add_unmatched),
+        float(params.unmatched_range_m), float(params.unmatched_radius_m), cv, rad, has, matched, un,
+        added, np.empty((3, k)),
+    )  # fmt: skip
+    if n_add:
+        end = k + n_add
+        out = Clusters(cv[0, :end], rad[:end], cv[1, :end], has[:end])
+    elif any_matched:
+        out = Clusters(lidar.centroid, lidar.radius, cv[1, :k], has[:k])
     else:
-        hit = np.zeros(m, dtype=np.bool_)
-        matched = np.zeros(0, dtype=np.bool_)
-    vel = lidar.velocity
-    has = lidar.has_velocity
-    if matched.any():
-        vel = vel.copy()
-        has = has | matched
-        c = cnt[matched].astype(np.float64)
-        vel[matched, 0] = np.bincount(tgt, weights=w[hit, 0], minlength=k)[matched] / c
-        vel[matched, 1] = np.bincount(tgt, weights=w[hit, 1], minlength=k)[matched] / c
-    miss = ~hit
-    un = p[miss]
-    if params.add_unmatched and un.shape[0]:
-        rr = params.unmatched_radius_m
-        add: BoolArray = np.hypot(un[:, 0], un[:, 1]) - rr <= params.unmatched_range_m
-        add |= vr[miss] < 0.0
-    else:
-        add = np.zeros(un.shape[0], dtype=np.bool_)
-    if add.any():
-        n_add = int(np.count_nonzero(add))
-        out = Clusters(
-            np.concatenate([lidar.centroid, un[add]]),
-            np.concatenate([lidar.radius, np.full(n_add, params.unmatched_radius_m)]),
-            np.concatenate([vel, w[miss][add]]),
-            np.concatenate([has, np.ones(n_add, dtype=np.bool_)]),
-        )
-    elif vel is lidar.velocity:
         out = lidar
-    else:
-        out = Clusters(lidar.centroid, lidar.radius, vel, has)
-    return FusionResult(out, matched, un, add)
+    return FusionResult(out, matched, un[:n_un], added[:n_un])

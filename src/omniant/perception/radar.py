@@ -169,33 +169,25 @@ def detect_radar(
     - ``radial_velocity_i = doppler_i + v_s . u_i`` (module docstring), ``moving_i = |.| > thr``.
 
     A point is kept if its values are finite, ``rho_i > 0`` and (``rho_i <= range_gate_m`` or it is
-    moving). Order is the cloud's.
+    moving). Order is the cloud's. One compiled pass (``radar_kernels.detect``); the returned arrays are
+    views of three buffers.
     """
-    q = cloud.points
-    if q.shape[0] == 0:
+    q = np.ascontiguousarray(cloud.points, dtype=np.float64)
+    n = q.shape[0]
+    if n == 0:
         return empty_detections()
-    qx, qy = q[:, 0], q[:, 1]
-    dop = cloud.doppler
-    rho = np.hypot(qx, qy)
-    mx, my, yaw = float(mount_pose[0]), float(mount_pose[1]), float(mount_pose[2])
+    from omniant.perception import radar_kernels  # first use: compiles or loads numba's cache
+
+    yaw = float(mount_pose[2])
+    mx, my, c, s = float(mount_pose[0]), float(mount_pose[1]), math.cos(yaw), math.sin(yaw)
     vx, vy, om = float(ego_twist[0]), float(ego_twist[1]), float(ego_twist[2])
-    c, s = math.cos(yaw), math.sin(yaw)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux = (c * qx - s * qy) / rho
-        uy = (s * qx + c * qy) / rho
-    svx, svy = vx - om * my, vy + om * mx
-    comp = dop + svx * ux + svy * uy
-    moving: BoolArray = np.abs(comp) > params.moving_threshold_mps
-    with np.errstate(invalid="ignore"):
-        keep: BoolArray = (rho > 0.0) & np.isfinite(comp)  # nan/inf in x, y or doppler make comp non-finite
-        keep &= (rho <= params.range_gate_m) | moving
-    idx = keep.nonzero()[0]
-    r = rho[idx]
-    pts = np.empty((idx.shape[0], 2))
-    pts[:, 0] = ux[idx] * r + mx
-    pts[:, 1] = uy[idx] * r + my
-    los = np.stack([ux[idx], uy[idx]], axis=1)
-    return RadarDetections(pts, dop[idx], comp[idx], los, moving[idx], cloud.snr[idx])
+    xy, out, moving = np.empty((2, n, 2)), np.empty((3, n)), np.empty(n, dtype=np.bool_)
+    k = radar_kernels.detect(
+        q, np.ascontiguousarray(cloud.doppler, dtype=np.float64),
+        np.ascontiguousarray(cloud.snr, dtype=np.float64), mx, my, c, s, vx - om * my, vy + om * mx,
+        float(params.range_gate_m), float(params.moving_threshold_mps), xy, out, moving,
+    )  # fmt: skip
+    return RadarDetections(xy[0, :k], out[0, :k], out[1, :k], xy[1, :k], moving[:k], out[2, :k])
 
 
 def _dense_groups(p: FloatArray, moving: BoolArray, link: float) -> tuple[IntArray, int]:
