@@ -145,7 +145,7 @@ def _parser() -> argparse.ArgumentParser:
     from omniant.commands.params import add_parameter_args
 
     add_transport_args(run, with_transport=False)
-    add_parameter_args(run, on="the course's")
+    add_parameter_args(run, on="the course's parameters")
 
     trials = sub.add_parser(
         "trials",
@@ -174,7 +174,7 @@ def _parser() -> argparse.ArgumentParser:
         help="worker processes (default: one per core); results do not depend on it",
     )
     trials.add_argument("--no-figures", action="store_true", help="skip the per-cell figures")
-    add_parameter_args(trials, on="every trial's (the matrix pins navigation.planner=thesis under them)")
+    add_parameter_args(trials, on="every trial's, and over the matrix's navigation.planner=thesis")
 
     replay = sub.add_parser(
         "replay",

@@ -20,14 +20,14 @@ from omniant.navigation.params import PLANNERS
 __all__ = ["add_parameter_args", "parameter_overrides"]
 
 
-def add_parameter_args(p: argparse.ArgumentParser, *, on: str = "the defaults") -> None:
+def add_parameter_args(p: argparse.ArgumentParser, *, on: str = "the package defaults") -> None:
     """Add ``--config``, ``--set`` and ``--planner`` to ``p``; ``on``: what they apply over."""
     p.add_argument(
         "--config",
         type=Path,
         default=None,
         metavar="FILE.yaml",
-        help=f"parameter file: sections (robot, avoidance, ...) of field overrides on {on}; "
+        help=f"parameter file: sections (robot, avoidance, ...) of field overrides over {on}; "
         "--set wins over it",
     )
     p.add_argument(
