@@ -186,13 +186,16 @@ def test_trials_check_the_overrides_before_any_trial(
         ([], "reactive"),
         (["--planner", "thesis"], "thesis"),
         (["--set", "navigation.planner=omniant"], "omniant"),
+        (["--config", "FILE"], "omniant"),
+        (["--config", "FILE", "--planner", "thesis"], "thesis"),
     ],
 )
-def test_the_real_robot_runs_the_chosen_preset(options: list[str], planner: str) -> None:
+def test_the_real_robot_runs_the_chosen_preset(options: list[str], planner: str, omniant_file: Path) -> None:
     """What ``robot`` and ``launch`` resolve on the real robot (no course): the package defaults,
     the goal tolerance, then the preset and the options."""
     from omniant.commands.robot import run_config
 
+    options = [o if o != "FILE" else str(omniant_file) for o in options]
     for command in ("robot", "launch"):
         argv = [command, "--md25", "/dev/null,/dev/null", "--waypoints", "1,0", "--goal-tolerance", "0.2"]
         course, config = run_config(_parser().parse_args([*argv, *options]))
