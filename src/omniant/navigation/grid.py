@@ -65,6 +65,8 @@ class LocalGrid:
         self._values_ro.flags.writeable = False
         self._mark = np.zeros(self.n * self.n, dtype=np.int32)
         self._scans = 0
+        self._angles_key: tuple[float, float, float, float, int] = (math.nan, 0.0, math.nan, 0.0, -1)
+        self._angles = np.zeros(0)
 
     # -- geometry -------------------------------------------------------------------------------
     def cell_of(self, xy: FloatArray) -> tuple[int, int]:
@@ -91,8 +93,9 @@ class LocalGrid:
         """Shift the window by whole cells to centre it on ``xy`` if ``xy`` is farther than a quarter
         of the side from its centre (along x or y); cells that leave are forgotten, new ones unknown."""
         c, n = self.cell_m, self.n
-        centre = self.origin + n * c / 2.0
-        dx, dy = float(xy[0]) - float(centre[0]), float(xy[1]) - float(centre[1])
+        half = n * c / 2.0
+        dx = float(xy[0]) - (float(self.origin[0]) + half)  # in floats: a cycle calls this twice
+        dy = float(xy[1]) - (float(self.origin[1]) + half)
         if max(abs(dx), abs(dy)) <= n * c / 4.0:
             return
         sj, si = round(dx / c), round(dy / c)
@@ -117,7 +120,7 @@ class LocalGrid:
         sx = float(pose[0]) + c * mx - s * my
         sy = float(pose[1]) + s * mx + c * my
         ranges = np.asarray(scan.ranges, dtype=np.float64)
-        a = scan.angles + (th + float(mount[2]))
+        a = self._beam_angles(scan) + (th + float(mount[2]))
         from omniant.navigation import grid_kernels  # first use: compiles or loads numba's cache
 
         self._scans += 1
@@ -131,6 +134,14 @@ class LocalGrid:
             p.max_log_odds,
         )  # fmt: skip
 
+    def _beam_angles(self, scan: LaserScan) -> FloatArray:
+        """``scan.angles``, kept while the scans' angles stay the same (a sensor's do)."""
+        a0, da = scan.angle_min, scan.angle_increment
+        key = (a0, math.copysign(1.0, a0), da, math.copysign(1.0, da), scan.ranges.shape[0])  # -0.0: not 0.0
+        if key != self._angles_key:
+            self._angles, self._angles_key = scan.angles, key
+        return self._angles
+
     def update_points(self, points: FloatArray, log_odds: float) -> None:
         """Raise the cells holding odometry-frame ``points`` ``(N, 2)`` by ``log_odds`` (once each):
         static RADAR detections, which give no free space."""
@@ -138,11 +149,12 @@ class LocalGrid:
         if pts.shape[0] == 0 or log_odds == 0.0:
             return
         self._received = None
-        cells = self._cell_indices(pts[:, 0], pts[:, 1])
+        cells = self._cell_indices(pts)
         lo = self._lo.reshape(-1)
-        lo[cells] = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
+        v = np.minimum(lo[cells] + log_odds, self.params.max_log_odds)
+        lo[cells] = v  # a cell held by several points: each write is its one new value
         self._seen.reshape(-1)[cells] = True
-        self._refresh(cells)
+        self._values.reshape(-1)[cells] = _percent(v)
 
     def set_cells(self, cells: BoolArray, log_odds: float) -> None:
         """Set the log odds of the ``cells`` ``(n, n)`` mask to ``log_odds`` and mark them seen (a
@@ -158,16 +170,16 @@ class LocalGrid:
 
     def _refresh(self, flat: IntArray) -> None:
         """Bring :meth:`values` up to date on the cells ``flat`` (indices into the flat grid)."""
-        lo = self._lo.reshape(-1)[flat]
-        self._values.reshape(-1)[flat] = np.rint(100.0 / (1.0 + np.exp(-lo))).astype(np.int8)
+        self._values.reshape(-1)[flat] = _percent(self._lo.reshape(-1)[flat])
 
-    def _cell_indices(self, x: FloatArray, y: FloatArray) -> IntArray:
-        """Sorted flat indices of the cells holding points ``x, y``, each once (points outside the
-        window mark nothing)."""
-        j = np.floor((x - self.origin[0]) / self.cell_m).astype(np.int64)
-        i = np.floor((y - self.origin[1]) / self.cell_m).astype(np.int64)
-        ok = (i >= 0) & (i < self.n) & (j >= 0) & (j < self.n)
-        return np.unique(i[ok] * self.n + j[ok])
+    def _cell_indices(self, xy: FloatArray) -> IntArray:
+        """Flat indices of the cells holding points ``xy`` ``(N, 2)``, in point order, a cell as
+        often as points fall in it (points outside the window mark nothing)."""
+        f = np.floor((xy - self.origin) / self.cell_m)  # columns: j (x), i (y)
+        inside = (f >= 0.0) & (f < self.n)  # False for nan
+        f = f[inside[:, 0] & inside[:, 1]]
+        flat: IntArray = (f[:, 1] * self.n + f[:, 0]).astype(np.int64)  # exact: whole numbers < n * n
+        return flat
 
     # -- views ----------------------------------------------------------------------------------
     def values(self) -> np.ndarray:
@@ -202,6 +214,11 @@ class LocalGrid:
     def occupied(self) -> BoolArray:
         """Cells the planner treats as obstacles (unknown cells are free)."""
         return occupied_cells(self.values(), self._threshold)
+
+
+def _percent(log_odds: FloatArray) -> np.ndarray:
+    """``int8`` occupancy percentages ``round(100 p)`` (half to even) of ``log_odds``."""
+    return np.rint(100.0 / (1.0 + np.exp(-log_odds))).astype(np.int8)
 
 
 def occupied_cells(values: np.ndarray, threshold_percent: int) -> BoolArray:
