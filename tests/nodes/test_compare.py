@@ -330,3 +330,17 @@ def test_time_aligned_distances_interpolate_and_hold() -> None:
     pts = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.5], [1.0, 1.0]])
     np.testing.assert_allclose(time_aligned_distances(t, pts, path_t, path), 0.0, atol=1e-15)
     np.testing.assert_allclose(time_aligned_distances(t, pts + np.array([0.0, 3.0]), path_t, path), 3.0)
+
+
+def test_a_new_preset_on_a_recorded_configuration_brings_its_defaults(recording: Path) -> None:
+    """``--set navigation.planner=NAME`` over the recorded (resolved) configuration runs that preset
+    with its own defaults, as ``replay`` does (``trials.config.override_recorded``)."""
+    from omniant.nodes.compare import _setup, read_log
+    from omniant.trials.config import PRESET_DEFAULTS
+
+    log = read_log(recording)
+    recorded = _setup(log, None, None, None, None, None, None)[5]
+    thesis = _setup(log, None, None, None, None, None, {"navigation": {"planner": "thesis"}})[5]
+    assert recorded.navigation.planner == "reactive" and thesis.navigation.planner == "thesis"
+    for name, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
+        assert getattr(thesis.avoidance, name) == value != getattr(recorded.avoidance, name)

@@ -250,7 +250,7 @@ def _setup(
     from omniant.core.config import apply_overrides
     from omniant.sim.course import load_course
     from omniant.sim.plant import PLANT_PRESETS, plant_params
-    from omniant.trials.config import resolve_config
+    from omniant.trials.config import override_recorded, resolve_config
 
     run, where, warnings = log.run or {}, str(log.path), []
     recorded_course = run.get("course") if run.get("course") not in (None, "", "none") else None
@@ -283,8 +283,7 @@ def _setup(
         config = apply_overrides(TrialConfig(), recorded, f"{where}: recorded config:")
         if plant != recorded_plant:
             config = replace(config, plant=plant_params(plant, crs.plant_overrides, "--plant"))
-        if overrides:
-            config = apply_overrides(config, overrides, "--set:")
+        config = override_recorded(config, overrides)  # a new navigation.planner brings its preset
     else:
         config = resolve_config(crs, plant, overrides)
     return crs, sensors, moving, seed, plant, config, warnings
