@@ -16,6 +16,10 @@ Wiring into ``omniant.cli`` (one line each): ``add_bench_nav_parser(sub)`` in ``
 ``if args.command == "bench-nav": return run_bench_nav(args)`` in ``_dispatch``. Exit codes: 0 the
 benchmark ran to the end (failed runs are results); 1 it stopped (a worker died), nothing written;
 2 bad input, before any run.
+
+Over 400 lines because it is one command from options to files: the options and their checks, the
+runs (cluttered worlds, crowd scenes, goal changes, the straight baseline), the collision classes
+and the summary, tested together in ``tests/test_bench_nav.py``.
 """
 
 from __future__ import annotations
