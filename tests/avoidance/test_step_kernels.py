@@ -462,10 +462,16 @@ def test_a_simulated_trial_is_the_numpy_controllers_trial(monkeypatch: pytest.Mo
     from omniant.trials.config import resolve_config
     from omniant.trials.runner import simulate
 
+    class Ref(RefController):  # the frozen numpy controller knows no movers: the time-aware part is off
+        def step(self, *args: Any, movers: Clusters | None = None, **kw: Any) -> Decision:
+            assert movers is None
+            return super().step(*args, **kw)
+
     course = load_course("course1")
-    config = resolve_config(course, "ideal", {"navigation": {"planner": "omniant"}})
+    overrides = {"navigation": {"planner": "omniant"}, "avoidance": {"ttc_warning_s": 0.0}}
+    config = resolve_config(course, "ideal", overrides)
     got = simulate(course, config, moving=True, seed=3, sensors="fusion")
-    monkeypatch.setattr(pipeline, "AvoidanceController", RefController)
+    monkeypatch.setattr(pipeline, "AvoidanceController", Ref)
     want = simulate(course, config, moving=True, seed=3, sensors="fusion")
     for f in dataclasses.fields(got):
         if f.name != "cycle_time_s":

@@ -4,6 +4,7 @@ trap that holds the reactive controller, and never into an obstacle on seeded ra
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ def test_each_preset_sets_what_it_says() -> None:
     for field, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
         assert getattr(thesis.avoidance, field) == value != getattr(reactive.avoidance, field)
     assert thesis.clustering == reactive.clustering
-    assert new.avoidance == reactive.avoidance
+    assert new.avoidance == replace(reactive.avoidance, ttc_warning_s=3.0) != reactive.avoidance
     assert new.clustering.max_cluster_radius_m == 0.03 != reactive.clustering.max_cluster_radius_m
     assert not thesis.navigation.uses_map and not reactive.navigation.uses_map and new.navigation.uses_map
 

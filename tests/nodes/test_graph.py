@@ -431,3 +431,51 @@ def test_the_occupancy_grid_round_trips_through_cdr() -> None:
     short.data = short.data[:-1]
     with pytest.raises(MessageError, match="29 cells"):
         occupancy_grid_from_msg(short)
+
+
+def test_tracks_survive_markers_and_cdr_exactly() -> None:
+    from omniant.nodes.messages import tracks_from_markers, tracks_to_markers
+    from omniant.perception.tracking import Tracks
+
+    rng = np.random.default_rng(3)
+    n = 6
+    tracks = Tracks(
+        id=np.arange(10, 10 + n),
+        position=rng.uniform(-5, 5, (n, 2)),
+        velocity=rng.uniform(-1.4, 1.4, (n, 2)),
+        covariance=np.tile(np.eye(4), (n, 1, 1)),
+        radius=rng.uniform(0.05, 0.3, n),
+        confirmed=np.array([True, True, False, True, True, True]),
+        moving=np.array([True, False, True, True, False, False]),
+        hits=np.full(n, 5),
+        misses=np.zeros(n, dtype=np.int64),
+        age=np.full(n, 9),
+    )
+    msg = from_cdr(cdr(tracks_to_markers(tracks, 2.0), MARKER_ARRAY), MARKER_ARRAY)
+    back = tracks_from_markers(msg)  # type: ignore[arg-type]
+    keep = tracks.confirmed
+    assert back.id.tolist() == tracks.id[keep].tolist()
+    np.testing.assert_array_equal(back.position, tracks.position[keep])
+    np.testing.assert_array_equal(back.velocity, tracks.velocity[keep])
+    np.testing.assert_array_equal(back.radius, tracks.radius[keep])
+    assert back.moving.tolist() == tracks.moving[keep].tolist() and bool(back.confirmed.all())
+
+
+def test_the_graph_carries_the_tracks_to_the_planner(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The omniant preset's time-aware avoidance takes its movers from the tracks: the planner gets
+    them on /tracks, and the graph drives course 1 with its movers as the controller does. Cut
+    /tracks (the planner then plans with no movers) and the trial differs."""
+    course = load_course("course1")
+    overrides = {"navigation": {"planner": "omniant"}, "loop": {"timeout_s": 25.0}}
+    config = resolve_config(course, "ideal", overrides)
+    build = runner.build_controller
+    monkeypatch.setattr(runner, "build_controller", lambda *a, **k: Float32Controller(build(*a, **k)))
+    direct = runner.simulate(course, config, moving=True, seed=1, sensors="lidar")
+    monkeypatch.setattr(runner, "build_controller", build)
+    via_graph = runner.simulate(course, config, moving=True, seed=1, sensors="lidar", drive=graph_drive)
+    np.testing.assert_array_equal(via_graph.pose_true, direct.pose_true)
+    assert via_graph.mode == direct.mode
+    monkeypatch.setattr(PlannerNode, "_on_tracks", lambda self, msg, stamp_ns: None)
+    cut = runner.simulate(course, config, moving=True, seed=1, sensors="lidar", drive=graph_drive)
+    same = cut.pose_true.shape == direct.pose_true.shape and np.array_equal(cut.pose_true, direct.pose_true)
+    assert not same

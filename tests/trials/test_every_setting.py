@@ -28,6 +28,10 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
 - what the avoidance knows beyond its view (``coverage_distance_m``, ``seen_free_s``, ``memory_s``,
   ``unreachable_after_s``): a second waypoint behind the robot, past a box it drove by, and too close
   to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory);
+- the time-aware avoidance (``ttc_*``, ``mover_speed_mps``, ``max_speed_mps``, ``speed_levels``): the
+  ``omniant`` preset with walkers crossing the robot's way, a fast one and a slow one
+  (``ttc_min_s`` with no clearance cost: in the open that cost keeps every choice far above the
+  hard limit);
 - the grid and its planner (``navigation.*`` but the preset itself): only the ``omniant`` preset
   builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take,
   with fusion (static RADAR points enter the grid); in 15 s the stuck monitor fires, so its
@@ -123,6 +127,27 @@ static_obstacles:
   - {type: rectangle, center: [1.5, -0.775], size: [0.1, 1.1]}
 """
 
+WALKERS = """\
+format: 1
+name: walkers
+arena: {x_min: -1.0, x_max: 4.0, y_min: -2.5, y_max: 2.5}
+start: {x: 0.0, y: 0.0, theta_deg: 0.0}
+waypoints: [[3.5, 0.0]]
+goal_tolerance_m: 0.1
+moving_obstacles:
+  - shape: {type: circle, radius: 0.25}
+    path: [[1.2, 2.2], [1.2, -2.2]]
+    speed_mps: 1.0
+    mode: bounce
+    leave_s: 4.4
+  - shape: {type: circle, radius: 0.25}
+    path: [[2.2, -1.5], [2.2, 1.5]]
+    speed_mps: 0.25
+    mode: bounce
+"""
+"""A walker crossing the robot's way at 1 m/s, then a slow one (0.25 m/s: a mover by
+``mover_speed_mps`` before the tracker calls its speed significant)."""
+
 
 def _course(tmp: Path, text: str) -> Course:
     name = text.split("name: ", 1)[1].split("\n", 1)[0]
@@ -156,6 +181,9 @@ SPECIAL: dict[tuple[str, str], str] = {
         if f.name != "planner"
     },
     **{("navigation", f): "grid_unit" for f in GRID_FIELDS},
+    **{("avoidance", f): "walkers" for f in ("ttc_warning_s", "ttc_weight_m", "mover_speed_mps",
+                                              "max_speed_mps", "speed_levels")},  # fmt: skip
+    ("avoidance", "ttc_min_s"): "walkers_hard",
 }
 
 PROBES: dict[str, dict[str, Any]] = {
@@ -174,6 +202,14 @@ PROBES: dict[str, dict[str, Any]] = {
     "reverse_unit": {},
     "grid_unit": {},
     "redirect": {"course": REDIRECT, "moving": False, "sensors": "lidar", "timeout": 40.0},
+    "walkers": {
+        "course": WALKERS, "moving": True, "sensors": "lidar", "timeout": 8.0,
+        "set": {"navigation": {"planner": "omniant"}},
+    },
+    "walkers_hard": {
+        "course": WALKERS, "moving": True, "sensors": "lidar", "timeout": 8.0,
+        "set": {"navigation": {"planner": "omniant"}, "avoidance": {"ttc_weight_m": 0.0}},
+    },
     "nav": {
         "course": GAP, "moving": False, "sensors": "fusion", "timeout": 15.0,
         "set": {"navigation": {"planner": "omniant"}},
@@ -225,6 +261,8 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("motor", "speed_command_bits"): 6,
     ("avoidance", "memory_s"): 0.0,
     ("navigation", "planner"): "omniant",
+    ("avoidance", "ttc_warning_s"): 1.5,  # the walkers probe's preset sets 3 s; 1.5 stays above ttc_min_s
+    ("avoidance", "ttc_weight_m"): 0.0,
     ("navigation", "min_log_odds"): -1.0,
     ("navigation", "stuck_penalty"): 0.0,  # the plan after the stuck monitor fires stays as it was
 }

@@ -57,9 +57,10 @@ import numpy as np
 from omniant.avoidance.mdvo import candidate_offsets, fov_table
 from omniant.avoidance.memory import Coverage, ObstacleMemory, view_table
 from omniant.avoidance.params import AvoidanceParams
+from omniant.avoidance.timed import TimedChoice, candidate_speeds, choose_timed, static_blocks
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SensorFov
-from omniant.core.types import Clusters, FloatArray
+from omniant.core.types import BoolArray, Clusters, FloatArray
 
 if TYPE_CHECKING:
     from omniant.avoidance.mdvo_kernels import Decided
@@ -195,6 +196,7 @@ class AvoidanceController:
         *,
         may_look: bool = False,
         margin_m: float | None = None,
+        movers: Clusters | None = None,
     ) -> Decision:
         """Choose the velocity ``(2,)`` for this control step (robot frame, see ``Decision``).
 
@@ -204,7 +206,11 @@ class AvoidanceController:
         ``goal_unsafe`` / ``goal_unreachable``. ``may_look``: the caller turns the robot when the mode
         is ``"look"``; without it a preferred direction no sensor covers is avoided like a blocked one.
         ``margin_m``: this step's ``safety_margin_m`` instead of the parameter's (a navigator passing
-        a narrow gap its plan found; at most the parameter's).
+        a narrow gap its plan found; at most the parameter's). ``movers``: tracked moving obstacles
+        (robot-frame centroids, radii, velocities; not among ``clusters``), for the time-aware
+        avoidance when ``ttc_warning_s > 0`` (``omniant.avoidance.timed``): on a step where some
+        candidate would reach one within ``ttc_warning_s``, it chooses among speeds from standstill to
+        ``max_speed_mps`` and every direction the coverage rule allows.
         """
         px, py = float(preferred_velocity[0]), float(preferred_velocity[1])
         remembered = at = None
@@ -245,6 +251,20 @@ class AvoidanceController:
                 self._heading = (0.0, 0.0)
                 self._reversing = False
                 return _decision(np.zeros(2), "stopped", True, 0.0, ch, unsafe, unreachable=True)
+        if movers is not None and p.ttc_warning_s > 0.0 and len(movers) > 0:
+            timed = self._timed(px, py, p, ch, movers, unseen)
+            if timed is not None:
+                self._reversing = False
+                tv = timed.velocity
+                self._heading = (float(tv[0]), float(tv[1]))
+                if not improved:
+                    self._stall += 1
+                dev = self._dev[timed.offset] if timed.offset >= 0 else 0.0
+                look = math.atan2(py, px) if may_look and behind else 0.0
+                mode: Mode = "look" if may_look and behind else "evade" if timed.blocked else (
+                    "clear" if timed.preferred else "avoid"
+                )
+                return _decision(tv, mode, not timed.blocked, dev, ch, unsafe, look_rad=look)
         feasible = ch.index >= 0
         keep_reversing = self._reversing and self._reverse_steps < p.reverse_min_steps
         vel = ch.velocity
@@ -263,7 +283,7 @@ class AvoidanceController:
             self._heading = (float(vel[0]), float(vel[1]))
             if not improved:
                 self._stall += 1
-            mode: Mode = "clear" if ch.index == 0 else "avoid"
+            mode = "clear" if ch.index == 0 else "avoid"
             return _decision(vel, mode, True, self._dev[ch.index], ch, unsafe)
         hx, hy = self._heading
         hn = math.hypot(hx, hy)
@@ -300,6 +320,19 @@ class AvoidanceController:
         vx, vy = float(back[0, 0]), float(back[0, 1])
         dev = math.atan2(px * vy - py * vx, px * vx + py * vy)
         return _decision(np.array((vx, vy)), "reverse", feasible, dev, ch, unsafe)
+
+    def _timed(
+        self, px: float, py: float, p: AvoidanceParams, ch: Decided, movers: Clusters,
+        out_of_view: BoolArray | None,
+    ) -> TimedChoice | None:  # fmt: skip
+        """The time-aware choice (``omniant.avoidance.timed``) among the step's directions at every
+        candidate speed; None when no mover is within ``ttc_warning_s``."""
+        norm = math.hypot(px, py)
+        speeds = candidate_speeds(norm, p)
+        ux, uy = px / norm, py / norm
+        directions = np.column_stack((self._cos * ux - self._sin * uy, self._sin * ux + self._cos * uy))
+        static = static_blocks(directions, speeds, ch.obstacles, out_of_view, p)
+        return choose_timed(px, py, self._heading, directions, speeds, static, movers, self.robot_radius_m, p)
 
     def _with_margin(self, margin_m: float) -> tuple[AvoidanceParams, FloatArray]:
         """The parameters with ``safety_margin_m = min(margin_m, the parameter's)`` and their

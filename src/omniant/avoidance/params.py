@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from omniant.core.config import check_fields
+from omniant.core.config import check_fields, field_error
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +60,61 @@ class AvoidanceParams:
             "max": 1000.0,
             "doc": "truncate the cones: a candidate is blocked only if it enters a widened disk within "
             "this many seconds (0: untruncated cones, as the thesis' method)",
+        },
+    )
+    ttc_warning_s: float = field(
+        default=0.0,
+        metadata={
+            "min": 0.0,
+            "max": 60.0,
+            "doc": "time-aware avoidance: tracked movers count when some candidate would reach one's "
+            "widened disk within this many seconds, however far (0: off, the thesis' distance warning "
+            "only; docs/avoidance.md, Time-aware avoidance)",
+        },
+    )
+    ttc_min_s: float = field(
+        default=1.0,
+        metadata={
+            "min": 0.0,
+            "max": 60.0,
+            "doc": "time-aware avoidance: a candidate reaching a mover's widened disk sooner is blocked",
+        },
+    )
+    ttc_weight_m: float = field(
+        default=1.0,
+        metadata={
+            "min": 0.0,
+            "max": 100.0,
+            "doc": "time-aware avoidance: cost of clearance in time, this * (1 / ttc - 1 / ttc_warning_s) "
+            "in m/s, added to |v - v_pref|",
+        },
+    )
+    mover_speed_mps: float = field(
+        default=0.2,
+        metadata={
+            "min": 0.0,
+            "max": 5.0,
+            "doc": "time-aware avoidance: a confirmed track this fast is a mover even while the tracker "
+            "cannot call its speed significant (a walker slowed down; the shifting face of a box reads "
+            "up to about 0.1 m/s, docs/avoidance.md)",
+        },
+    )
+    max_speed_mps: float = field(
+        default=0.5,
+        metadata={
+            "min": 0.01,
+            "max": 5.0,
+            "doc": "time-aware avoidance: the fastest candidate speed (the EMG30 rim speed at 12 V is "
+            "0.67 m/s, eq. 9; 0.5 leaves room for the heading hold's turn)",
+        },
+    )
+    speed_levels: int = field(
+        default=5,
+        metadata={
+            "min": 1,
+            "max": 100,
+            "doc": "time-aware avoidance: candidate speeds max_speed_mps * k / this, k = 1..this, besides "
+            "the preferred speed and standing still",
         },
     )
     path_weight: float = field(
@@ -128,3 +183,9 @@ class AvoidanceParams:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.ttc_warning_s > 0.0 and self.ttc_min_s > self.ttc_warning_s:
+            raise field_error(
+                self,
+                "ttc_min_s",
+                f"{self.ttc_min_s!r} s is longer than ttc_warning_s = {self.ttc_warning_s!r} s",
+            )

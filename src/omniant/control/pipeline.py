@@ -38,7 +38,7 @@ from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
 
-__all__ = ["SENSOR_SETS", "ControlOutput", "ControlParams", "Controller", "SensorSet"]
+__all__ = ["SENSOR_SETS", "ControlOutput", "ControlParams", "Controller", "SensorSet", "split_movers"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,7 +76,7 @@ class ControlOutput:
     tracks: Tracks | None = None
     """The tracker's tracks after this cycle's perception (odometry frame; ``navigation.planner:
     omniant``, which runs the tracker), else None. Published and recorded as ``/tracks``; the
-    avoidance does not use them yet."""
+    time-aware avoidance's movers (``avoidance.ttc_warning_s > 0``)."""
     grid: tuple[np.ndarray, FloatArray, float] | None = None
     """The navigator's local grid this cycle planned on, ``(values (n, n) int8, origin (2,), cell_m)``
     (``LocalGrid.values``; recorded and published as ``/map``), else None."""
@@ -213,14 +213,19 @@ class Controller:
         self._prev = est
         return clusters
 
-    def plan(self, est: FloatArray, clusters: Clusters) -> ControlOutput:
+    def plan(self, est: FloatArray, clusters: Clusters, tracks: Tracks | None = None) -> ControlOutput:
         """The decision for the cycle at pose estimate ``est`` among robot-frame ``clusters``:
         waypoint direction (advances the follower), avoidance, heading hold, inverse kinematics.
 
         The avoidance gets the pose (its obstacle memory) and the active waypoint (``goal_unsafe`` /
         ``goal_unreachable``). When it answers ``"look"`` (the goal, or the only way that may be free,
         lies where no active sensor looks), the heading hold's reference turns to face that way
-        (``Decision.look_rad``); the robot then holds that heading."""
+        (``Decision.look_rad``); the robot then holds that heading.
+
+        With ``avoidance.ttc_warning_s > 0`` the confirmed moving ``tracks`` (default: this
+        controller's own, from :meth:`perceive`; the node graph's planner passes those it received)
+        are the avoidance's movers, and the clusters they cover leave its static obstacles
+        (:func:`split_movers`)."""
         est = np.asarray(est, dtype=np.float64).copy()
         if self._new_goal:
             self._new_goal, self._theta_ref = False, float(est[2])
@@ -235,7 +240,13 @@ class Controller:
             g = self.navigator.grid
             grid = (g.values().copy(), g.origin.copy(), g.cell_m)
         can_turn = self.params.heading_gain_per_s > 0.0 and self.params.max_turn_rate_rad_s > 0.0
-        decision = self.avoidance.step(preferred, clusters, est, goal, may_look=can_turn, margin_m=margin)
+        movers, static = None, clusters
+        tracks = self.tracks if tracks is None else tracks
+        if tracks is not None and self.params.avoidance.ttc_warning_s > 0.0:
+            movers, static = split_movers(tracks, est, clusters, self.params.avoidance.mover_speed_mps)
+        decision = self.avoidance.step(
+            preferred, static, est, goal, may_look=can_turn, margin_m=margin, movers=movers
+        )
         if decision.mode == "look":
             self._theta_ref = float(est[2]) + decision.look_rad
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
@@ -292,3 +303,51 @@ class Controller:
         if norm > 0.0 and speed < norm:
             preferred = np.asarray(preferred, dtype=np.float64) * (speed / norm)
         return preferred, margin
+
+
+MOVER_MATCH_M = 0.1
+"""A cluster belongs to a moving track when its centroid lies within the track's radius plus its own
+plus this: the tracker follows whole objects whose centroid is the mean of their visible points,
+so a chunk of the same object lies within the object's radius of it; the rest covers the track's
+filtered position lagging the newest scan (0.1 m: 0.08 s at 1.3 m/s)."""
+
+
+def split_movers(
+    tracks: Tracks, est: FloatArray, clusters: Clusters, min_speed_mps: float
+) -> tuple[Clusters, Clusters]:
+    """The time-aware avoidance's movers and static obstacles at pose ``est``.
+
+    Movers: the confirmed ``tracks`` the tracker found moving (``Tracks.moving``: fast enough and
+    significantly so) or whose estimated speed is at least ``min_speed_mps``, as robot-frame clusters
+    with their velocities. Static: the ``clusters``, less those that belong to a
+    track the tracker found *significantly* moving (``Tracks.moving``; ``MOVER_MATCH_M``). A track
+    whose speed is not significant (a slow walker, or the shifting face of a box) stays among the
+    static obstacles as well, so that the avoidance keeps clear of it either way."""
+    fast = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1]) >= min_speed_mps
+    keep = tracks.confirmed & (tracks.moving | fast)
+    if not bool(np.any(keep)):
+        return Clusters(), clusters
+    x, y, th = float(est[0]), float(est[1]), float(est[2])
+    c, s = math.cos(th), math.sin(th)
+    d = tracks.position[keep] - np.array([x, y])
+    v = tracks.velocity[keep]
+    movers = Clusters(
+        np.column_stack((c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1])),
+        tracks.radius[keep].copy(),
+        np.column_stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1])),
+        np.ones(d.shape[0], dtype=np.bool_),
+    )
+    sure = tracks.moving[keep]
+    if len(clusters) == 0 or not bool(np.any(sure)):
+        return movers, clusters
+    mc, mr = movers.centroid[sure], movers.radius[sure]
+    cc = clusters.centroid
+    gap = np.hypot(cc[:, None, 0] - mc[None, :, 0], cc[:, None, 1] - mc[None, :, 1])
+    part = np.any(gap <= clusters.radius[:, None] + mr[None, :] + MOVER_MATCH_M, axis=1)
+    if not bool(np.any(part)):
+        return movers, clusters
+    rest = ~part
+    static = Clusters(
+        clusters.centroid[rest], clusters.radius[rest], clusters.velocity[rest], clusters.has_velocity[rest]
+    )
+    return movers, static

@@ -86,6 +86,7 @@ from omniant.nodes.messages import (
     LASER_SCAN,
     MAP_TOPIC,
     MARKER_ARRAY,
+    NO_TRACKS,
     OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
@@ -105,11 +106,13 @@ from omniant.nodes.messages import (
     odometry_to_msg,
     point_cloud_from_msg,
     point_cloud_to_msg,
+    tracks_from_markers,
     tracks_to_markers,
     twist_to_msg,
     yaw_from_quaternion,
 )
 from omniant.nodes.transport import InProcessTransport, Transport
+from omniant.perception.tracking import Tracks
 from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
@@ -522,6 +525,18 @@ class PlannerNode(Node):
         """Plans made without the ``/map`` of their own cycle (on the newest map before it)."""
         if controller.navigator is not None:
             self.subscribe(MAP_TOPIC, OCCUPANCY_GRID, self._on_map)
+        self._tracks: OrderedDict[int, Tracks] = OrderedDict()
+        self.unmatched_tracks = 0
+        """Plans made without the ``/tracks`` of their own cycle (with no movers)."""
+        if controller.tracker is not None:
+            self.subscribe(TRACKS_TOPIC, MARKER_ARRAY, self._on_tracks)
+
+    def _on_tracks(self, msg: Any, stamp_ns: int) -> None:
+        tracks = tracks_from_markers(msg)
+        with self.lock:
+            self._tracks[stamp_ns] = tracks
+            while len(self._tracks) > 5:
+                self._tracks.popitem(last=False)
 
     def _on_map(self, msg: Any, stamp_ns: int) -> None:
         values, origin, _ = occupancy_grid_from_msg(msg)
@@ -564,7 +579,13 @@ class PlannerNode(Node):
                     grid = self._maps[older[-1]] if older else None
                 if grid is not None:
                     nav.grid.receive(*grid)
-            out = self.controller.plan(est, clusters)
+            tracks = None
+            if self.controller.tracker is not None:  # the perception's tracks of this very cycle
+                tracks = self._tracks.get(stamp_ns)
+                if tracks is None:
+                    self.unmatched_tracks += 1
+                    tracks = NO_TRACKS
+            out = self.controller.plan(est, clusters, tracks)
             self.last_output = out
         if new_plan:  # the route this cycle follows, stamped with the cycle (a replay applies it here)
             self.publish(PLAN_TOPIC, PATH, path_to_msg(wps, stamp_ns / _NS), stamp_ns)
@@ -582,6 +603,7 @@ class PlannerNode(Node):
             **super().summary(),
             "unmatched_clusters": self.unmatched,
             "unmatched_maps": self.unmatched_maps,
+            "unmatched_tracks": self.unmatched_tracks,
             "done": self.done.is_set(),
             "goal_unreachable": None if self.gave_up is None else list(self.gave_up),
             "goals": self.inbox.summary(),

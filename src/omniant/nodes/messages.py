@@ -491,7 +491,7 @@ def tracks_to_markers(
     clear = ColorRGBA(r=0.0, g=0.0, b=0.0, a=0.0)
     zero = Vector3(x=0.0, y=0.0, z=0.0)
     markers = [_marker(hdr, "", 0, Marker.CYLINDER, Marker.DELETEALL, origin, zero, clear)]
-    moving_color = ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.7)
+    moving_color = ColorRGBA(r=0.1, g=_MOVING_GREEN, b=0.2, a=0.7)
     static_color = ColorRGBA(r=0.5, g=0.5, b=0.5, a=0.5)
     arrow_color = ColorRGBA(r=0.1, g=0.5, b=0.1, a=1.0)
     for k in np.flatnonzero(tracks.confirmed):
@@ -508,6 +508,55 @@ def tracks_to_markers(
         arrow.points = [Point(x=0.0, y=0.0, z=0.0), Point(x=vx, y=vy, z=0.0)]
         markers.append(arrow)
     return MarkerArray(markers=cast("list[Any]", markers))
+
+
+_MOVING_GREEN: Final = 0.8
+"""The green of a moving track's cylinder (a static one's is 0.5): how ``/tracks`` says "moving"."""
+
+
+def tracks_from_markers(msg: MarkerArray) -> Tracks:
+    """The confirmed tracks of a :func:`tracks_to_markers` array: ids, positions, radii
+    (``scale.x / 2``), velocities (the arrow's ``points[1]``) and moving flags (the cylinder's
+    colour), exactly as the tracker had them (float64 throughout). What the array does not carry is
+    neutral: zero covariance, hit, miss and age counts. Other markers are ignored; an arrow without a
+    cylinder, with fewer than two points, or a repeated id raises :class:`MessageError`."""
+    cyl: dict[int, tuple[float, float, float, bool]] = {}
+    vel: dict[int, tuple[float, float]] = {}
+    for i, m in enumerate(msg.markers):
+        if m.action != Marker.ADD:
+            continue
+        if m.ns == "tracks" and m.type == Marker.CYLINDER:
+            if m.id in cyl:
+                raise MessageError(f"MarkerArray: markers[{i}]: track id {m.id} repeated")
+            p = m.pose.position
+            moving = abs(float(m.color.g) - _MOVING_GREEN) < 0.05
+            cyl[m.id] = (float(p.x), float(p.y), 0.5 * float(m.scale.x), moving)
+        elif m.ns == "track_velocity" and m.type == Marker.ARROW:
+            if len(m.points) < 2:
+                raise MessageError(f"MarkerArray: markers[{i}]: track velocity arrow {m.id} needs 2 points")
+            vel[m.id] = (float(m.points[1].x), float(m.points[1].y))
+    orphans = sorted(set(vel) - set(cyl))
+    if orphans:
+        raise MessageError(f"MarkerArray: track velocity arrows {orphans} have no track cylinder")
+    ids = list(cyl)
+    n = len(ids)
+    zeros = np.zeros(n, dtype=np.int64)
+    return Tracks(
+        id=np.array(ids, dtype=np.int64),
+        position=np.array([cyl[k][:2] for k in ids], dtype=np.float64).reshape(-1, 2),
+        velocity=np.array([vel.get(k, (0.0, 0.0)) for k in ids], dtype=np.float64).reshape(-1, 2),
+        covariance=np.zeros((n, 4, 4)),
+        radius=np.array([cyl[k][2] for k in ids], dtype=np.float64),
+        confirmed=np.ones(n, dtype=np.bool_),
+        moving=np.array([cyl[k][3] for k in ids], dtype=np.bool_),
+        hits=zeros,
+        misses=zeros.copy(),
+        age=zeros.copy(),
+    )
+
+
+NO_TRACKS: Final[Tracks] = tracks_from_markers(MarkerArray(markers=[]))
+"""No track (what a planner plans with when no ``/tracks`` of its cycle came)."""
 
 
 def occupancy_grid_to_msg(

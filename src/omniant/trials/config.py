@@ -86,14 +86,15 @@ class TrialConfig:
 PRESET_DEFAULTS: dict[Planner, dict[str, dict[str, Any]]] = {
     "thesis": {"avoidance": {"coverage_distance_m": 0.0, "memory_s": 0.0, "unreachable_after_s": 0.0}},
     "reactive": {},
-    "omniant": {"clustering": {"max_cluster_radius_m": 0.03}},
+    "omniant": {"clustering": {"max_cluster_radius_m": 0.03}, "avoidance": {"ttc_warning_s": 3.0}},
 }
 """What each ``navigation.planner`` preset changes in the package defaults (a layer under the
 parameter file and ``--set``, which still win field by field). ``thesis`` switches off what the
 avoidance knows beyond its view; ``reactive`` and ``omniant`` keep the defaults (``omniant`` adds the
 grid and its planner, ``NavigationParams.uses_map``, and splits clusters at 0.03 m instead of 0.10 m, so
 that the disks the avoidance widens bulge at most 3 cm beyond a surface and gaps the plan finds can
-be driven through: docs/navigation.md)."""
+be driven through: docs/navigation.md; and turns on the time-aware avoidance of the tracked movers,
+``avoidance.ttc_warning_s = 3``: docs/avoidance.md)."""
 assert set(PRESET_DEFAULTS) == set(PLANNERS)
 
 

@@ -1,0 +1,68 @@
+"""``split_movers``: which tracks the time-aware avoidance takes as movers, and which clusters leave its
+static obstacles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omniant.control.pipeline import MOVER_MATCH_M, split_movers
+from omniant.core.types import Clusters
+from omniant.perception.tracking import Tracks
+
+
+def tracks(
+    pos: list[list[float]], vel: list[list[float]], confirmed: list[bool], moving: list[bool]
+) -> Tracks:
+    n = len(pos)
+    return Tracks(
+        id=np.arange(n),
+        position=np.asarray(pos, float),
+        velocity=np.asarray(vel, float),
+        covariance=np.zeros((n, 4, 4)),
+        radius=np.full(n, 0.2),
+        confirmed=np.asarray(confirmed),
+        moving=np.asarray(moving),
+        hits=np.zeros(n, dtype=np.int64),
+        misses=np.zeros(n, dtype=np.int64),
+        age=np.zeros(n, dtype=np.int64),
+    )
+
+
+def chunks(cen: list[list[float]]) -> Clusters:
+    n = len(cen)
+    return Clusters(np.asarray(cen, float), np.full(n, 0.03), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_))
+
+
+def test_a_significant_mover_takes_its_chunks_a_slow_one_leaves_them_and_a_static_one_is_no_mover() -> None:
+    pose = np.array([1.0, 2.0, math.pi / 2])  # facing +y: world +y is robot +x
+    tr = tracks(
+        [[1.0, 4.0], [3.0, 2.0], [-1.0, 2.0], [1.0, 0.0]],
+        [[0.0, -1.2], [0.25, 0.0], [0.1, 0.0], [0.0, 1.0]],
+        [True, True, True, False],
+        [True, False, False, True],
+    )
+    near_first = [[1.9, 0.1], [2.1, -0.1]]  # robot frame: track 0 is 2 m ahead
+    near_second = [[0.0, -2.0 + 0.1]]  # track 1, 2 m to the right
+    near_third = [[0.0, 2.0]]  # track 2, slow and not significant: no mover
+    far = [[0.5, 0.0]]
+    movers, static = split_movers(tr, pose, chunks(near_first + near_second + near_third + far), 0.2)
+    assert (
+        len(movers) == 2
+    )  # track 0 (significant) and track 1 (0.25 m/s >= 0.2); not 2 (0.1), not 3 (tentative)
+    np.testing.assert_allclose(movers.centroid, [[2.0, 0.0], [0.0, -2.0]], atol=1e-12)
+    np.testing.assert_allclose(movers.velocity, [[-1.2, 0.0], [0.0, -0.25]], atol=1e-12)
+    # the chunks of track 0 left the static obstacles; those of the slow track 1 stayed
+    np.testing.assert_allclose(static.centroid, near_second + near_third + far, atol=1e-12)
+    none, same = split_movers(tr, pose, chunks(far), 0.3)
+    assert len(none) == 1 and same.centroid.tolist() == far
+
+
+def test_the_match_distance_is_the_radii_and_the_tolerance() -> None:
+    tr = tracks([[2.0, 0.0]], [[-1.0, 0.0]], [True], [True])
+    edge = 0.2 + 0.03 + MOVER_MATCH_M
+    _, static = split_movers(
+        tr, np.zeros(3), chunks([[2.0 + edge - 1e-9, 0.0], [2.0 + edge + 1e-6, 0.0]]), 0.2
+    )
+    assert static.centroid[:, 0].tolist() == [2.0 + edge + 1e-6]
