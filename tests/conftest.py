@@ -51,6 +51,28 @@ def _warm_kernels() -> None:
         for sensors in ("lidar", "radar", "fusion"):
             layers = {"navigation": {"planner": planner}, "loop": {"timeout_s": 2.0}}
             simulate(course, resolve_config(course, "ideal", layers), moving=True, seed=0, sensors=sensors)
+    _warm_timed()
+
+
+def _warm_timed() -> None:
+    """The time-aware avoidance's kernel, which those short trials may not reach (no walker near)."""
+    import math
+
+    import numpy as np
+
+    from omniant.avoidance.params import AvoidanceParams
+    from omniant.avoidance.timed import candidate_speeds, choose_compiled
+    from omniant.core.types import Clusters
+
+    p = AvoidanceParams(ttc_warning_s=3.0)
+    walker = Clusters(
+        np.array([[1.0, 0.0]]), np.array([0.2]), np.array([[-1.0, 0.0]]), np.ones(1, dtype=np.bool_)
+    )
+    speeds = candidate_speeds(0.2, p)
+    off = np.arange(p.n_candidates) * (2.0 * math.pi / p.n_candidates)
+    dirs = np.column_stack((np.cos(off), np.sin(off)))
+    static = np.zeros((speeds.shape[0], dirs.shape[0]), dtype=np.bool_)
+    choose_compiled(0.2, 0.0, (0.2, 0.0), dirs, speeds, static, walker, 0.15, p)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

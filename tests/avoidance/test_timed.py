@@ -195,3 +195,55 @@ def test_the_controller_uses_movers_only_with_a_warning_time() -> None:
     assert a.mode == b.mode == "clear" and np.array_equal(a.velocity, b.velocity)
     c = on.step(np.array([0.2, 0.0]), Clusters(), pose, movers=walker)
     assert c.mode in ("avoid", "evade") and math.hypot(*c.velocity) > 0.2
+
+
+def test_the_kernel_makes_the_numpy_choice_bit_for_bit_on_random_scenes() -> None:
+    from omniant.avoidance.timed import choose_compiled
+
+    rng = np.random.default_rng(21)
+    seen = {"none": 0, "free": 0, "blocked": 0}
+    for i in range(300):
+        pref, m = random_scene(rng)
+        p = replace(P, path_weight=0.0) if i % 3 == 0 else P
+        speeds = candidate_speeds(math.hypot(*pref), p)
+        dirs = directions(*pref, p.n_candidates)
+        static = rng.random((speeds.shape[0], dirs.shape[0])) < 0.3
+        cur = (float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.2, 0.2)))
+        a = choose_timed(pref[0], pref[1], cur, dirs, speeds, static, m, BODY, p)
+        b = choose_compiled(pref[0], pref[1], cur, dirs, speeds, static, m, BODY, p)
+        if a is None:
+            assert b is None
+            seen["none"] += 1
+            continue
+        assert b is not None
+        assert a.velocity.tobytes() == b.velocity.tobytes()
+        assert (a.offset, a.blocked, a.preferred) == (b.offset, b.blocked, b.preferred)
+        assert a.ttc_s == b.ttc_s or (math.isinf(a.ttc_s) and math.isinf(b.ttc_s))
+        seen["blocked" if a.blocked else "free"] += 1
+    assert min(seen.values()) >= 5, seen  # every branch compared
+
+
+def test_a_broken_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The comparison above can fail: a kernel that forgets the clearance cost chooses otherwise."""
+    import omniant.avoidance.timed_kernels as tk
+    from omniant.avoidance.timed import choose_compiled
+
+    real = tk.choose
+
+    def broken(*args):  # type: ignore[no-untyped-def]
+        args = list(args)
+        args[12] = 0.0  # the clearance weight
+        return real(*args)
+
+    monkeypatch.setattr(tk, "choose", broken)
+    rng = np.random.default_rng(21)
+    differ = 0
+    for _ in range(100):
+        pref, m = random_scene(rng)
+        speeds = candidate_speeds(math.hypot(*pref), P)
+        dirs = directions(*pref)
+        static = np.zeros((speeds.shape[0], 72), dtype=np.bool_)
+        a = choose_timed(pref[0], pref[1], (0.0, 0.0), dirs, speeds, static, m, BODY, P)
+        b = choose_compiled(pref[0], pref[1], (0.0, 0.0), dirs, speeds, static, m, BODY, P)
+        differ += a is not None and b is not None and not np.array_equal(a.velocity, b.velocity)
+    assert differ > 0

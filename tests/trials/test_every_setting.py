@@ -157,6 +157,9 @@ def _course(tmp: Path, text: str) -> Course:
     return load_course(path)
 
 
+TIMED_FIELDS = ("ttc_warning_s", "ttc_weight_m", "mover_speed_mps", "max_speed_mps", "speed_levels")
+"""The time-aware avoidance's settings but ``ttc_min_s``, probed on the walkers course."""
+
 # (section, field) -> (probe, why), for the fields the default probe cannot show
 SPECIAL: dict[tuple[str, str], str] = {
     **{("radar_clustering", f.name): "radar" for f in dataclasses.fields(TrialConfig().radar_clustering)},
@@ -181,8 +184,7 @@ SPECIAL: dict[tuple[str, str], str] = {
         if f.name != "planner"
     },
     **{("navigation", f): "grid_unit" for f in GRID_FIELDS},
-    **{("avoidance", f): "walkers" for f in ("ttc_warning_s", "ttc_weight_m", "mover_speed_mps",
-                                              "max_speed_mps", "speed_levels")},  # fmt: skip
+    **{("avoidance", f): "walkers" for f in TIMED_FIELDS},
     ("avoidance", "ttc_min_s"): "walkers_hard",
 }
 

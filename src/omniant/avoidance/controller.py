@@ -57,7 +57,7 @@ import numpy as np
 from omniant.avoidance.mdvo import candidate_offsets, fov_table
 from omniant.avoidance.memory import Coverage, ObstacleMemory, view_table
 from omniant.avoidance.params import AvoidanceParams
-from omniant.avoidance.timed import TimedChoice, candidate_speeds, choose_timed, static_blocks
+from omniant.avoidance.timed import TimedChoice, candidate_speeds, choose_compiled, static_blocks
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SensorFov
 from omniant.core.types import BoolArray, Clusters, FloatArray
@@ -332,7 +332,8 @@ class AvoidanceController:
         ux, uy = px / norm, py / norm
         directions = np.column_stack((self._cos * ux - self._sin * uy, self._sin * ux + self._cos * uy))
         static = static_blocks(directions, speeds, ch.obstacles, out_of_view, p)
-        return choose_timed(px, py, self._heading, directions, speeds, static, movers, self.robot_radius_m, p)
+        radius = self.robot_radius_m
+        return choose_compiled(px, py, self._heading, directions, speeds, static, movers, radius, p)
 
     def _with_margin(self, margin_m: float) -> tuple[AvoidanceParams, FloatArray]:
         """The parameters with ``safety_margin_m = min(margin_m, the parameter's)`` and their

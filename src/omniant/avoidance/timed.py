@@ -17,7 +17,8 @@ confirmed and moving, robot frame, with their full velocity):
   robot is inside the disk already and ``s > 0``, i.e. closing).
 - **Warning by time**: the movers count when some candidate's ``tc`` is below ``ttc_warning_s``,
   however far they are (the distance zone still applies to everything else).
-- **Hard limit**: a candidate with ``tc < ttc_min_s`` is blocked, as are the candidates the static
+- **Hard limit**: a candidate with ``tc < ttc_min_s`` (or ``tc = 0``, closing in on a mover whose disk
+  the robot is inside) is blocked, as are the candidates the static
   obstacles (the controller's MDVO test, with memory) or the coverage rule block. Standing still is
   never blocked by a static obstacle.
 - **Cost** (units of m/s; van den Berg, Lin and Manocha, "Reciprocal velocity obstacles for real-time
@@ -35,8 +36,8 @@ confirmed and moving, robot frame, with their full velocity):
   penetration, negative inside a disk): it steers off the collision course rather than only delaying
   the collision.
 
-Pure numpy, vectorised over candidates x movers; ``(1 + C (L + 1), M)`` values per step, only on the
-steps with a mover inside the warning time.
+Stated in numpy (``choose_timed``, vectorised over candidates x movers); the controller runs it as
+the compiled kernel ``timed_kernels.choose`` (``choose_compiled``), bit for bit the same choice.
 """
 
 from __future__ import annotations
@@ -50,7 +51,15 @@ from omniant.avoidance.mdvo import Obstacles
 from omniant.avoidance.params import AvoidanceParams
 from omniant.core.types import BoolArray, Clusters, FloatArray
 
-__all__ = ["TimedChoice", "candidate_speeds", "choose_timed", "clearances", "entry_times", "static_blocks"]
+__all__ = [
+    "TimedChoice",
+    "candidate_speeds",
+    "choose_compiled",
+    "choose_timed",
+    "clearances",
+    "entry_times",
+    "static_blocks",
+]
 
 
 def entry_times(cand: FloatArray, cen: FloatArray, radius: FloatArray, vel: FloatArray) -> FloatArray:
@@ -118,6 +127,10 @@ def static_blocks(
     sensor covers *now* (whether or not the goal is ahead: with walkers about, ground seen half a
     second ago is not known to be free)."""
     out = np.zeros((speeds.shape[0], directions.shape[0]), dtype=np.bool_)
+    if obstacles is not None and obstacles.vel is None and params.time_horizon_s == 0.0:
+        # static disks and untruncated cones: a ray's direction decides, not its speed (the hidden
+        # obstacles' flank is a time at this speed, the same distance at every speed)
+        speeds = speeds[:1]
     for i, speed in enumerate(speeds):
         if obstacles is not None:
             cand = directions * speed
@@ -128,6 +141,8 @@ def static_blocks(
                 out[i] = obstacles.blocks_outside_view(cand, out_of_view, params.time_horizon_s, flank)
         if out_of_view is not None:
             out[i] |= out_of_view
+    if speeds.shape[0] == 1:
+        out[1:] = out[0]
     return out
 
 
@@ -188,7 +203,7 @@ def choose_timed(
         near = tc < warn
         with np.errstate(divide="ignore"):
             cost[near] += params.ttc_weight_m * (1.0 / tc[near] - 1.0 / warn)
-    ok = ~static & (tc >= params.ttc_min_s)
+    ok = ~static & (tc >= params.ttc_min_s) & (tc > 0.0)
     blocked = not bool(np.any(ok))
     if blocked:  # every candidate comes too near too soon: the one that keeps most clearance
         gap = clearances(cand, movers.centroid, body, movers.velocity, warn)
@@ -198,3 +213,35 @@ def choose_timed(
     offset = -1 if k == 0 else (k - 1) % n_dir
     pref = k == 1 and speeds[0] == norm
     return TimedChoice(cand[k].copy(), offset, float(tc[k]), blocked, pref)
+
+
+def choose_compiled(
+    px: float,
+    py: float,
+    current: tuple[float, float],
+    directions: FloatArray,
+    speeds: FloatArray,
+    static_blocked: BoolArray,
+    movers: Clusters,
+    robot_radius: float,
+    params: AvoidanceParams,
+) -> TimedChoice | None:
+    """:func:`choose_timed` as the compiled kernel ``timed_kernels.choose`` makes it (the same
+    choice, bit for bit: ``tests/avoidance/test_timed.py``); what the controller runs."""
+    import omniant.avoidance.timed_kernels as kernels  # first use: compiles or loads numba's cache
+
+    body = (movers.radius + robot_radius) * params.safety_factor + params.safety_margin_m
+    k, tc, blocked = kernels.choose(
+        px, py, current[0], current[1], directions, speeds, static_blocked, movers.centroid, body,
+        movers.velocity, params.ttc_warning_s, params.ttc_min_s, params.ttc_weight_m, params.path_weight,
+    )  # fmt: skip
+    if k < 0:
+        return None
+    n_dir = directions.shape[0]
+    if k == 0:
+        return TimedChoice(np.zeros(2), -1, tc, blocked, False)
+    i, j = (k - 1) // n_dir, (k - 1) % n_dir
+    norm = math.hypot(px, py)
+    pref = i == 0 and j == 0 and speeds[0] == norm
+    vel = np.array((px, py)) if pref else directions[j] * speeds[i]
+    return TimedChoice(vel, j, tc, blocked, pref)
