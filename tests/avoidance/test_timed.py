@@ -247,3 +247,45 @@ def test_a_broken_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
         b = choose_compiled(pref[0], pref[1], (0.0, 0.0), dirs, speeds, static, m, BODY, P)
         differ += a is not None and b is not None and not np.array_equal(a.velocity, b.velocity)
     assert differ > 0
+
+
+def test_the_static_mask_is_mdvo_s_test_at_each_speed() -> None:
+    """``static_blocks`` (one test for static disks, one stacked test when some obstacle moves) against
+    MDVO's own test made speed by speed, on seeded scenes with moving clusters, remembered obstacles
+    (some hidden) and directions out of view."""
+    from omniant.avoidance.mdvo import _obstacles, fov_table
+    from omniant.avoidance.timed import static_blocks
+
+    fov = [SensorFov(0.08, 0.0, 0.0, math.radians(120.0), 4.0)]
+    rows = fov_table(fov).tolist()
+    rng = np.random.default_rng(13)
+    hidden_seen = moving_seen = 0
+    for i in range(120):
+        k = int(rng.integers(1, 8))
+        vel = (
+            np.where(rng.random((k, 1)) < 0.4, rng.uniform(-0.8, 0.8, (k, 2)), 0.0)
+            if i % 2
+            else np.zeros((k, 2))
+        )
+        cl = Clusters(
+            rng.uniform(-1.0, 1.0, (k, 2)), rng.uniform(0.02, 0.1, k), vel, np.any(vel != 0.0, axis=1)
+        )
+        mem = (rng.uniform(-0.8, 0.8, (3, 2)), rng.uniform(0.02, 0.1, 3))
+        obs = _obstacles(cl, BODY, rows, P, mem)
+        if obs is None:
+            continue
+        moving_seen += obs.vel is not None
+        hidden_seen += obs.hidden is not None and bool(np.any(obs.hidden))
+        pref = (float(rng.uniform(0.05, 0.2)), float(rng.uniform(-0.1, 0.1)))
+        speeds = candidate_speeds(math.hypot(*pref), P)
+        dirs = directions(*pref)
+        oov = rng.random(72) < 0.3
+        got = static_blocks(dirs, speeds, obs, oov, P)
+        for j, sp in enumerate(speeds):
+            flank = 0.5 * P.coverage_distance_m / sp
+            want = obs.blocks_outside_view(dirs * sp, oov, 0.0, flank) | oov
+            assert got[j].tolist() == want.tolist(), (i, j)
+        none = static_blocks(dirs, speeds, obs, None, P)
+        for j, sp in enumerate(speeds):
+            assert none[j].tolist() == obs.blocks(dirs * sp).tolist()
+    assert moving_seen > 10 and hidden_seen > 10  # both paths and the hidden flank were compared

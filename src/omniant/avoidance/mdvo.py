@@ -304,6 +304,17 @@ class Obstacles:
         out |= _ray_test(velocities, cen[hid], lim[hid], None, near)
         return out
 
+    def blocks_hidden_within(self, directions: FloatArray, distance: float) -> BoolArray:
+        """Mask ``(N,)``: unit ``directions`` ``(N, 2)`` whose ray enters a ``hidden`` remembered
+        obstacle's widened disk within ``distance`` of travel (``blocks_outside_view``'s
+        ``hidden_horizon`` at unit speed); all False without hidden obstacles or ``distance <= 0``."""
+        hid = self.hidden
+        m = self.n_remembered
+        if hid is None or m == 0 or distance <= 0.0 or not np.logical_or.reduce(hid):
+            return np.zeros(directions.shape[0], dtype=np.bool_)
+        k = self.cen.shape[0] - m
+        return _ray_test(directions, self.cen[k:][hid], self.lim[k:][hid], None, distance)
+
     def body_block(
         self, velocities: FloatArray, horizon: float, *, remembered_only: bool = False
     ) -> BoolArray:

@@ -126,6 +126,8 @@ def static_blocks(
     own test does; with the coverage rule also every direction ``out_of_view`` ``(C,)``, that no active
     sensor covers *now* (whether or not the goal is ahead: with walkers about, ground seen half a
     second ago is not known to be free)."""
+    if obstacles is not None and obstacles.vel is not None and params.time_horizon_s == 0.0:
+        return _stacked_blocks(directions, speeds, obstacles, out_of_view, params)
     out = np.zeros((speeds.shape[0], directions.shape[0]), dtype=np.bool_)
     if obstacles is not None and obstacles.vel is None and params.time_horizon_s == 0.0:
         # static disks and untruncated cones: a ray's direction decides, not its speed (the hidden
@@ -143,6 +145,28 @@ def static_blocks(
             out[i] |= out_of_view
     if speeds.shape[0] == 1:
         out[1:] = out[0]
+    return out
+
+
+def _stacked_blocks(
+    directions: FloatArray,
+    speeds: FloatArray,
+    obstacles: Obstacles,
+    out_of_view: BoolArray | None,
+    params: AvoidanceParams,
+) -> BoolArray:
+    """``static_blocks`` with some obstacle moving (the RADAR's fused clusters) and untruncated cones:
+    one ray test over every speed's candidates at once. The hidden remembered obstacles block a
+    direction whose ray enters them within ``coverage_distance_m / 2`` of travel (the flank MDVO
+    gives them as a time at its speed), tested once on the unit directions."""
+    n_s, n_d = speeds.shape[0], directions.shape[0]
+    stacked = (speeds[:, None, None] * directions[None, :, :]).reshape(-1, 2)
+    if out_of_view is None:
+        out: BoolArray = obstacles.blocks(stacked).reshape(n_s, n_d)
+        return out
+    out = obstacles.blocks_outside_view(stacked, np.tile(out_of_view, n_s)).reshape(n_s, n_d)
+    out |= obstacles.blocks_hidden_within(directions, 0.5 * params.coverage_distance_m)[None, :]
+    out |= out_of_view[None, :]
     return out
 
 
