@@ -95,8 +95,8 @@ class AvoidanceParams:
             "min": 0.0,
             "max": 5.0,
             "doc": "time-aware avoidance: a confirmed track this fast is a mover even while the tracker "
-            "cannot call its speed significant (a walker slowed down; the shifting face of a box reads "
-            "up to about 0.1 m/s, docs/avoidance.md)",
+            "cannot call its speed significant (a walker slowed down); at 0.05 m/s the shifting faces "
+            "of static cylinders counted too and cost 2 of 36 cluttered worlds (docs/avoidance.md)",
         },
     )
     max_speed_mps: float = field(
