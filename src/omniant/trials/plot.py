@@ -4,6 +4,10 @@ Left: trajectories in the world frame (ground truth blue, odometry red, the nomi
 course green); static obstacles black, moving obstacles pink, drawn where they were (faded at a few
 instants, solid when the robot passed closest to them). Top right: centre-to-obstacle distance over
 time with the 0.2 m line. Bottom right: odometry position error over time.
+
+The figure is a ``matplotlib.figure.Figure`` made directly, not through ``pyplot``: drawing it
+never switches the process's backend (a notebook's inline backend stays as it was) and registers
+nothing in pyplot's list of open figures, so nothing has to be closed.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import numpy as np
 from omniant.trials.metrics import SAFE_DISTANCE_M
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from omniant.trials.trial import TrialResult
 
 STATIC_COLOR = "black"
@@ -32,16 +38,14 @@ def _draw_shape(ax: Any, shape: Any, **style: Any) -> None:
         ax.add_patch(PolygonPatch(np.asarray(shape.vertices), closed=True, **style))
 
 
-def plot_trial(result: TrialResult, path: Path) -> None:
-    """Draw ``result`` in the thesis' layout and save it as a PNG at ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_trial(result: TrialResult, path: Path | None = None) -> Figure:
+    """Draw ``result`` in the thesis' layout and return the figure; with ``path``, also save it
+    there as a PNG (110 dpi). The process's matplotlib backend is left as it was."""
+    from matplotlib.figure import Figure
 
     trace, nominal = result.trace, result.nominal
     world = result.course.world(result.moving)
-    fig = plt.figure(figsize=(13, 6.2), constrained_layout=True)
+    fig = Figure(figsize=(13, 6.2), layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1.0])
     ax = fig.add_subplot(grid[:, 0])
     ax_d = fig.add_subplot(grid[0, 1])
@@ -108,5 +112,6 @@ def plot_trial(result: TrialResult, path: Path) -> None:
     )
     ax_e.grid(alpha=0.3)
 
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
