@@ -30,6 +30,7 @@ EXAMPLES = """\
 examples:
   omniant courses
   omniant trials --seeds 3 --out out/matrix
+  omniant campaign my_spec.yaml --out out/c1 --jobs 2   (rerun the same command to resume)
   omniant run course1 --sensors lidar --moving --seed 3 --plant prototype --out out/c1
   omniant robot --emulate --course course1 --sensors fusion --publish zenoh
   omniant launch --emulate --course course1 --sensors fusion --transport zenoh --record out/l.mcap
@@ -49,6 +50,9 @@ EXIT_CODES: dict[str, str] = {
     "--out, --record), reported before anything is written",
     "trials": "0 the experiment ran to the end (failed trials are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any trial runs",
+    "campaign": "0 the campaign ran to the end (failed trials are results); 1 it stopped (a worker process "
+    "died): stored trials stay and the same command goes on from there; 2 bad input (spec, --out, --jobs), "
+    "before anything is written; 130 interrupted (a rerun goes on)",
     "bench-nav": "0 the benchmark ran to the end (failed runs are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any run",
     "courses": "0 listed",
@@ -245,6 +249,9 @@ def _parser() -> argparse.ArgumentParser:
     from omniant.commands.benchnav import add_bench_nav_parser
 
     add_bench_nav_parser(sub)
+    from omniant.commands.campaign import add_campaign_parser
+
+    add_campaign_parser(sub)
     add_launch_parser(sub)
     add_node_parser(sub)
     add_graph_parser(sub)
@@ -568,6 +575,10 @@ def _dispatch(args: argparse.Namespace) -> int:
             from omniant.commands.benchnav import run_bench_nav
 
             return run_bench_nav(args)
+        if args.command == "campaign":
+            from omniant.commands.campaign import run_campaign_command
+
+            return run_campaign_command(args)
     except OmniantError as e:
         print(f"omniant: error: {e}", file=sys.stderr)
         return 2

@@ -109,10 +109,20 @@ def parse_set_options(items: Iterable[str]) -> dict[str, dict[str, Any]]:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise ConfigError(where, "expected SECTION.FIELD=VALUE, e.g. avoidance.safety_factor=1.3")
         key, raw = item.split("=", 1)
-        section, name = key.split(".", 1)
+        section, name = split_set_key(key, where)
         value = load_yaml(raw, where)
-        out.setdefault(section.strip(), {})[name.strip()] = value
+        out.setdefault(section, {})[name] = value
     return out
+
+
+def split_set_key(key: str, where: str) -> tuple[str, str]:
+    """``"avoidance.safety_factor"`` -> ``("avoidance", "safety_factor")``: the ``SECTION.FIELD`` of a
+    ``--set`` (and of a campaign spec's ``grid:`` and ``set:`` keys); ``ConfigError`` at ``where``
+    when it has no dot or an empty part. Names are checked when the override is applied."""
+    section, dot, name = key.partition(".")
+    if not dot or not section.strip() or not name.strip():
+        raise ConfigError(where, f"expected SECTION.FIELD, e.g. avoidance.safety_factor, got {key!r}")
+    return section.strip(), name.strip()
 
 
 def load_config_file(path: str | Path) -> dict[str, dict[str, Any]]:

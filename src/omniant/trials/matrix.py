@@ -15,13 +15,13 @@ from __future__ import annotations
 import itertools
 import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
 from omniant.sim.course import load_course
 from omniant.trials.config import merge_overrides
+from omniant.trials.executors import LocalExecutor
 from omniant.trials.trial import run_trial
 
 J = TypeVar("J")
@@ -134,16 +134,10 @@ def run_matrix(
 
 def in_workers(fn: Callable[[J], R], work: Sequence[J], jobs: int) -> Iterator[tuple[int, R]]:
     """``(index, fn(work[index]))`` for every item as it finishes: in this process when ``jobs`` (or
-    the work) is 1, else in up to ``jobs`` worker processes (``fn`` and the items must pickle). A
-    worker that dies raises ``concurrent.futures.process.BrokenProcessPool``."""
-    n_workers = max(1, min(jobs, len(work)))
-    if n_workers == 1:
-        yield from ((i, fn(item)) for i, item in enumerate(work))
-        return
-    with ProcessPoolExecutor(max_workers=n_workers) as pool:
-        futures = {pool.submit(fn, item): i for i, item in enumerate(work)}
-        for f in as_completed(futures):
-            yield futures[f], f.result()
+    the work) is 1, else in up to ``jobs`` worker processes (``fn`` and the items must pickle): the
+    campaign's local executor (``trials.executors.LocalExecutor``). A worker that dies raises
+    ``concurrent.futures.process.BrokenProcessPool``."""
+    return LocalExecutor(max(1, jobs)).map_unordered(fn, work)
 
 
 def default_jobs() -> int:

@@ -1,0 +1,118 @@
+"""``omniant campaign SPEC.yaml --out DIR``: run a campaign spec, resumably (docs/campaigns.md).
+
+The spec is read and every cell's configuration resolved before ``DIR`` is touched (bad input: one
+line, exit 2, nothing written); then ``trials.campaign.run_campaign`` runs the trials not yet in
+``DIR/campaign.sqlite`` on the chosen executor, with a progress bar and ETA on standard error
+(tqdm; none with ``--quiet``), and exports ``results.csv`` and ``results.json``.
+
+Wiring into ``omniant.cli``: ``add_campaign_parser(sub)`` in ``_parser`` and ``run_campaign_command``
+in ``_dispatch``. Exit codes: 0 the campaign ran to the end (failed trials are results); 1 it
+stopped (a worker process died): the trials stored so far stay in the database and a rerun goes on
+from there, nothing exported; 2 bad input; 130 interrupted (the same: a rerun goes on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_campaign_parser", "run_campaign_command"]
+
+EXAMPLES = """\
+examples:
+  omniant campaign my_spec.yaml --out out/campaign           (docs/campaigns.md: how to write one)
+  omniant campaign my_spec.yaml --out out/c1 --jobs 2     (the same command again resumes)
+  omniant campaign my_spec.yaml --out out/c1 --quiet
+"""
+
+
+def add_campaign_parser(subparsers: Any) -> None:
+    """Add the ``campaign`` command to an ``argparse`` subparsers object."""
+    from omniant.trials.executors import EXECUTORS
+
+    p = subparsers.add_parser(
+        "campaign",
+        help="run a campaign spec (courses x sensor sets x plants x planners x parameter grid x seeds) "
+        "into DIR/campaign.sqlite, resumably, and export results.csv and results.json",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the campaign spec (docs/campaigns.md)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the campaign's folder")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="worker processes (default: one per core); results do not depend on it",
+    )
+    p.add_argument(
+        "--executor",
+        default="local",
+        help=f"where the trials run: {'; '.join(f'{k}: {v}' for k, v in EXECUTORS.items())} (default: local)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+
+
+def run_campaign_command(args: argparse.Namespace) -> int:
+    """Run ``omniant campaign`` (parsed by :func:`add_campaign_parser`); returns the exit code."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from tqdm import tqdm
+
+    from omniant.core.errors import OmniantError
+    from omniant.core.files import check_output_dir
+    from omniant.trials.campaign import plan_campaign, run_campaign
+    from omniant.trials.executors import executor_for
+    from omniant.trials.matrix import default_jobs
+    from omniant.trials.spec import load_spec
+    from omniant.trials.store import DB_NAME
+
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
+    executor = executor_for(args.executor, jobs)
+    spec = load_spec(args.spec)
+    plan = plan_campaign(spec)  # every cell resolved and checked before DIR is touched
+    check_output_dir(args.out, "--out")
+    bar: Any = None
+
+    def on_start(planned: int, skipped: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        print(
+            f"campaign {spec.name}: {planned} trials, {skipped} already in {args.out / DB_NAME}; "
+            f"running {planned - skipped} ({executor.description})",
+            file=sys.stderr,
+            flush=True,
+        )
+        bar = tqdm(total=planned, initial=skipped, unit="trial", file=sys.stderr, dynamic_ncols=True)
+
+    def progress(row: dict[str, Any]) -> None:
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        run = run_campaign(spec, args.out, executor, plan=plan, on_start=on_start, progress=progress)
+    except BrokenProcessPool as e:
+        print(
+            f"omniant campaign: stopped: a worker process died ({e}); the trials stored so far stay in "
+            f"{args.out / DB_NAME} and the same command goes on from there",
+            file=sys.stderr,
+        )
+        return 1
+    except OSError as e:
+        raise OmniantError(f"{args.out}: cannot write the campaign: {e.strerror or e}") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    failed = sum(not r["success"] for r in run.rows)
+    rate = f" ({run.ran / run.seconds:.2f} trials/s)" if run.ran and run.seconds > 0 else ""
+    print(
+        f"campaign {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
+        f"{run.skipped} were already stored; {run.planned - failed} reached the goal, {failed} failed"
+    )
+    print(f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}")
+    return 0  # the campaign ran: a failed trial is a result, not an error

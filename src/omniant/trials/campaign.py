@@ -1,0 +1,306 @@
+"""A campaign: a spec crossed into trials, each keyed by its content, run by an executor, stored as it
+finishes, resumed by running again (docs/campaigns.md).
+
+:func:`plan_campaign` crosses a :class:`~omniant.trials.spec.CampaignSpec` in a fixed order (course,
+obstacle set, plant, planner, grid point, sensor set, seed), resolves each cell's configuration
+(``trials.config.resolve_config``: the course, the plant preset, the planner's preset defaults, the
+spec's ``set:`` and grid point, every relation between sections checked) and keys every trial with
+:func:`trial_key`: the sha256 of a canonical JSON of the course's content (:func:`course_digest`),
+the resolved configuration, the obstacle set, sensor set, plant preset, seed and the project's
+version. Two trials with the same key are the same simulation, bit for bit.
+
+:func:`run_campaign` is the coordinator. It opens ``DIR/campaign.sqlite`` (``trials.store``), leaves
+out every trial whose key is stored, hands the others to an executor (``trials.executors``) and
+commits each result the moment it arrives; when all are in, it exports ``results.csv`` and
+``results.json`` (the spec's trials, in plan order) under temporary names and renames them into
+place. Only this process writes: killed at any instant (``kill -9``), the database holds every row
+committed before, and the same command runs each missing trial once. A lock on ``DIR/campaign.lock``
+keeps a second coordinator out of the folder while one runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import fcntl
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from omniant import __version__
+from omniant.core.config import to_dict
+from omniant.core.errors import ConfigError
+from omniant.core.files import check_output_dir, finite_or_none, staged_outputs, strict_json
+from omniant.sim.course import Course
+from omniant.trials.config import merge_overrides, resolve_config
+from omniant.trials.executors import Executor
+from omniant.trials.spec import CampaignSpec
+from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore
+
+__all__ = [
+    "KEY_FORMAT",
+    "CampaignRun",
+    "PlannedTrial",
+    "canonical_json",
+    "course_digest",
+    "plan_campaign",
+    "run_campaign",
+    "run_planned_trial",
+    "trial_key",
+]
+
+KEY_FORMAT = 1
+"""The recipe of :func:`trial_key`; part of every key, so a new recipe never matches an old row."""
+LOCK_NAME = "campaign.lock"
+_NOT_CONTENT = frozenset({"source", "lines", "description"})
+"""``Course`` fields that do not change what is simulated (where it was read from, its YAML lines,
+its prose): left out of :func:`course_digest`, so a course file moved or re-commented keeps its
+trials."""
+
+
+def _canonical(obj: Any) -> Any:
+    """A JSON-ready, order-free view of ``obj``: dataclasses by their init fields (and type name),
+    arrays as nested lists, mappings with sorted string keys, non-finite floats as strings."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        fields = {f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+        return {"__type__": type(obj).__name__, **fields}
+    if isinstance(obj, np.ndarray):
+        return _canonical(obj.tolist())
+    if isinstance(obj, Mapping):
+        return {str(k): _canonical(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(obj, list | tuple):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, bool | str) or obj is None:
+        return obj
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if math.isfinite(v) else repr(v)
+    raise TypeError(f"no canonical form for {type(obj).__name__}")
+
+
+def canonical_json(obj: Any) -> str:
+    """``obj`` as canonical JSON: sorted keys, no spaces, shortest round-trip floats (``repr``)."""
+    return json.dumps(_canonical(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def course_digest(course: Course) -> str:
+    """sha256 of the course's content: name, walls, obstacles (static and moving, with their motions),
+    start, waypoints, goal tolerance, arena and its robot, plant, sensor and navigation sections."""
+    content = {
+        f.name: getattr(course, f.name) for f in dataclasses.fields(course) if f.name not in _NOT_CONTENT
+    }
+    return hashlib.sha256(canonical_json(content).encode()).hexdigest()
+
+
+def trial_key(
+    course_sha256: str, config: Mapping[str, Any], *, moving: bool, sensors: str, plant: str, seed: int,
+    version: str = __version__,
+) -> str:  # fmt: skip
+    """The trial's content hash: sha256 of the canonical JSON of what decides its result."""
+    doc = {
+        "key_format": KEY_FORMAT,
+        "course_sha256": course_sha256,
+        "config": config,
+        "moving": moving,
+        "sensors": sensors,
+        "plant": plant,
+        "seed": seed,
+        "omniant_version": version,
+    }
+    return hashlib.sha256(canonical_json(doc).encode()).hexdigest()
+
+
+@dataclass(frozen=True, slots=True)
+class PlannedTrial:
+    """One trial of a campaign. ``params``: its grid point (``{"avoidance.safety_margin_m": 0.08}``);
+    ``overrides``: every layer it runs with (planner, ``set:``, grid point); ``planner``: the
+    resolved ``navigation.planner``."""
+
+    key: str
+    cell: str
+    course: Course
+    moving: bool
+    sensors: str
+    plant: str
+    planner: str
+    params: dict[str, Any]
+    seed: int
+    overrides: dict[str, dict[str, Any]]
+
+
+def _cell_name(
+    course: str, moving: bool, sensors: str, plant: str, planner: str, params: Mapping[str, Any]
+) -> str:
+    point = "".join(f" {k}={json.dumps(v)}" for k, v in params.items())
+    return f"{course} {'moving' if moving else 'static'} {sensors} {plant} {planner}{point}"
+
+
+def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
+    """Every trial of ``spec``, in plan order; each cell's configuration resolved and checked (a bad
+    relation between sections is a ``ConfigError`` naming the spec, the cell and the field)."""
+    grid_keys = [k for k, _ in spec.grid]
+    points = [
+        dict(zip(grid_keys, values, strict=True)) for values in itertools.product(*(v for _, v in spec.grid))
+    ]
+    out: list[PlannedTrial] = []
+    for course in spec.courses:
+        digest = course_digest(course)
+        for moving, plant, planner, point in itertools.product(
+            spec.moving, spec.plants, spec.planners, points
+        ):
+            layers = merge_overrides(
+                {"navigation": {"planner": planner}} if planner is not None else {},
+                spec.fixed,
+                _nested(point),
+            )
+            try:
+                config = resolve_config(course, plant, layers)
+            except ConfigError as e:
+                at = f"{course.name}, plant {plant}" + (f", planner {planner}" if planner else "")
+                at += "".join(f", {k}={v!r}" for k, v in point.items())
+                raise ConfigError(f"{spec.source}: {at}", str(e)) from None
+            resolved = to_dict(config)
+            chosen = config.navigation.planner
+            for sensors in spec.sensors:
+                cell = _cell_name(course.name, moving, sensors.value, plant, chosen, point)
+                for seed in spec.seeds:
+                    key = trial_key(
+                        digest, resolved, moving=moving, sensors=sensors.value, plant=plant, seed=seed
+                    )
+                    out.append(
+                        PlannedTrial(
+                            key, cell, course, moving, sensors.value, plant, chosen, point, seed, layers
+                        )
+                    )
+    return out
+
+
+def _nested(point: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for key, value in point.items():
+        section, name = key.split(".", 1)
+        out.setdefault(section, {})[name] = value
+    return out
+
+
+def run_planned_trial(trial: PlannedTrial) -> dict[str, Any]:
+    """Run one trial (in whichever process the executor chose); its row for the store: what was run,
+    every metric, ``params`` and the resolved ``config``."""
+    from omniant.trials.trial import run_trial
+
+    result = run_trial(
+        trial.course, sensors=trial.sensors, moving=trial.moving, seed=trial.seed, plant_preset=trial.plant,
+        overrides=trial.overrides,
+    )  # fmt: skip
+    doc = result.to_json()
+    row = {k: doc[k] for k in doc if k not in ("config",)}
+    row.update(cell=trial.cell, planner=trial.planner, params=trial.params, config=doc["config"])
+    return row
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignRun:
+    """What :func:`run_campaign` did: ``planned`` trials in the spec, ``skipped`` already stored,
+    ``ran`` now; ``rows``: the spec's rows in plan order; ``paths``: the files written."""
+
+    planned: int
+    skipped: int
+    ran: int
+    seconds: float
+    rows: list[dict[str, Any]]
+    paths: dict[str, Path]
+
+
+Progress = Callable[[dict[str, Any]], None]
+
+
+@contextmanager
+def _locked(out_dir: Path) -> Iterator[None]:
+    """Hold ``DIR/campaign.lock`` (an advisory ``flock``, dropped by the OS if the process dies)."""
+    fd = os.open(out_dir / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(str(out_dir), "another campaign is running in this folder") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out_dir: Path,
+    executor: Executor,
+    *,
+    plan: Sequence[PlannedTrial] | None = None,
+    on_start: Callable[[int, int], None] | None = None,
+    progress: Progress | None = None,
+) -> CampaignRun:
+    """Run every trial of ``spec`` not yet in ``out_dir/campaign.sqlite``, then export the spec's rows.
+
+    ``plan``: :func:`plan_campaign` of ``spec`` when already made; ``on_start(planned, skipped)`` is
+    called once the store is read, ``progress(row)`` as each trial is stored. An executor's error (a
+    worker died) propagates with every row stored so far kept, and nothing exported.
+    """
+    trials = list(plan) if plan is not None else plan_campaign(spec)
+    check_output_dir(out_dir, "--out")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with _locked(out_dir), CampaignStore(out_dir / DB_NAME) as store:
+        stored = store.keys()
+        pending = [t for t in trials if t.key not in stored]
+        skipped = len(trials) - len(pending)
+        if on_start is not None:
+            on_start(len(trials), skipped)
+        for i, row in executor.map_unordered(run_planned_trial, pending):
+            store.insert(pending[i].key, row)
+            if progress is not None:
+                progress(row)
+        rows = store.rows([t.key for t in trials])
+    paths = export_rows(rows, out_dir, spec)
+    return CampaignRun(len(trials), skipped, len(pending), time.perf_counter() - t0, rows, paths)
+
+
+CSV_FIXED = ("key", *IDENTITY)
+
+
+def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: CampaignSpec) -> dict[str, Path]:
+    """``results.csv`` (one row per trial: what was run, one column per grid key, every metric; no
+    configuration; non-finite numbers as empty cells) and ``results.json`` (strict JSON: the spec's
+    name and source, and every row with its ``params`` and ``config``), put in place whole."""
+    grid_keys = [k for k, _ in spec.grid]
+    document = {
+        "campaign": spec.name,
+        "spec": spec.source,
+        "omniant_version": __version__,
+        "trials": len(rows),
+        "rows": list(rows),
+    }
+    with staged_outputs(out_dir) as stage:
+        (stage / "results.json").write_text(strict_json(document, indent=1), encoding="utf-8")
+        with (stage / "results.csv").open("w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerow([*CSV_FIXED, *grid_keys, *METRICS])
+            for row in rows:
+                params = row["params"]
+                values = [*(row[k] for k in CSV_FIXED), *(_cell(params.get(k)) for k in grid_keys),
+                          *(row[k] for k in METRICS)]  # fmt: skip
+                writer.writerow(["" if v is None else v for v in finite_or_none(values)])
+    return {"csv": out_dir / "results.csv", "json": out_dir / "results.json"}
+
+
+def _cell(value: Any) -> Any:
+    return json.dumps(value) if isinstance(value, list | dict) else value

@@ -1,0 +1,96 @@
+"""Where a batch of trials runs: the executors behind ``omniant campaign`` (and the trial matrix).
+
+An executor takes a picklable function and a sequence of picklable work items and yields
+``(index, fn(work[index]))`` for every item as it finishes, in whatever order they finish. It never
+writes anything: the coordinating process that iterates it stores each result as it arrives
+(``trials.campaign``), so what an executor does on its side cannot lose or duplicate a stored row.
+
+``local`` (:class:`LocalExecutor`) runs the items in this process when one job is asked (or there is
+one item), else in up to ``jobs`` worker processes (``concurrent.futures.ProcessPoolExecutor``),
+with at most ``IN_FLIGHT_PER_WORKER`` items per worker submitted at a time, so a campaign of many
+thousands of trials holds a bounded number of pending items and a stopped coordinator leaves at
+most that many running. :func:`executor_for` turns an ``--executor`` value into an executor; a new
+kind (issue 12 item 2: ``dask://HOST:PORT``) is a new entry of ``EXECUTORS``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Protocol, TypeVar
+
+from omniant.core.errors import ConfigError
+
+__all__ = ["EXECUTORS", "IN_FLIGHT_PER_WORKER", "Executor", "LocalExecutor", "executor_for"]
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+IN_FLIGHT_PER_WORKER = 4
+"""Items submitted ahead per worker process: enough to keep a worker busy while the coordinator
+stores a result, few enough that pending work stays small."""
+
+
+class Executor(Protocol):
+    """Runs work items somewhere and reports each result as it finishes."""
+
+    @property
+    def description(self) -> str:
+        """What it is, for a progress line (``local, 2 worker processes``)."""
+        ...
+
+    def map_unordered(self, fn: Callable[[J], R], work: Sequence[J]) -> Iterator[tuple[int, R]]:
+        """``(index, fn(work[index]))`` for every item, as each finishes."""
+        ...
+
+
+class LocalExecutor:
+    """This machine: the coordinator's own process for one job, else worker processes."""
+
+    def __init__(self, jobs: int) -> None:
+        if jobs < 1:
+            raise ValueError(f"jobs must be at least 1, got {jobs}")
+        self.jobs = jobs
+
+    @property
+    def description(self) -> str:
+        return "local, in this process" if self.jobs == 1 else f"local, {self.jobs} worker processes"
+
+    def map_unordered(self, fn: Callable[[J], R], work: Sequence[J]) -> Iterator[tuple[int, R]]:
+        """In this process when ``jobs`` (or the work) is 1, else in worker processes (``fn`` and the
+        items must pickle). A worker that dies raises ``concurrent.futures.process.BrokenProcessPool``;
+        when the caller stops iterating, items not yet started are cancelled."""
+        n_workers = max(1, min(self.jobs, len(work)))
+        if n_workers == 1:
+            yield from ((i, fn(item)) for i, item in enumerate(work))
+            return
+        pool = ProcessPoolExecutor(max_workers=n_workers)
+        try:
+            todo = iter(enumerate(work))
+            running: dict[Future[R], int] = {}
+
+            def submit() -> None:
+                for i, item in todo:
+                    running[pool.submit(fn, item)] = i
+                    if len(running) >= n_workers * IN_FLIGHT_PER_WORKER:
+                        return
+
+            submit()
+            while running:
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in sorted(done, key=running.__getitem__):
+                    yield running.pop(f), f.result()
+                submit()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+EXECUTORS: dict[str, str] = {"local": "this machine: --jobs worker processes (or this process for one)"}
+"""The ``--executor`` kinds and what each is."""
+
+
+def executor_for(spec: str, jobs: int, where: str = "--executor") -> Executor:
+    """The executor an ``--executor`` value names; ``ConfigError`` at ``where`` for any other."""
+    if spec == "local":
+        return LocalExecutor(jobs)
+    raise ConfigError(where, f"unknown executor {spec!r}; known: {', '.join(EXECUTORS)}")
