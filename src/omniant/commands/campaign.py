@@ -112,7 +112,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     rate = f" ({run.ran / run.seconds:.2f} trials/s)" if run.ran and run.seconds > 0 else ""
     print(
         f"campaign {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
-        f"{run.skipped} were already stored; {run.planned - failed} reached the goal, {failed} failed"
+        f"{run.skipped} already stored; {run.planned - failed} reached the goal, {failed} failed"
     )
     print(f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}")
     return 0  # the campaign ran: a failed trial is a result, not an error

@@ -170,7 +170,8 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
             except ConfigError as e:
                 at = f"{course.name}, plant {plant}" + (f", planner {planner}" if planner else "")
                 at += "".join(f", {k}={v!r}" for k, v in point.items())
-                raise ConfigError(f"{spec.source}: {at}", str(e)) from None
+                field = e.where.removeprefix("--set: ")  # the spec's set: and grid: are the --set layer
+                raise ConfigError(f"{spec.source}: {at}: {field}", e.message) from None
             resolved = to_dict(config)
             chosen = config.navigation.planner
             for sensors in spec.sensors:

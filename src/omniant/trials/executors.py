@@ -8,13 +8,16 @@ writes anything: the coordinating process that iterates it stores each result as
 ``local`` (:class:`LocalExecutor`) runs the items in this process when one job is asked (or there is
 one item), else in up to ``jobs`` worker processes (``concurrent.futures.ProcessPoolExecutor``),
 with at most ``IN_FLIGHT_PER_WORKER`` items per worker submitted at a time, so a campaign of many
-thousands of trials holds a bounded number of pending items and a stopped coordinator leaves at
-most that many running. :func:`executor_for` turns an ``--executor`` value into an executor; a new
+thousands of trials holds a bounded number of pending items; a worker whose coordinator was killed
+exits within half a second. :func:`executor_for` turns an ``--executor`` value into an executor; a new
 kind (issue 12 item 2: ``dask://HOST:PORT``) is a new entry of ``EXECUTORS``.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Protocol, TypeVar
@@ -64,7 +67,7 @@ class LocalExecutor:
         if n_workers == 1:
             yield from ((i, fn(item)) for i, item in enumerate(work))
             return
-        pool = ProcessPoolExecutor(max_workers=n_workers)
+        pool = ProcessPoolExecutor(max_workers=n_workers, initializer=_watch_parent, initargs=(os.getpid(),))
         try:
             todo = iter(enumerate(work))
             running: dict[Future[R], int] = {}
@@ -83,6 +86,19 @@ class LocalExecutor:
                 submit()
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _watch_parent(parent: int, period_s: float = 0.5) -> None:
+    """In a worker process: exit when the coordinator ``parent`` is gone (killed with ``kill -9``, its
+    pool never says goodbye, and an idle worker would wait for work forever). A daemon thread that
+    looks every ``period_s``; a trial it interrupts was not stored, so a rerun runs it."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="omniant-parent-watch", daemon=True).start()
 
 
 EXECUTORS: dict[str, str] = {"local": "this machine: --jobs worker processes (or this process for one)"}

@@ -325,7 +325,8 @@ def _overrides(r: _Reader, value: Any, key: str, *, lists: bool) -> dict[str, An
             try:  # the same names, types and bounds as --set (relations: when each cell resolves)
                 apply_overrides(defaults, {section: {fname: v}}, "")
             except ConfigError as e:
-                raise r.error(at, f"{e.where}: {e.message}" if e.where else e.message) from None
+                inner = e.where.removeprefix(f"{section}.{fname}")  # an element: [1]
+                raise r.error(at + inner if e.where != inner else at, e.message) from None
         if lists:
             r.distinct(path, items, [repr(v) for v in items])
         out[f"{section}.{fname}"] = list(values) if lists else values

@@ -1,0 +1,438 @@
+"""``omniant campaign``: the spec and its checks, the trial keys, the store, resume after ``kill -9``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from omniant.cli import main
+from omniant.core.errors import ConfigError
+from omniant.sim.course import load_course
+from omniant.trials.campaign import (
+    _locked,
+    course_digest,
+    plan_campaign,
+    run_campaign,
+    run_planned_trial,
+    trial_key,
+)
+from omniant.trials.executors import LocalExecutor, executor_for
+from omniant.trials.metrics import TIMING_KEYS
+from omniant.trials.spec import load_spec, parse_spec
+from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore, DuplicateTrialError
+
+TINY = """\
+format: 1
+name: tiny
+courses: [course1]
+sensors: [lidar, radar]
+plants: [ideal]
+planners: [thesis]
+set: {loop.timeout_s: 1.5}
+seeds: 4
+"""
+"""8 trials of 1.5 s simulated time (about 0.1-0.3 s each on this machine)."""
+
+
+def _spec_file(tmp_path: Path, text: str = TINY, name: str = "spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _spec(text: str, base: Path | None = None) -> Any:
+    return parse_spec(text, source="s.yaml", base=base)
+
+
+def _strip(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in row.items() if k not in TIMING_KEYS}
+
+
+def _db_rows(out: Path) -> list[tuple[str, ...]]:
+    with sqlite3.connect(f"file:{out / DB_NAME}?mode=ro", uri=True) as db:
+        return list(db.execute("SELECT key FROM trials"))
+
+
+# ----------------------------------------------------------------------------------- resume after kill -9
+
+
+def _session(sid: int) -> list[str]:
+    """The live (not zombie) processes of session ``sid``."""
+    ps = subprocess.run(["ps", "-eo", "sid=,stat=,pid="], capture_output=True, text=True, check=True).stdout
+    return [
+        pid
+        for s, stat, pid in (line.split() for line in ps.splitlines())
+        if s == str(sid) and "Z" not in stat
+    ]
+
+
+def test_a_killed_campaign_resumes_running_each_missing_trial_once(tmp_path: Path) -> None:
+    """A real campaign process (two workers) is killed with SIGKILL once some rows are stored; the same
+    command then runs exactly the missing trials, and the rows equal a clean run's (one process)."""
+    spec = _spec_file(tmp_path, TINY.replace("seeds: 4", "seeds: 6"))
+    plan = plan_campaign(load_spec(spec))
+    assert len(plan) == 12 and len({t.key for t in plan}) == 12
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "omniant",
+        "campaign",
+        str(spec),
+        "--out",
+        str(out),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        stored = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / DB_NAME).exists():
+                try:
+                    stored = len(_db_rows(out))
+                except sqlite3.OperationalError:  # the schema not created yet
+                    stored = 0
+                if stored >= 2:
+                    break
+            time.sleep(0.02)
+        assert proc.poll() is None, f"the campaign ended before it was killed: {proc.communicate()}"
+        assert stored >= 2
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+    after_kill = {k for (k,) in _db_rows(out)}
+    assert 2 <= len(after_kill) < 12, "killed mid-run: some, not all, trials stored"
+    assert after_kill <= {t.key for t in plan}
+    assert not (out / "results.json").exists(), "the killed run exported nothing"
+    deadline = time.monotonic() + 10.0  # its orphaned workers notice their coordinator is gone and exit
+    while (orphans := _session(proc.pid)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not orphans, f"worker processes outlived the killed campaign: {orphans}"
+
+    code = main(["campaign", str(spec), "--out", str(out), "--jobs", "2", "--quiet"])
+    assert code == 0
+    keys = [k for (k,) in _db_rows(out)]
+    assert sorted(keys) == sorted(t.key for t in plan), "every trial once, none twice"
+    with CampaignStore(out / DB_NAME) as store:
+        resumed = store.rows([t.key for t in plan])
+
+    clean = tmp_path / "clean"
+    run = run_campaign(load_spec(spec), clean, LocalExecutor(1))
+    assert (run.planned, run.skipped, run.ran) == (12, 0, 12)
+    assert [_strip(r) for r in resumed] == [_strip(r) for r in run.rows]
+    exported = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["key"] for r in exported] == [t.key for t in plan]
+
+
+def test_a_rerun_runs_nothing_and_says_so(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = _spec_file(tmp_path, TINY.replace("seeds: 4", "seeds: 1"))
+    out = tmp_path / "out"
+    assert main(["campaign", str(spec), "--out", str(out), "--jobs", "1"]) == 0
+    first = capsys.readouterr()
+    assert "ran 2 in" in first.out and "0 already stored" in first.out
+    assert "trial" in first.err and "100%" in first.err, "progress with tqdm on stderr"
+    assert main(["campaign", str(spec), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    second = capsys.readouterr()
+    assert "ran 0 in" in second.out and "2 already stored" in second.out
+    assert second.err == "", "--quiet: nothing on stderr"
+
+
+def test_a_grown_spec_runs_only_the_new_trials_and_exports_only_the_spec(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    small = run_campaign(_spec(TINY.replace("seeds: 4", "seeds: 2")), out, LocalExecutor(1))
+    grown = run_campaign(_spec(TINY.replace("seeds: 4", "seeds: [1, 2]")), out, LocalExecutor(1))
+    assert (small.ran, grown.skipped, grown.ran) == (4, 2, 2)
+    assert [(r["sensors"], r["seed"]) for r in grown.rows] == [
+        ("lidar", 1),
+        ("lidar", 2),
+        ("radar", 1),
+        ("radar", 2),
+    ]
+    with CampaignStore(out / DB_NAME) as store:
+        assert store.count() == 6, "seed 0's rows stay in the database, out of the export"
+    csv_lines = (out / "results.csv").read_text().splitlines()
+    assert len(csv_lines) == 1 + 4
+
+
+def test_a_second_coordinator_is_kept_out(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    with _locked(out), pytest.raises(ConfigError, match="another campaign is running"):
+        run_campaign(_spec(TINY), out, LocalExecutor(1))
+    with CampaignStore(out / DB_NAME) as store:
+        assert store.count() == 0
+
+
+# -------------------------------------------------------------------------------------------- keys
+
+
+def test_keys_are_the_content_hash_of_what_decides_a_trial(tmp_path: Path) -> None:
+    plan = plan_campaign(_spec(TINY))
+    again = plan_campaign(_spec(TINY.replace("name: tiny", "name: other")))
+    assert [t.key for t in plan] == [t.key for t in again], "the same trials, the same keys"
+    assert len({t.key for t in plan}) == len(plan) == 8
+    t = plan[0]
+    digest = course_digest(t.course)
+    from omniant.core.config import to_dict
+    from omniant.trials.config import resolve_config
+
+    config = to_dict(resolve_config(t.course, t.plant, t.overrides))
+    base = dict(moving=t.moving, sensors=t.sensors, plant=t.plant, seed=t.seed)
+    assert trial_key(digest, config, **base) == t.key  # type: ignore[arg-type]
+    changed = [
+        trial_key("0" * 64, config, **base),  # type: ignore[arg-type]
+        trial_key(digest, {**config, "loop": {**config["loop"], "timeout_s": 1.6}}, **base),  # type: ignore[arg-type]
+        trial_key(digest, config, **{**base, "moving": True}),  # type: ignore[arg-type]
+        trial_key(digest, config, **{**base, "sensors": "fusion"}),  # type: ignore[arg-type]
+        trial_key(digest, config, **{**base, "plant": "prototype"}),  # type: ignore[arg-type]
+        trial_key(digest, config, **{**base, "seed": 99}),  # type: ignore[arg-type]
+        trial_key(digest, config, **base, version="9.9.9"),  # type: ignore[arg-type]
+    ]
+    assert len(set(changed) | {t.key}) == 8, "each input changes the key"
+
+
+def test_the_course_digest_sees_content_not_where_it_came_from(tmp_path: Path) -> None:
+    text = load_course("course1").source
+    original = Path(text).read_text()
+    a = tmp_path / "a" / "c.yaml"
+    b = tmp_path / "b" / "renamed.yaml"
+    a.parent.mkdir()
+    b.parent.mkdir()
+    a.write_text(original)
+    b.write_text("# a comment\n" + original.replace("name: course1", "name: course1", 1))
+    same = (
+        course_digest(load_course(a))
+        == course_digest(load_course(b))
+        == course_digest(load_course("course1"))
+    )
+    assert same, "another path, a comment: the same content"
+    moved = original.replace("radius: 0.1", "radius: 0.11", 1)
+    assert moved != original
+    b.write_text(moved)
+    assert course_digest(load_course(b)) != course_digest(load_course(a)), "an obstacle changed"
+
+
+# ------------------------------------------------------------------------ every field changes the plan
+
+
+def _plan(text: str, base: Path | None = None) -> list[Any]:
+    return plan_campaign(_spec(text, base))
+
+
+def test_every_spec_field_changes_what_runs(tmp_path: Path) -> None:
+    base = _plan(TINY)
+    keys = {t.key for t in base}
+
+    def differs(text: str) -> list[Any]:
+        plan = _plan(text, tmp_path)
+        assert {t.key for t in plan} != keys
+        return plan
+
+    # courses: a shipped name, a file (relative to the spec), generated worlds with their seed
+    (tmp_path / "mine.yaml").write_text(Path(load_course("course2").source).read_text())
+    files = differs(TINY.replace("[course1]", "[course1, mine.yaml]"))
+    assert sorted({t.course.name for t in files}) == ["course1", "course2"]
+    worlds = differs(TINY.replace("[course1]", "[{cluttered: {count: 2, seed: 0}}]"))
+    assert [t.course.name for t in worlds[::8]] == ["cluttered-0000", "cluttered-0001"]
+    other_seed = _plan(TINY.replace("[course1]", "[{cluttered: {count: 2, seed: 5}}]"))
+    assert course_digest(other_seed[0].course) != course_digest(worlds[0].course)
+    # obstacles
+    moving = differs(TINY.replace("sensors:", "obstacles: [static, moving]\nsensors:"))
+    assert [t.moving for t in moving[::8]] == [False, True]
+    # sensors, plants, planners
+    assert {t.sensors for t in differs(TINY.replace("[lidar, radar]", "[fusion]"))} == {"fusion"}
+    plants = differs(TINY.replace("plants: [ideal]", "plants: [ideal, prototype]"))
+    assert [t.plant for t in plants[::8]] == ["ideal", "prototype"]
+    planners = differs(TINY.replace("planners: [thesis]", "planners: [thesis, omniant]"))
+    assert [t.planner for t in planners[::8]] == ["thesis", "omniant"]
+    default = differs(TINY.replace("planners: [thesis]\n", ""))
+    assert {t.planner for t in default} == {"reactive"}, "no planners: the package default"
+    # grid: every value crossed with everything else, in the trial's overrides
+    grid = differs(
+        TINY + "grid:\n  avoidance.safety_margin_m: [0.08, 0.12]\n  lidar.usable_range_m: [2.0, 3.0]\n"
+    )
+    assert len(grid) == 4 * 8
+    points = [(t.params["avoidance.safety_margin_m"], t.params["lidar.usable_range_m"]) for t in grid[::8]]
+    assert points == [(0.08, 2.0), (0.08, 3.0), (0.12, 2.0), (0.12, 3.0)]
+    assert grid[8].overrides["avoidance"]["safety_margin_m"] == 0.08
+    assert grid[8].overrides["lidar"]["usable_range_m"] == 3.0
+    # set: every trial
+    fixed = differs(TINY.replace("{loop.timeout_s: 1.5}", "{loop.timeout_s: 2.5}"))
+    assert {t.overrides["loop"]["timeout_s"] for t in fixed} == {2.5}
+    # seeds: a count or a list
+    assert [t.seed for t in _plan(TINY)[:4]] == [0, 1, 2, 3]
+    assert [t.seed for t in differs(TINY.replace("seeds: 4", "seeds: [7, 3]"))[:2]] == [7, 3]
+
+
+def test_the_spec_fields_reach_the_trials_results(tmp_path: Path) -> None:
+    """Run level: the grid value and ``set:`` land in each row's configuration and its outcome; the
+    name in results.json."""
+    text = TINY.replace("seeds: 4", "seeds: 1").replace("[lidar, radar]", "[lidar]")
+    text = text.replace("name: tiny", "name: margins") + "grid:\n  loop.timeout_s: [0.5, 1.0]\n"
+    text = text.replace("set: {loop.timeout_s: 1.5}", "set: {avoidance.cruise_speed_mps: 0.1}")
+    run = run_campaign(_spec(text), tmp_path / "out", LocalExecutor(1))
+    assert [r["time_s"] for r in run.rows] == [0.5, 1.0]
+    assert [r["config"]["loop"]["timeout_s"] for r in run.rows] == [0.5, 1.0]
+    assert {r["config"]["avoidance"]["cruise_speed_mps"] for r in run.rows} == {0.1}
+    assert run.rows[1]["path_length_m"] < 0.11, "0.1 m/s for 1 s"
+    doc = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert doc["campaign"] == "margins" and [r["params"] for r in doc["rows"]] == [
+        {"loop.timeout_s": 0.5},
+        {"loop.timeout_s": 1.0},
+    ]
+    header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
+    assert "loop.timeout_s" in header and "config" not in header and "min_distance_m" in header
+
+
+# ------------------------------------------------------------------------------------- bad specs
+
+
+BAD: list[tuple[str, str, str]] = [
+    ("format: 2", "format: 1", "s.yaml: format: unsupported campaign format 2"),
+    ("name: ''", "name: tiny", "s.yaml: name: expected a non-empty string"),
+    ("conditions: [fog]", "name: tiny", "s.yaml: conditions: unknown key 'conditions'"),
+    ("courses: [cours1]", "courses: [course1]", "s.yaml: courses[0]: unknown course 'cours1' (did you mean"),
+    ("courses: [nothere.yaml]", "courses: [course1]", "s.yaml: courses[0]: "),
+    ("courses: [course1, course1]", "courses: [course1]", "s.yaml: courses[1]: course 'course1' is already"),
+    (
+        "courses: [{cluttered: {count: 0}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].cluttered.count: expected",
+    ),
+    (
+        "courses: [{cluttered: {count: 2, sed: 1}}]",
+        "courses: [course1]",
+        "courses[0].cluttered.sed: unknown key",
+    ),
+    (
+        "courses: [{cluttered: {count: 1, seed: -1}}]",
+        "courses: [course1]",
+        "courses[0].cluttered.seed: a seed",
+    ),
+    ("courses: [{maze: {}}]", "courses: [course1]", "s.yaml: courses[0]: expected a shipped course name"),
+    ("courses: []", "courses: [course1]", "s.yaml: courses: expected a non-empty list"),
+    ("obstacles: [static, movers]", "name: tiny", "s.yaml: obstacles[1]: unknown obstacle set 'movers'"),
+    ("sensors: [lidar, lidr]", "sensors: [lidar, radar]", "s.yaml: sensors[1]: unknown sensor set 'lidr'"),
+    (
+        "sensors: [lidar, lidar]",
+        "sensors: [lidar, radar]",
+        "s.yaml: sensors[1]: 'lidar' is already in the list",
+    ),
+    ("plants: [prototyp]", "plants: [ideal]", "s.yaml: plants[0]: unknown plant preset 'prototyp'"),
+    ("planners: [tesis]", "planners: [thesis]", "s.yaml: planners[0]: unknown navigation preset 'tesis'"),
+    ("set: {loop.timeout: 2}", "set: {loop.timeout_s: 1.5}", "s.yaml: set.loop.timeout: unknown parameter"),
+    ("set: {loop.timeout_s: -1}", "set: {loop.timeout_s: 1.5}", "s.yaml: set.loop.timeout_s: "),
+    (
+        "set: {looptimeout_s: 1}",
+        "set: {loop.timeout_s: 1.5}",
+        "s.yaml: set.looptimeout_s: expected SECTION.FIELD",
+    ),
+    ("set: {navigation.planner: omniant}", "set: {loop.timeout_s: 1.5}", "s.yaml: set.navigation.planner: "),
+    (
+        "grid: {avoidance.safety_margin_m: 0.1}",
+        "name: tiny",
+        "s.yaml: grid.avoidance.safety_margin_m: expected",
+    ),
+    (
+        "grid: {avoidance.safety_margin_m: [0.1, x]}",
+        "name: tiny",
+        "s.yaml: grid.avoidance.safety_margin_m[1]: ",
+    ),
+    ("grid: {avoidnce.safety_margin_m: [0.1]}", "name: tiny", "s.yaml: grid.avoidnce.safety_margin_m[0]: "),
+    ("grid: {loop.timeout_s: [2]}", "name: tiny", "s.yaml: set.loop.timeout_s: is also a grid: key"),
+    ("seeds: 0", "seeds: 4", "s.yaml: seeds: expected a count from 1"),
+    ("seeds: [1, 1]", "seeds: 4", "s.yaml: seeds[1]: 1 is already in the list"),
+    ("seeds: [1, -2]", "seeds: 4", "s.yaml: seeds[1]: a seed must be"),
+    ("seeds: many", "seeds: 4", "s.yaml: seeds: expected a count"),
+]
+
+
+@pytest.mark.parametrize(("line", "replaces", "error"), BAD, ids=[b[0] for b in BAD])
+def test_every_bad_field_is_one_line_naming_file_and_field(line: str, replaces: str, error: str) -> None:
+    text = (
+        TINY.replace(replaces, line)
+        if replaces != "name: tiny"
+        else TINY.replace("name: tiny", f"name: tiny\n{line}")
+    )
+    assert text != TINY
+    with pytest.raises(ConfigError) as e:
+        _spec(text)
+    assert str(e.value).startswith(error) or error in str(e.value), str(e.value)
+    assert "\n" not in str(e.value) and "(line " in str(e.value)
+
+
+def test_a_bad_spec_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = _spec_file(tmp_path, TINY.replace("[lidar, radar]", "[lidar, sonar]"))
+    out = tmp_path / "out"
+    assert main(["campaign", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    known = "known: lidar, radar, fusion"
+    assert err == f"omniant: error: {spec}: sensors[1]: unknown sensor set 'sonar'; {known} (line 4)\n"
+    assert not out.exists()
+    # a relation between sections is found when the cells resolve, before anything is written
+    spec.write_text(TINY.replace("{loop.timeout_s: 1.5}", "{lidar.rate_hz: 20, loop.physics_dt_s: 0.08}"))
+    assert main(["campaign", str(spec), "--out", str(out)]) == 2
+    assert "course1, plant ideal, planner thesis" in capsys.readouterr().err and not out.exists()
+    spec.write_text(TINY)
+    for argv, message in (
+        (["--jobs", "0"], "--jobs: expected at least 1"),
+        (["--executor", "dask://h:1"], "--executor: unknown executor 'dask://h:1'; known: local"),
+    ):
+        assert main(["campaign", str(spec), "--out", str(out), *argv]) == 2
+        assert message in capsys.readouterr().err and not out.exists()
+    (tmp_path / "file").write_text("")
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "file")]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------ the store
+
+
+def test_the_store_has_a_column_for_every_metric_a_trial_gives(tmp_path: Path) -> None:
+    trial = plan_campaign(_spec(TINY))[0]
+    row = run_planned_trial(
+        dataclasses.replace(trial, overrides={**trial.overrides, "loop": {"timeout_s": 0.3}})
+    )
+    metrics = set(row) - set(IDENTITY) - {"params", "config"}
+    assert metrics == set(METRICS)
+    with CampaignStore(tmp_path / DB_NAME) as store:
+        store.insert("k", {**row, "min_distance_m": float("inf"), "nominal_gap_m": float("nan")})
+        with pytest.raises(DuplicateTrialError):
+            store.insert("k", row)
+        with pytest.raises(KeyError, match="new_metric"):
+            store.insert("k2", {**row, "new_metric": 1.0})
+        (back,) = store.rows()
+    assert back["min_distance_m"] == float("inf") and back["nominal_gap_m"] != back["nominal_gap_m"]
+    assert back["success"] is False and back["seed"] == 0 and back["config"] == row["config"]
+    with sqlite3.connect(tmp_path / DB_NAME) as db:
+        assert db.execute("PRAGMA journal_mode").fetchone() == ("wal",)
+
+
+def test_a_file_that_is_not_a_campaign_database_is_refused(tmp_path: Path) -> None:
+    (tmp_path / DB_NAME).write_text("not sqlite at all, just some text that is long enough" * 20)
+    with pytest.raises(ConfigError, match="not a campaign database"):
+        CampaignStore(tmp_path / DB_NAME)
+
+
+def test_the_local_executor_gives_every_result_once_whatever_the_jobs() -> None:
+    work = list(range(23))
+    for jobs in (1, 2):
+        got = sorted(LocalExecutor(jobs).map_unordered(abs, [-w for w in work]))
+        assert got == [(i, i) for i in work]
+    assert executor_for("local", 2).description == "local, 2 worker processes"
