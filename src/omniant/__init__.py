@@ -19,7 +19,7 @@ Everything else stays importable from its module but is not this API.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (about 20 ms), as mypy reads it
 
 __version__ = "0.1.0"
 
@@ -35,6 +35,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
+    from typing import Any
+
     from omniant.trials.api import (
         ConfigError,
         Course,

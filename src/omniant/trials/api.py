@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from omniant.core.config import quote, suggest
+from omniant.core.config import check_seed, quote, suggest
 from omniant.core.errors import ConfigError, OmniantError
 from omniant.core.sensors import SensorSet
 from omniant.navigation.params import PLANNERS
@@ -97,6 +97,7 @@ def run_trial(
     if not isinstance(course, Course):
         course = load_course(course)
     sensor_set = SensorSet.parse(sensors, "sensors")
+    seed = check_seed(seed, "seed")
     if not isinstance(plant, str):
         raise ConfigError("plant", f"expected a preset name, got {quote(plant)}")
     plant_params(plant, None, "plant")
