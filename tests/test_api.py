@@ -190,7 +190,8 @@ BAD: list[tuple[str, dict[str, Any], str]] = [
     ("seed", {"seed": -1}, "seed: a seed must be an integer in [0, 2**63), got -1"),
     ("seed type", {"seed": 1.5}, "seed: expected an integer seed, got 1.5"),
     ("moving", {"moving": "yes"}, "moving: expected True or False, got 'yes'"),
-    ("key", {"overrides": {"margin": 0.1}}, "overrides['margin']: expected a 'SECTION.FIELD' key"),
+    ("key", {"overrides": {"margin": 0.1}}, "overrides['margin']: expected SECTION.FIELD, e.g. avoidance"),
+    ("key type", {"overrides": {1: 0.1}}, "overrides[1]: expected a 'SECTION.FIELD' key"),
     (
         "field",
         {"overrides": {"avoidance.safety_margn_m": 0.1}},

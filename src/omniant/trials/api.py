@@ -31,7 +31,7 @@ from omniant.navigation.params import PLANNERS
 from omniant.sim.course import Course
 from omniant.sim.course import load_course as _load_course
 from omniant.sim.plant import plant_params
-from omniant.trials.config import load_config_file, merge_overrides, resolve_config
+from omniant.trials.config import load_config_file, merge_overrides, resolve_config, split_set_key
 from omniant.trials.runner import TrialTrace
 from omniant.trials.trial import TrialResult
 from omniant.trials.trial import run_trial as _run_trial
@@ -140,7 +140,7 @@ def plot(result: TrialResult) -> Figure:
 
 def _sections(overrides: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
     """``{"section.field": value}`` as the nested mapping ``trials.config`` resolves (which checks
-    the names, values and relations)."""
+    the names, values and relations); each key split as a ``--set``'s (``split_set_key``)."""
     if overrides is None:
         return {}
     if not isinstance(overrides, Mapping):
@@ -149,12 +149,11 @@ def _sections(overrides: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
         )
     out: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
-        section, _, name = key.partition(".") if isinstance(key, str) else ("", "", "")
-        if not section or not name:
-            raise ConfigError(
-                f"overrides[{quote(key)}]", "expected a 'SECTION.FIELD' key, e.g. 'avoidance.safety_margin_m'"
-            )
-        out.setdefault(section.strip(), {})[name.strip()] = value
+        where = f"overrides[{quote(key)}]"
+        if not isinstance(key, str):
+            raise ConfigError(where, "expected a 'SECTION.FIELD' key, e.g. 'avoidance.safety_margin_m'")
+        section, name = split_set_key(key, where)
+        out.setdefault(section, {})[name] = value
     return out
 
 
