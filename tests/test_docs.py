@@ -42,3 +42,12 @@ def test_nodes_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> 
     assert _run_examples("nodes.md", tmp_path, monkeypatch) >= 3
     assert (tmp_path / "cmd.mcap").is_file()  # the recording example
     assert (tmp_path / "run.mcap").is_file() and os.path.getsize(tmp_path / "seed1.png") > 0
+
+
+def test_campaigns_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    assert _run_examples("campaigns.md", tmp_path, monkeypatch) == 1
+    doc = json.loads((tmp_path / "out" / "tiny" / "results.json").read_text())
+    assert doc["trials"] == 8 and {r["sensors"] for r in doc["rows"]} == {"lidar", "radar"}
+    assert (tmp_path / "out" / "tiny" / "campaign.sqlite").is_file()

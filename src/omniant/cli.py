@@ -51,7 +51,8 @@ EXIT_CODES: dict[str, str] = {
     "trials": "0 the experiment ran to the end (failed trials are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any trial runs",
     "campaign": "0 the campaign ran to the end (failed trials are results); 1 it stopped (a worker process "
-    "died): stored trials stay and the same command goes on from there; 2 bad input (spec, --out, --jobs), "
+    "died): stored trials stay and the same command goes on from there; 2 bad input (spec, --out, --jobs, "
+    "--executor), "
     "before anything is written; 130 interrupted (a rerun goes on)",
     "bench-nav": "0 the benchmark ran to the end (failed runs are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any run",
