@@ -168,6 +168,10 @@ def test_a_grown_spec_runs_only_the_new_trials_and_exports_only_the_spec(tmp_pat
         assert store.count() == 6, "seed 0's rows stay in the database, out of the export"
     csv_lines = (out / "results.csv").read_text().splitlines()
     assert len(csv_lines) == 1 + 4
+    stats = json.loads((out / "results.json").read_text())["statistics"]
+    assert [c["trials"] for c in stats["cells"]] == [2, 2], "the statistics of the spec's rows only"
+    assert stats["comparisons"]["count"] == 3  # lidar vs radar: collisions, successes, min distance
+    assert "3 comparisons" in (out / "summary.md").read_text()
 
 
 def test_a_second_coordinator_is_kept_out(tmp_path: Path) -> None:

@@ -114,5 +114,5 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         f"campaign {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
         f"{run.skipped} already stored; {run.planned - failed} reached the goal, {failed} failed"
     )
-    print(f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}")
+    print(f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}, {run.paths['summary']}")
     return 0  # the campaign ran: a failed trial is a result, not an error

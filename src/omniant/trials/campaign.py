@@ -11,11 +11,12 @@ version. Two trials with the same key are the same simulation, bit for bit.
 
 :func:`run_campaign` is the coordinator. It opens ``DIR/campaign.sqlite`` (``trials.store``), leaves
 out every trial whose key is stored, hands the others to an executor (``trials.executors``) and
-commits each result the moment it arrives; when all are in, it exports ``results.csv`` and
-``results.json`` (the spec's trials, in plan order) under temporary names and renames them into
-place. Only this process writes: killed at any instant (``kill -9``), the database holds every row
-committed before, and the same command runs each missing trial once. A lock on ``DIR/campaign.lock``
-keeps a second coordinator out of the folder while one runs.
+commits each result the moment it arrives; when all are in, it exports ``results.csv``,
+``results.json`` (the spec's trials, in plan order) and ``summary.md`` (their statistics,
+``trials.stats``) under temporary names and renames them into place. Only this process writes:
+killed at any instant (``kill -9``), the database holds every row committed before, and the same
+command runs each missing trial once. A lock on ``DIR/campaign.lock`` keeps a second coordinator out
+of the folder while one runs.
 """
 
 from __future__ import annotations
@@ -280,18 +281,24 @@ CSV_FIXED = ("key", *IDENTITY)
 
 def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: CampaignSpec) -> dict[str, Path]:
     """``results.csv`` (one row per trial: what was run, one column per grid key, every metric; no
-    configuration; non-finite numbers as empty cells) and ``results.json`` (strict JSON: the spec's
-    name and source, and every row with its ``params`` and ``config``), put in place whole."""
+    configuration; non-finite numbers as empty cells), ``results.json`` (strict JSON: the spec's
+    name and source, the statistics, and every row with its ``params`` and ``config``) and
+    ``summary.md`` (the statistics: ``trials.stats``), put in place together."""
     grid_keys = [k for k, _ in spec.grid]
+    from omniant.trials.stats import campaign_statistics, summary_markdown
+
+    statistics = campaign_statistics(rows)
     document = {
         "campaign": spec.name,
         "spec": spec.source,
         "omniant_version": __version__,
         "trials": len(rows),
+        "statistics": statistics,
         "rows": list(rows),
     }
     with staged_outputs(out_dir) as stage:
         (stage / "results.json").write_text(strict_json(document, indent=1), encoding="utf-8")
+        (stage / "summary.md").write_text(summary_markdown(spec.name, statistics), encoding="utf-8")
         with (stage / "results.csv").open("w", newline="", encoding="utf-8") as f:
             writer = csv.writer(f)
             writer.writerow([*CSV_FIXED, *grid_keys, *METRICS])
@@ -300,7 +307,11 @@ def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: Campaign
                 values = [*(row[k] for k in CSV_FIXED), *(_cell(params.get(k)) for k in grid_keys),
                           *(row[k] for k in METRICS)]  # fmt: skip
                 writer.writerow(["" if v is None else v for v in finite_or_none(values)])
-    return {"csv": out_dir / "results.csv", "json": out_dir / "results.json"}
+    return {
+        "csv": out_dir / "results.csv",
+        "json": out_dir / "results.json",
+        "summary": out_dir / "summary.md",
+    }
 
 
 def _cell(value: Any) -> Any:
