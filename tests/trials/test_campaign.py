@@ -20,6 +20,7 @@ from omniant.core.errors import ConfigError
 from omniant.sim.course import load_course
 from omniant.trials.campaign import (
     _locked,
+    config_digest,
     course_digest,
     plan_campaign,
     run_campaign,
@@ -197,16 +198,18 @@ def test_keys_are_the_content_hash_of_what_decides_a_trial(tmp_path: Path) -> No
     from omniant.trials.config import resolve_config
 
     config = to_dict(resolve_config(t.course, t.plant, t.overrides))
+    conf = config_digest(config)
     base = dict(moving=t.moving, sensors=t.sensors, plant=t.plant, seed=t.seed)
-    assert trial_key(digest, config, **base) == t.key  # type: ignore[arg-type]
+    assert trial_key(digest, conf, **base) == t.key  # type: ignore[arg-type]
+    longer = config_digest({**config, "loop": {**config["loop"], "timeout_s": 1.6}})
     changed = [
-        trial_key("0" * 64, config, **base),  # type: ignore[arg-type]
-        trial_key(digest, {**config, "loop": {**config["loop"], "timeout_s": 1.6}}, **base),  # type: ignore[arg-type]
-        trial_key(digest, config, **{**base, "moving": True}),  # type: ignore[arg-type]
-        trial_key(digest, config, **{**base, "sensors": "fusion"}),  # type: ignore[arg-type]
-        trial_key(digest, config, **{**base, "plant": "prototype"}),  # type: ignore[arg-type]
-        trial_key(digest, config, **{**base, "seed": 99}),  # type: ignore[arg-type]
-        trial_key(digest, config, **base, version="9.9.9"),  # type: ignore[arg-type]
+        trial_key("0" * 64, conf, **base),  # type: ignore[arg-type]
+        trial_key(digest, longer, **base),  # type: ignore[arg-type]
+        trial_key(digest, conf, **{**base, "moving": True}),  # type: ignore[arg-type]
+        trial_key(digest, conf, **{**base, "sensors": "fusion"}),  # type: ignore[arg-type]
+        trial_key(digest, conf, **{**base, "plant": "prototype"}),  # type: ignore[arg-type]
+        trial_key(digest, conf, **{**base, "seed": 99}),  # type: ignore[arg-type]
+        trial_key(digest, conf, **base, version="9.9.9"),  # type: ignore[arg-type]
     ]
     assert len(set(changed) | {t.key}) == 8, "each input changes the key"
 
@@ -292,16 +295,21 @@ def test_the_spec_fields_reach_the_trials_results(tmp_path: Path) -> None:
     text = text.replace("set: {loop.timeout_s: 1.5}", "set: {avoidance.cruise_speed_mps: 0.1}")
     run = run_campaign(_spec(text), tmp_path / "out", LocalExecutor(1))
     assert [r["time_s"] for r in run.rows] == [0.5, 1.0]
-    assert [r["config"]["loop"]["timeout_s"] for r in run.rows] == [0.5, 1.0]
-    assert {r["config"]["avoidance"]["cruise_speed_mps"] for r in run.rows} == {0.1}
     assert run.rows[1]["path_length_m"] < 0.11, "0.1 m/s for 1 s"
     doc = json.loads((tmp_path / "out" / "results.json").read_text())
+    configs = [doc["configs"][r["config_sha256"]] for r in doc["rows"]]
+    assert len(doc["configs"]) == 2, "one configuration per cell, not per row"
+    assert [c["loop"]["timeout_s"] for c in configs] == [0.5, 1.0]
+    assert {c["avoidance"]["cruise_speed_mps"] for c in configs} == {0.1}
+    with CampaignStore(tmp_path / "out" / DB_NAME) as store:
+        assert [r["config"] for r in store.rows(with_config=True)] == configs
     assert doc["campaign"] == "margins" and [r["params"] for r in doc["rows"]] == [
         {"loop.timeout_s": 0.5},
         {"loop.timeout_s": 1.0},
     ]
     header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
     assert "loop.timeout_s" in header and "config" not in header and "min_distance_m" in header
+    assert header[-1] == "config_sha256"
 
 
 # ------------------------------------------------------------------------------------- bad specs
@@ -409,19 +417,21 @@ def test_a_bad_spec_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest.Ca
 
 
 def test_the_store_has_a_column_for_every_metric_a_trial_gives(tmp_path: Path) -> None:
-    trial = plan_campaign(_spec(TINY))[0]
-    row = run_planned_trial(
-        dataclasses.replace(trial, overrides={**trial.overrides, "loop": {"timeout_s": 0.3}})
-    )
-    metrics = set(row) - set(IDENTITY) - {"params", "config"}
+    trial = plan_campaign(_spec(TINY.replace("timeout_s: 1.5", "timeout_s: 0.3")))[0]
+    row = run_planned_trial(trial)
+    metrics = set(row) - set(IDENTITY) - {"params", "config_sha256", "config"}
     assert metrics == set(METRICS)
+    with pytest.raises(RuntimeError, match="not the one planned"):  # the worker checks what it ran
+        run_planned_trial(
+            dataclasses.replace(trial, overrides={**trial.overrides, "loop": {"timeout_s": 0.2}})
+        )
     with CampaignStore(tmp_path / DB_NAME) as store:
         store.insert("k", {**row, "min_distance_m": float("inf"), "nominal_gap_m": float("nan")})
         with pytest.raises(DuplicateTrialError):
             store.insert("k", row)
         with pytest.raises(KeyError, match="new_metric"):
             store.insert("k2", {**row, "new_metric": 1.0})
-        (back,) = store.rows()
+        (back,) = store.rows(with_config=True)
     assert back["min_distance_m"] == float("inf") and back["nominal_gap_m"] != back["nominal_gap_m"]
     assert back["success"] is False and back["seed"] == 0 and back["config"] == row["config"]
     with sqlite3.connect(tmp_path / DB_NAME) as db:

@@ -5,9 +5,10 @@ finishes, resumed by running again (docs/campaigns.md).
 obstacle set, plant, planner, grid point, sensor set, seed), resolves each cell's configuration
 (``trials.config.resolve_config``: the course, the plant preset, the planner's preset defaults, the
 spec's ``set:`` and grid point, every relation between sections checked) and keys every trial with
-:func:`trial_key`: the sha256 of a canonical JSON of the course's content (:func:`course_digest`),
-the resolved configuration, the obstacle set, sensor set, plant preset, seed and the project's
-version. Two trials with the same key are the same simulation, bit for bit.
+:func:`trial_key`: the sha256 of a canonical JSON of the course's content (by its digest,
+:func:`course_digest`), the resolved configuration (by its digest, :func:`config_digest`), the
+obstacle set, sensor set, plant preset, seed and the project's version. Two trials with the same
+key are the same simulation, bit for bit.
 
 :func:`run_campaign` is the coordinator. It opens ``DIR/campaign.sqlite`` (``trials.store``), leaves
 out every trial whose key is stored, hands the others to an executor (``trials.executors``) and
@@ -53,6 +54,7 @@ __all__ = [
     "CampaignRun",
     "PlannedTrial",
     "canonical_json",
+    "config_digest",
     "course_digest",
     "plan_campaign",
     "run_campaign",
@@ -105,15 +107,22 @@ def course_digest(course: Course) -> str:
     return hashlib.sha256(canonical_json(content).encode()).hexdigest()
 
 
+def config_digest(config: Mapping[str, Any]) -> str:
+    """sha256 of the canonical JSON of a resolved configuration (``core.config.to_dict`` of it)."""
+    return hashlib.sha256(canonical_json(config).encode()).hexdigest()
+
+
 def trial_key(
-    course_sha256: str, config: Mapping[str, Any], *, moving: bool, sensors: str, plant: str, seed: int,
+    course_sha256: str, config_sha256: str, *, moving: bool, sensors: str, plant: str, seed: int,
     version: str = __version__,
 ) -> str:  # fmt: skip
-    """The trial's content hash: sha256 of the canonical JSON of what decides its result."""
+    """The trial's content hash: sha256 of the canonical JSON of what decides its result, the course
+    and the configuration by their own digests (:func:`course_digest`, :func:`config_digest`: made
+    once per course and cell, not per trial)."""
     doc = {
         "key_format": KEY_FORMAT,
         "course_sha256": course_sha256,
-        "config": config,
+        "config_sha256": config_sha256,
         "moving": moving,
         "sensors": sensors,
         "plant": plant,
@@ -139,6 +148,7 @@ class PlannedTrial:
     params: dict[str, Any]
     seed: int
     overrides: dict[str, dict[str, Any]]
+    config_sha256: str
 
 
 def _cell_name(
@@ -173,7 +183,7 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
                 at += "".join(f", {k}={v!r}" for k, v in point.items())
                 field = e.where.removeprefix("--set: ")  # the spec's set: and grid: are the --set layer
                 raise ConfigError(f"{spec.source}: {at}: {field}", e.message) from None
-            resolved = to_dict(config)
+            resolved = config_digest(to_dict(config))
             chosen = config.navigation.planner
             for sensors in spec.sensors:
                 cell = _cell_name(course.name, moving, sensors.value, plant, chosen, point)
@@ -183,7 +193,17 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
                     )
                     out.append(
                         PlannedTrial(
-                            key, cell, course, moving, sensors.value, plant, chosen, point, seed, layers
+                            key,
+                            cell,
+                            course,
+                            moving,
+                            sensors.value,
+                            plant,
+                            chosen,
+                            point,
+                            seed,
+                            layers,
+                            resolved,
                         )
                     )
     return out
@@ -207,8 +227,11 @@ def run_planned_trial(trial: PlannedTrial) -> dict[str, Any]:
         overrides=trial.overrides,
     )  # fmt: skip
     doc = result.to_json()
+    if config_digest(doc["config"]) != trial.config_sha256:  # resolution is deterministic: a bug if not
+        raise RuntimeError(f"trial {trial.key}: the configuration run is not the one planned")
     row = {k: doc[k] for k in doc if k not in ("config",)}
-    row.update(cell=trial.cell, planner=trial.planner, params=trial.params, config=doc["config"])
+    row.update(cell=trial.cell, planner=trial.planner, params=trial.params)
+    row.update(config_sha256=trial.config_sha256, config=doc["config"])
     return row
 
 
@@ -272,18 +295,23 @@ def run_campaign(
             if progress is not None:
                 progress(row)
         rows = store.rows([t.key for t in trials])
-    paths = export_rows(rows, out_dir, spec)
+        configs = store.configs(r["config_sha256"] for r in rows)
+    paths = export_rows(rows, configs, out_dir, spec)
     return CampaignRun(len(trials), skipped, len(pending), time.perf_counter() - t0, rows, paths)
 
 
 CSV_FIXED = ("key", *IDENTITY)
 
 
-def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: CampaignSpec) -> dict[str, Path]:
-    """``results.csv`` (one row per trial: what was run, one column per grid key, every metric; no
-    configuration; non-finite numbers as empty cells), ``results.json`` (strict JSON: the spec's
-    name and source, the statistics, and every row with its ``params`` and ``config``) and
-    ``summary.md`` (the statistics: ``trials.stats``), put in place together."""
+def export_rows(
+    rows: Sequence[Mapping[str, Any]], configs: Mapping[str, Any], out_dir: Path, spec: CampaignSpec
+) -> dict[str, Path]:
+    """``results.csv`` (one row per trial: what was run, one column per grid key, every metric, the
+    configuration's digest; non-finite numbers as empty cells), ``results.json`` (strict JSON: the
+    spec's name and source, the statistics, ``configs``: each cell's resolved configuration by its
+    digest, and every row with its ``params`` and ``config_sha256``) and ``summary.md`` (the
+    statistics: ``trials.stats``), put in place together. ``rows``: without their configurations
+    (``CampaignStore.rows``); ``configs``: ``{config_sha256: config}`` of them."""
     grid_keys = [k for k, _ in spec.grid]
     from omniant.trials.stats import campaign_statistics, summary_markdown
 
@@ -294,6 +322,7 @@ def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: Campaign
         "omniant_version": __version__,
         "trials": len(rows),
         "statistics": statistics,
+        "configs": dict(configs),
         "rows": list(rows),
     }
     with staged_outputs(out_dir) as stage:
@@ -301,11 +330,11 @@ def export_rows(rows: Sequence[Mapping[str, Any]], out_dir: Path, spec: Campaign
         (stage / "summary.md").write_text(summary_markdown(spec.name, statistics), encoding="utf-8")
         with (stage / "results.csv").open("w", newline="", encoding="utf-8") as f:
             writer = csv.writer(f)
-            writer.writerow([*CSV_FIXED, *grid_keys, *METRICS])
+            writer.writerow([*CSV_FIXED, *grid_keys, *METRICS, "config_sha256"])
             for row in rows:
                 params = row["params"]
                 values = [*(row[k] for k in CSV_FIXED), *(_cell(params.get(k)) for k in grid_keys),
-                          *(row[k] for k in METRICS)]  # fmt: skip
+                          *(row[k] for k in METRICS), row["config_sha256"]]  # fmt: skip
                 writer.writerow(["" if v is None else v for v in finite_or_none(values)])
     return {
         "csv": out_dir / "results.csv",

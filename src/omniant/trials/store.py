@@ -4,8 +4,8 @@ One row per trial in ``trials``, keyed by the trial's content hash (``trials.cam
 what was run (``cell``, ``course``, ``course_source``, ``moving``, ``sensors``, ``plant``,
 ``planner``, ``params``: the grid point as JSON, ``seed``, ``omniant_version``), one column per
 metric (``METRICS``: every key a trial's ``result.json`` has besides what was run and its
-configuration), and the whole resolved configuration as JSON (``config``). ``meta`` holds the
-schema version.
+configuration), and the whole resolved configuration as JSON (``config``) with its digest
+(``config_sha256``: the trials of one cell share it). ``meta`` holds the schema version.
 
 Only the coordinating process opens it. The database is in WAL mode, and each row is committed on
 its own as it arrives (``synchronous = NORMAL``: a committed row survives the process being killed,
@@ -113,6 +113,7 @@ class CampaignStore:
             *(f"{name} {_SQL[kind]}" for name, kind in IDENTITY.items()),
             "params TEXT NOT NULL",
             *(f"{name} {_SQL[kind]}" for name, kind in METRICS.items()),
+            "config_sha256 TEXT NOT NULL",
             "config TEXT NOT NULL",
         ]
         with self._db:
@@ -145,18 +146,20 @@ class CampaignStore:
         return int(self._db.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
 
     def insert(self, key: str, row: Mapping[str, Any]) -> None:
-        """Store one trial (``row``: what was run, its metrics, ``params`` and ``config``), committed at
+        """Store one trial (``row``: what was run, its metrics, ``params``, ``config_sha256`` and
+        ``config``), committed at
         once. Raises ``DuplicateTrialError`` for a key already stored and ``KeyError`` for a metric of
         ``row`` this schema does not know."""
-        unknown = set(row) - set(IDENTITY) - set(METRICS) - {"params", "config"}
+        unknown = set(row) - set(IDENTITY) - set(METRICS) - {"params", "config_sha256", "config"}
         if unknown:
             raise KeyError(f"metrics without a column in {DB_NAME}: {', '.join(sorted(unknown))}")
-        names = ["key", *IDENTITY, "params", *METRICS, "config"]
+        names = ["key", *IDENTITY, "params", *METRICS, "config_sha256", "config"]
         values = [
             key,
             *(_encode(row.get(n), k) for n, k in IDENTITY.items()),
             _json(row.get("params", {})),
             *(_encode(row.get(n), k) for n, k in METRICS.items()),
+            str(row["config_sha256"]),
             _json(row["config"]),
         ]
         try:
@@ -166,10 +169,11 @@ class CampaignStore:
         except sqlite3.IntegrityError:
             raise DuplicateTrialError(f"trial {key} is already in {self.path}") from None
 
-    def rows(self, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
-        """The stored rows (``key``, what was run, ``params``, metrics, ``config`` as mappings), in the
-        order of ``keys`` (those not stored left out), or of insertion when ``keys`` is None."""
-        names = ["key", *IDENTITY, "params", *METRICS, "config"]
+    def rows(self, keys: Sequence[str] | None = None, *, with_config: bool = False) -> list[dict[str, Any]]:
+        """The stored rows (``key``, what was run, ``params``, metrics, ``config_sha256``, and with
+        ``with_config`` the ``config`` mapping), in the order of ``keys`` (those not stored left out),
+        or of insertion when ``keys`` is None."""
+        names = ["key", *IDENTITY, "params", *METRICS, "config_sha256", *(["config"] if with_config else [])]
         cursor = self._db.execute(f"SELECT {', '.join(names)} FROM trials ORDER BY rowid")
         found: dict[str, dict[str, Any]] = {}
         for values in cursor:
@@ -177,10 +181,20 @@ class CampaignStore:
             for n, k in (*IDENTITY.items(), *METRICS.items()):
                 row[n] = _decode(row[n], k)
             row["params"] = json.loads(row["params"])
-            row["config"] = json.loads(row["config"])
+            if with_config:
+                row["config"] = json.loads(row["config"])
             found[row["key"]] = row
         order: Iterable[str] = found if keys is None else keys
         return [found[k] for k in order if k in found]
+
+    def configs(self, digests: Iterable[str]) -> dict[str, Any]:
+        """``{config_sha256: config}`` of the given digests (one stored row's configuration each)."""
+        out: dict[str, Any] = {}
+        for digest in dict.fromkeys(digests):
+            found = self._db.execute("SELECT config FROM trials WHERE config_sha256 = ? LIMIT 1", (digest,))
+            (text,) = found.fetchone()
+            out[digest] = json.loads(text)
+        return out
 
 
 def _json(value: Any) -> str:
