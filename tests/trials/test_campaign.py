@@ -77,7 +77,9 @@ def _session(sid: int) -> list[str]:
     ]
 
 
-def test_a_killed_campaign_resumes_running_each_missing_trial_once(tmp_path: Path) -> None:
+def test_a_killed_campaign_resumes_running_each_missing_trial_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """A real campaign process (two workers) is killed with SIGKILL once some rows are stored; the same
     command then runs exactly the missing trials, and the rows equal a clean run's (one process)."""
     spec = _spec_file(tmp_path, TINY.replace("seeds: 4", "seeds: 6"))
@@ -126,10 +128,14 @@ def test_a_killed_campaign_resumes_running_each_missing_trial_once(tmp_path: Pat
         time.sleep(0.1)
     assert not orphans, f"worker processes outlived the killed campaign: {orphans}"
 
+    capsys.readouterr()
     code = main(["campaign", str(spec), "--out", str(out), "--jobs", "2", "--quiet"])
     assert code == 0
+    missing = 12 - len(after_kill)
+    assert f"12 trials: ran {missing} in" in capsys.readouterr().out, "the rerun ran only the missing ones"
     keys = [k for (k,) in _db_rows(out)]
-    assert sorted(keys) == sorted(t.key for t in plan), "every trial once, none twice"
+    assert len(keys) == len(set(keys)) == 12, "every trial once, none twice"
+    assert set(keys) == {t.key for t in plan}
     with CampaignStore(out / DB_NAME) as store:
         resumed = store.rows([t.key for t in plan])
 

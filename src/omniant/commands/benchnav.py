@@ -270,22 +270,16 @@ def _collision_kind(job: Job, config: Any, trace: Any) -> str:
     return "walked_into"
 
 
-def _wilson(successes: int, runs: int) -> tuple[float, float]:
-    """The 95 % Wilson score interval of a success rate."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(successes, runs).proportion_ci(confidence_level=0.95, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
 def summary_rows(runs: Sequence[Mapping[str, Any]], planners: Sequence[str]) -> list[dict[str, Any]]:
     """One row per preset: counts, success rate with its 95 % Wilson interval, and the medians of
     the time to goal and the path length over the successful runs (None when none succeeded)."""
+    from omniant.trials.stats import wilson
+
     out = []
     for name in planners:
         mine = [r for r in runs if r["planner"] == name]
         ok = [r for r in mine if r["success"]]
-        low, high = _wilson(len(ok), len(mine)) if mine else (0.0, 1.0)
+        low, high = wilson(len(ok), len(mine)) if mine else (0.0, 1.0)
         out.append(
             {
                 "planner": name,
