@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from omniant.core.errors import ConfigError
 from omniant.core.types import LaserScan
-from omniant.perception.detection import detect_lidar, scan_points, to_robot_frame
+from omniant.perception.detection import detect_lidar, median_ranges, scan_points, to_robot_frame
 from omniant.perception.params import DetectionParams
 
 
@@ -134,3 +135,56 @@ def test_with_no_upper_bound_the_lower_bound_still_applies() -> None:
     # range_max = inf and no gate (scan_points): inf and nan drop out, and so does a beam under range_min
     scan = make_scan([0.01, 1.0, math.inf, math.nan, 3.0], range_max=math.inf)
     np.testing.assert_allclose(np.hypot(*scan_points(scan).T), [1.0, 3.0])
+
+
+# ---------------------------------------------------------------- the running median (median_beams)
+
+
+def test_median_ranges_known_values_nan_as_no_return_and_ends_repeated() -> None:
+    r = np.array([1.0, 2.0, np.nan, np.inf, 0.5, 0.6, 0.7])
+    got = median_ranges(r, 3)
+    np.testing.assert_array_equal(got, [1.0, 2.0, np.inf, np.inf, 0.6, 0.6, 0.7])
+    np.testing.assert_array_equal(median_ranges(np.array([0.4, np.nan, 0.5]), 3), [0.4, 0.5, 0.5])
+
+
+def test_median_beams_must_be_odd_and_bounded() -> None:
+    for bad in (0, 2, 4, 17):
+        with pytest.raises(ConfigError, match="median_beams"):
+            DetectionParams(median_beams=bad)
+
+
+def test_median_of_one_beam_is_the_raw_detection_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    scan = make_scan(rng.uniform(0.1, 1.5, 400))
+    mount = np.array([0.05, 0.0, 0.0])
+    raw = detect_lidar(scan, mount, DetectionParams())
+    np.testing.assert_array_equal(detect_lidar(scan, mount, DetectionParams(median_beams=1)), raw)
+    assert not np.array_equal(detect_lidar(scan, mount, DetectionParams(median_beams=5)), raw)
+
+
+def test_median_brings_the_nearest_return_of_a_noisy_wall_nearer_its_true_distance() -> None:
+    """A flat wall 0.3 m ahead seen through the URG-04LX's noise (sigma 15 mm): the nearest raw return
+    lies about 2.7 sigma (40 mm) in front of it, the nearest median of 5 about half as far."""
+    rng = np.random.default_rng(11)
+    n = 301
+    geometry = make_scan(np.ones(n))
+    angles = geometry.angle_min + np.arange(n) * geometry.angle_increment
+    true = 0.3 / np.cos(angles)
+    errors_raw, errors_med = [], []
+    for _ in range(20):
+        scan = make_scan(true + rng.normal(0.0, 0.015, n))
+        raw = detect_lidar(scan, np.zeros(3), DetectionParams())
+        med = detect_lidar(scan, np.zeros(3), DetectionParams(median_beams=5))
+        errors_raw.append(0.3 - raw[:, 0].min())
+        errors_med.append(0.3 - med[:, 0].min())
+    assert np.mean(errors_raw) > 0.035
+    assert np.mean(errors_med) < 0.6 * np.mean(errors_raw)
+
+
+def test_median_drops_an_object_narrower_than_half_the_window_and_keeps_a_wider_one() -> None:
+    r = np.full(50, np.inf)
+    r[10:12] = 0.5  # seen by 2 beams
+    r[30:33] = 0.5  # seen by 3 beams
+    points = detect_lidar(make_scan(r), np.zeros(3), DetectionParams(median_beams=5))
+    assert len(points) == 3
+    np.testing.assert_allclose(np.hypot(points[:, 0], points[:, 1]), 0.5)

@@ -246,6 +246,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("plant", "slip_std"): 0.05,
     ("robot", "wheel_drive_angles_deg"): (0.0, 238.0, 120.0),
     ("avoidance", "time_horizon_s"): 2.0,
+    ("detection", "median_beams"): 5,
     ("avoidance", "path_weight"): 0.0,
     ("fusion", "unmatched_range_m"): 0.3,
     ("fusion", "match_distance_m"): 0.05,

@@ -107,8 +107,19 @@ def to_robot_frame(points: FloatArray, mount_pose: FloatArray) -> FloatArray:
     return out
 
 
+def median_ranges(ranges: FloatArray, window: int) -> FloatArray:
+    """The running median of ``ranges`` over ``window`` (odd) neighbouring beams, the scan's ends
+    repeating their end beams (``scipy.ndimage.median_filter``, mode ``nearest``). ``nan`` (a beam in
+    error) counts as ``inf`` (no return), so it is filled in where its neighbours hit a surface."""
+    from scipy.ndimage import median_filter
+
+    r = np.where(np.isnan(ranges), np.inf, ranges)
+    return np.ascontiguousarray(median_filter(r, size=window, mode="nearest"), dtype=np.float64)
+
+
 def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParams) -> FloatArray:
-    """Robot-frame obstacle points: valid beams with ``range <= params.range_gate_m``, in beam order.
+    """Robot-frame obstacle points: valid beams with ``range <= params.range_gate_m``, in beam order
+    (after :func:`median_ranges` when ``params.median_beams > 1``).
 
     The gate applies to the raw beam range, i.e. the distance from the **sensor** origin (1 m by
     default, the thesis' detection range), not from the robot centre. Returns ``(N, 2)``.
@@ -116,6 +127,8 @@ def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParam
     from omniant.perception import detection_kernels  # first use: compiles or loads numba's cache
 
     r = np.ascontiguousarray(scan.ranges, dtype=np.float64)
+    if params.median_beams > 1:
+        r = median_ranges(r, params.median_beams)
     cos_a, sin_a = beam_trig(scan)
     x, y, yaw = float(mount_pose[0]), float(mount_pose[1]), float(mount_pose[2])
     turn = yaw != 0.0  # the usual mounting (yaw 0) only shifts

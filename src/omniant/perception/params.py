@@ -13,6 +13,14 @@ Sources and reasons for the defaults:
   passage next to it, so groups are split until every disk has at most this radius. A chunk's disk
   sticks out of the wall by its radius, so smaller is tighter around walls and costs more clusters
   (docs/perception.md, "Wall splitting").
+- ``median_beams = 1`` (off; 5 in the ``omniant`` preset): a running median over that many
+  neighbouring beams' ranges before detection. The URG-04LX's range noise (±30 mm, datasheet) puts
+  the nearest of the many returns from a surface close to the robot about 2σ in front of it, which
+  closes gaps the robot fits through; the median of 5 Gaussian readings has about 0.54 of one
+  reading's standard deviation (asymptotic efficiency 2/π) and keeps a depth edge where it is. Its
+  price: an object seen by fewer than ``(w + 1) / 2`` beams vanishes (3 beams = 1.06°: 18 mm at
+  1 m, 6 mm at 0.3 m). Beams with no return (``inf``) or in error (``nan``, counted as no return in
+  the median) take part; the grid and the tracker use the raw scan.
 - ``min_points = 1``: keep every group, even a single return: dropping a thin real obstacle is
   worse than avoiding a spurious one. On the real device, 2-3 rejects mixed-pixel returns.
 """
@@ -22,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from omniant.core.config import check_fields
+from omniant.core.errors import ConfigError
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,9 +44,19 @@ class DetectionParams:
         default=1.0,
         metadata={"min": 0.0, "max": 100.0, "doc": "keep returns within this range of the sensor (m)"},
     )
+    median_beams: int = field(
+        default=1,
+        metadata={
+            "min": 1,
+            "max": 15,
+            "doc": "odd window of the running median over the scan's ranges before detection (beams); 1: off",
+        },
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.median_beams % 2 != 1:
+            raise ConfigError("detection.median_beams", f"must be odd, got {self.median_beams}")
 
 
 @dataclass(frozen=True, slots=True)
