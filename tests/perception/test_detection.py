@@ -188,3 +188,17 @@ def test_median_drops_an_object_narrower_than_half_the_window_and_keeps_a_wider_
     points = detect_lidar(make_scan(r), np.zeros(3), DetectionParams(median_beams=5))
     assert len(points) == 3
     np.testing.assert_allclose(np.hypot(points[:, 0], points[:, 1]), 0.5)
+
+
+@pytest.mark.parametrize("window", [3, 5, 9, 15])
+def test_median_kernel_equals_scipy_median_filter_on_seeded_scans(window: int) -> None:
+    from scipy.ndimage import median_filter
+
+    rng = np.random.default_rng(window)
+    for n in (1, 2, 7, 682):
+        r = rng.uniform(0.02, 5.0, n)
+        r[rng.random(n) < 0.1] = np.inf
+        r[rng.random(n) < 0.05] = np.nan
+        r[rng.random(n) < 0.1] = 0.5  # ties
+        want = median_filter(np.where(np.isnan(r), np.inf, r), size=window, mode="nearest")
+        np.testing.assert_array_equal(median_ranges(r, window), want)

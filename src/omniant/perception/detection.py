@@ -109,12 +109,16 @@ def to_robot_frame(points: FloatArray, mount_pose: FloatArray) -> FloatArray:
 
 def median_ranges(ranges: FloatArray, window: int) -> FloatArray:
     """The running median of ``ranges`` over ``window`` (odd) neighbouring beams, the scan's ends
-    repeating their end beams (``scipy.ndimage.median_filter``, mode ``nearest``). ``nan`` (a beam in
-    error) counts as ``inf`` (no return), so it is filled in where its neighbours hit a surface."""
-    from scipy.ndimage import median_filter
+    repeating their end beams, as ``scipy.ndimage.median_filter`` with mode ``nearest`` gives it (the
+    test's twin; here a compiled kernel, ``detection_kernels.median_ranges``: scipy's call costs
+    about 0.2 ms a scan, the kernel a few microseconds). ``nan`` (a beam in error) counts as ``inf``
+    (no return), so it is filled in where its neighbours hit a surface."""
+    from omniant.perception import detection_kernels
 
-    r = np.where(np.isnan(ranges), np.inf, ranges)
-    return np.ascontiguousarray(median_filter(r, size=window, mode="nearest"), dtype=np.float64)
+    r = np.ascontiguousarray(ranges, dtype=np.float64)
+    out: FloatArray = np.empty_like(r)
+    detection_kernels.median_ranges(r, int(window), out)
+    return out
 
 
 def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParams) -> FloatArray:

@@ -53,3 +53,25 @@ def detect_points(
                 out[j, 1] = py + y0 if y0 != 0.0 else py
             j += 1
     return j
+
+
+@njit
+def median_ranges(r: np.ndarray, window: int, out: np.ndarray) -> None:
+    """``out[i]``: the median of ``r[i - h .. i + h]`` (``h = window // 2``, ``window`` odd), indices
+    clamped to the scan's ends (``scipy.ndimage.median_filter`` with mode ``nearest``), ``nan``
+    counting as ``inf``. An insertion sort of the window, which holds at most 15 values."""
+    n = r.shape[0]
+    h = window // 2
+    buf = np.empty(window)
+    for i in range(n):
+        for k in range(window):
+            j = min(max(i - h + k, 0), n - 1)
+            v = r[j]
+            if v != v:
+                v = math.inf
+            m = k
+            while m > 0 and buf[m - 1] > v:
+                buf[m] = buf[m - 1]
+                m -= 1
+            buf[m] = v
+        out[i] = buf[h]
