@@ -410,7 +410,14 @@ def test_a_bad_spec_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest.Ca
     spec.write_text(TINY)
     for argv, message in (
         (["--jobs", "0"], "--jobs: expected at least 1"),
-        (["--executor", "dask://h:1"], "--executor: unknown executor 'dask://h:1'; known: local"),
+        (
+            ["--executor", "spark://h:1"],
+            "--executor: unknown executor 'spark://h:1'; known: local, dask://HOST:PORT",
+        ),
+        (
+            ["--executor", "dask://h"],
+            "--executor: expected dask://HOST:PORT (the Dask scheduler), got 'dask://h'",
+        ),
     ):
         assert main(["campaign", str(spec), "--out", str(out), *argv]) == 2
         assert message in capsys.readouterr().err and not out.exists()

@@ -25,6 +25,7 @@ examples:
   omniant campaign my_spec.yaml --out out/campaign           (docs/campaigns.md: how to write one)
   omniant campaign my_spec.yaml --out out/c1 --jobs 2     (the same command again resumes)
   omniant campaign my_spec.yaml --out out/c1 --quiet
+  omniant campaign my_spec.yaml --out out/c1 --executor dask://lab-1:8786   (a Dask cluster)
 """
 
 
@@ -72,10 +73,10 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     jobs = default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
-    executor = executor_for(args.executor, jobs)
     spec = load_spec(args.spec)
     plan = plan_campaign(spec)  # every cell resolved and checked before DIR is touched
     check_output_dir(args.out, "--out")
+    executor = executor_for(args.executor, jobs)  # a cluster: connected now, or bad input
     bar: Any = None
 
     def on_start(planned: int, skipped: int) -> None:
@@ -108,6 +109,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+        executor.close()
     failed = sum(not r["success"] for r in run.rows)
     rate = f" ({run.ran / run.seconds:.2f} trials/s)" if run.ran and run.seconds > 0 else ""
     print(

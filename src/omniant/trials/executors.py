@@ -10,7 +10,8 @@ one item), else in up to ``jobs`` worker processes (``concurrent.futures.Process
 with at most ``IN_FLIGHT_PER_WORKER`` items per worker submitted at a time, so a campaign of many
 thousands of trials holds a bounded number of pending items; a worker whose coordinator was killed
 exits within half a second. :func:`executor_for` turns an ``--executor`` value into an executor; a new
-kind (issue 12 item 2: ``dask://HOST:PORT``) is a new entry of ``EXECUTORS``.
+kind is a new entry of ``EXECUTORS``: ``dask://HOST:PORT`` is ``trials.dask_executor.DaskExecutor``
+(the ``cluster`` extra), trials as tasks of a Dask distributed scheduler.
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ class Executor(Protocol):
 
     def map_unordered(self, fn: Callable[[J], R], work: Sequence[J]) -> Iterator[tuple[int, R]]:
         """``(index, fn(work[index]))`` for every item, as each finishes."""
+        ...
+
+    def close(self) -> None:
+        """Let go of what it holds (a connection to a cluster)."""
         ...
 
 
@@ -87,6 +92,9 @@ class LocalExecutor:
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
+    def close(self) -> None:
+        """Nothing to let go: each ``map_unordered`` makes and ends its own pool."""
+
 
 def _watch_parent(parent: int, period_s: float = 0.5) -> None:
     """In a worker process: exit when the coordinator ``parent`` is gone (killed with ``kill -9``, its
@@ -101,12 +109,21 @@ def _watch_parent(parent: int, period_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="omniant-parent-watch", daemon=True).start()
 
 
-EXECUTORS: dict[str, str] = {"local": "this machine: --jobs worker processes (or this process for one)"}
+EXECUTORS: dict[str, str] = {
+    "local": "this machine: --jobs worker processes (or this process for one)",
+    "dask://HOST:PORT": "the Dask distributed scheduler at HOST:PORT and its workers (the cluster extra; "
+    "--jobs is not used)",
+}
 """The ``--executor`` kinds and what each is."""
 
 
 def executor_for(spec: str, jobs: int, where: str = "--executor") -> Executor:
-    """The executor an ``--executor`` value names; ``ConfigError`` at ``where`` for any other."""
+    """The executor an ``--executor`` value names (connected, for a cluster); ``ConfigError`` at
+    ``where`` for an unknown one, a bad address or a scheduler that cannot be reached."""
     if spec == "local":
         return LocalExecutor(jobs)
-    raise ConfigError(where, f"unknown executor {spec!r}; known: {', '.join(EXECUTORS)}")
+    from omniant.trials.dask_executor import DASK_SCHEME, DaskExecutor, scheduler_address
+
+    if spec.startswith(DASK_SCHEME):
+        return DaskExecutor(scheduler_address(spec, where), where)
+    raise ConfigError(where, f"unknown executor {spec!r}; known: local, dask://HOST:PORT")
