@@ -323,7 +323,7 @@ def test_the_spec_fields_reach_the_trials_results(tmp_path: Path) -> None:
 
 BAD: list[tuple[str, str, str]] = [
     ("format: 2", "format: 1", "s.yaml: format: unsupported campaign format 2"),
-    ("name: ''", "name: tiny", "s.yaml: name: expected a non-empty string"),
+    ("name: ''\ncourses: [course1]", "name: tiny\ncourses: [course1]", "s.yaml: name: expected a non-empty"),
     ("conditions: [fog]", "name: tiny", "s.yaml: conditions: unknown key 'conditions'"),
     ("courses: [cours1]", "courses: [course1]", "s.yaml: courses[0]: unknown course 'cours1' (did you mean"),
     ("courses: [nothere.yaml]", "courses: [course1]", "s.yaml: courses[0]: "),
@@ -378,6 +378,7 @@ BAD: list[tuple[str, str, str]] = [
     ("seeds: [1, 1]", "seeds: 4", "s.yaml: seeds[1]: 1 is already in the list"),
     ("seeds: [1, -2]", "seeds: 4", "s.yaml: seeds[1]: a seed must be"),
     ("seeds: many", "seeds: 4", "s.yaml: seeds: expected a count"),
+    ("seeds: 2\nseeds: 3", "seeds: 4", "s.yaml: seeds: duplicate key (line 9)"),
 ]
 
 

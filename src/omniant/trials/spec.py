@@ -88,16 +88,23 @@ class CampaignSpec:
 class _Lines:
     """The 1-based line of each field path (``grid.avoidance.safety_margin_m[1]``) of a YAML document."""
 
-    def __init__(self, node: yaml.Node | None) -> None:
+    def __init__(self, node: yaml.Node | None, label: str) -> None:
         self.lines: dict[str, int] = {}
+        self.label = label
         if node is not None:
             self._index(node, "")
 
     def _index(self, node: yaml.Node, path: str) -> None:
         self.lines.setdefault(path, node.start_mark.line + 1)
         if isinstance(node, yaml.MappingNode):
+            seen: set[str] = set()
             for key, value in node.value:
                 sub = f"{path}.{key.value}" if path else str(key.value)
+                if sub in seen:  # YAML would keep the last silently
+                    raise ConfigError(
+                        f"{self.label}: {sub}", f"duplicate key (line {key.start_mark.line + 1})"
+                    )
+                seen.add(sub)
                 self.lines[sub] = key.start_mark.line + 1
                 self._index(value, sub)
         elif isinstance(node, yaml.SequenceNode):
@@ -158,7 +165,7 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
         raise ConfigError(source, f"not valid YAML: {yaml_problem(e)}") from None
     finally:
         loader.dispose()
-    r = _Reader(source, _Lines(node))
+    r = _Reader(source, _Lines(node, source))
     if not isinstance(data, dict):
         raise r.error("", f"expected a mapping with keys {', '.join(TOP_KEYS)}, got {quote(data)}")
     for key in data:
