@@ -408,6 +408,11 @@ def test_a_bad_spec_exits_2_and_writes_nothing(tmp_path: Path, capsys: pytest.Ca
     spec.write_text(TINY.replace("{loop.timeout_s: 1.5}", "{lidar.rate_hz: 20, loop.physics_dt_s: 0.08}"))
     assert main(["campaign", str(spec), "--out", str(out)]) == 2
     assert "course1, plant ideal, planner thesis" in capsys.readouterr().err and not out.exists()
+    # two cells that are the same trials
+    spec.write_text(TINY.replace("set: {loop.timeout_s: 1.5}", "grid: {loop.timeout_s: [2, 2.0]}"))
+    assert main(["campaign", str(spec), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "the cells 'course1 static lidar ideal thesis loop.timeout_s=2' and " in err and not out.exists()
     spec.write_text(TINY)
     for argv, message in (
         (["--jobs", "0"], "--jobs: expected at least 1"),

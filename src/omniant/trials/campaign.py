@@ -44,7 +44,7 @@ from omniant.core.config import to_dict
 from omniant.core.errors import ConfigError
 from omniant.core.files import check_output_dir, finite_or_none, staged_outputs, strict_json
 from omniant.sim.course import Course
-from omniant.trials.config import merge_overrides, resolve_config
+from omniant.trials.config import merge_overrides, resolve_config, split_set_key
 from omniant.trials.executors import Executor
 from omniant.trials.spec import CampaignSpec
 from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore
@@ -206,13 +206,28 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
                             resolved,
                         )
                     )
+    _check_distinct(spec, out)
     return out
+
+
+def _check_distinct(spec: CampaignSpec, plan: Sequence[PlannedTrial]) -> None:
+    """Two cells that resolve to the same trials (``loop.timeout_s: [2, 2.0]``, a preset listed that
+    is also a course's own) would run each twice: refused, naming both."""
+    first: dict[str, str] = {}
+    for t in plan:
+        other = first.setdefault(t.key, t.cell)
+        if other != t.cell:
+            raise ConfigError(
+                spec.source,
+                f"the cells {other!r} and {t.cell!r} are the same trials (the same course, resolved "
+                "configuration, sensor set, plant and seeds); give each once",
+            )
 
 
 def _nested(point: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for key, value in point.items():
-        section, name = key.split(".", 1)
+        section, name = split_set_key(key, key)
         out.setdefault(section, {})[name] = value
     return out
 
