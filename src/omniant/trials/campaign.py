@@ -54,6 +54,7 @@ __all__ = [
     "CampaignRun",
     "PlannedTrial",
     "canonical_json",
+    "cell_name",
     "config_digest",
     "course_digest",
     "plan_campaign",
@@ -151,11 +152,14 @@ class PlannedTrial:
     config_sha256: str
 
 
-def _cell_name(
-    course: str, moving: bool, sensors: str, plant: str, planner: str, params: Mapping[str, Any]
+def cell_name(
+    course: str, moving: bool, sensors: str | None, plant: str, planner: str, params: Mapping[str, Any]
 ) -> str:
+    """``course1 moving radar prototype thesis avoidance.safety_margin_m=0.08``: a cell's name; without
+    the sensor set (``sensors`` None), its condition's (what ``trials.stats`` compares sensor sets in)."""
     point = "".join(f" {k}={json.dumps(v)}" for k, v in params.items())
-    return f"{course} {'moving' if moving else 'static'} {sensors} {plant} {planner}{point}"
+    what = f" {sensors}" if sensors is not None else ""
+    return f"{course} {'moving' if moving else 'static'}{what} {plant} {planner}{point}"
 
 
 def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
@@ -186,7 +190,7 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
             resolved = config_digest(to_dict(config))
             chosen = config.navigation.planner
             for sensors in spec.sensors:
-                cell = _cell_name(course.name, moving, sensors.value, plant, chosen, point)
+                cell = cell_name(course.name, moving, sensors.value, plant, chosen, point)
                 for seed in spec.seeds:
                     key = trial_key(
                         digest, resolved, moving=moving, sensors=sensors.value, plant=plant, seed=seed

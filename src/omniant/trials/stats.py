@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import itertools
-import json
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -189,8 +188,9 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 
 def _condition(row: Mapping[str, Any]) -> str:
-    point = "".join(f" {k}={json.dumps(v)}" for k, v in row["params"].items())
-    return f"{row['course']} {'moving' if row['moving'] else 'static'} {row['plant']} {row['planner']}{point}"
+    from omniant.trials.campaign import cell_name
+
+    return cell_name(row["course"], row["moving"], None, row["plant"], row["planner"], row["params"])
 
 
 def campaign_statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
