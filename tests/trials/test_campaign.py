@@ -181,6 +181,33 @@ def test_a_grown_spec_runs_only_the_new_trials_and_exports_only_the_spec(tmp_pat
     assert "3 comparisons" in (out / "summary.md").read_text()
 
 
+def test_a_worker_that_dies_stops_the_campaign_with_exit_1_and_the_rerun_goes_on(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import omniant.trials.trial
+
+    real = omniant.trials.trial.run_trial
+
+    def dies_on_seed_3(*args: Any, **kwargs: Any) -> Any:
+        if kwargs["seed"] == 3:
+            os._exit(3)  # a worker killed mid-trial (out of memory, a segfault)
+        return real(*args, **kwargs)
+
+    spec = _spec_file(tmp_path)
+    out = tmp_path / "out"
+    monkeypatch.setattr("omniant.trials.trial.run_trial", dies_on_seed_3)  # inherited by forked workers
+    assert main(["campaign", str(spec), "--out", str(out), "--jobs", "2", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "omniant campaign: stopped: a worker process died" in err and "Traceback" not in err
+    assert not (out / "results.json").exists()
+    stored = len(_db_rows(out))
+    assert stored < 8
+    monkeypatch.setattr("omniant.trials.trial.run_trial", real)
+    assert main(["campaign", str(spec), "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+    assert f"8 trials: ran {8 - stored} in" in capsys.readouterr().out
+    assert len(_db_rows(out)) == 8
+
+
 def test_a_second_coordinator_is_kept_out(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
