@@ -51,3 +51,18 @@ def test_campaigns_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     doc = json.loads((tmp_path / "out" / "tiny" / "results.json").read_text())
     assert doc["trials"] == 8 and {r["sensors"] for r in doc["rows"]} == {"lidar", "radar"}
     assert (tmp_path / "out" / "tiny" / "campaign.sqlite").is_file()
+
+
+def test_the_campaign_spec_of_the_docs_plans_the_trials_it_says(tmp_path: Path) -> None:
+    from omniant.sim.course import load_course
+    from omniant.trials.campaign import plan_campaign
+    from omniant.trials.spec import load_spec
+
+    text = (DOCS / "campaigns.md").read_text()
+    spec = re.search(r"```yaml\n(.*?)```", text, flags=re.S)
+    stated = re.search(r"= ([\d ]+) trials\. The order", text)
+    assert spec is not None and stated is not None
+    (tmp_path / "my_course.yaml").write_text(Path(load_course("course2").source).read_text())
+    (tmp_path / "my_spec.yaml").write_text(spec.group(1))
+    plan = plan_campaign(load_spec(tmp_path / "my_spec.yaml"))
+    assert len(plan) == int(stated.group(1).replace(" ", "")) == 5760
