@@ -9,9 +9,10 @@ writes anything: the coordinating process that iterates it stores each result as
 one item), else in up to ``jobs`` worker processes (``concurrent.futures.ProcessPoolExecutor``),
 with at most ``IN_FLIGHT_PER_WORKER`` items per worker submitted at a time, so a campaign of many
 thousands of trials holds a bounded number of pending items; a worker whose coordinator was killed
-exits within about half a second. :func:`executor_for` turns an ``--executor`` value into an executor; a new
-kind is a new entry of ``EXECUTORS``: ``dask://HOST:PORT`` is ``trials.dask_executor.DaskExecutor``
-(the ``cluster`` extra), trials as tasks of a Dask distributed scheduler.
+exits within about half a second. :func:`executor_for` turns an ``--executor`` value into an
+executor; a new kind is a new entry of ``EXECUTORS``: ``dask://HOST:PORT`` is
+``trials.dask_executor.DaskExecutor`` (the ``cluster`` extra), trials as tasks of a Dask
+distributed scheduler.
 """
 
 from __future__ import annotations
