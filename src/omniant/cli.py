@@ -139,7 +139,8 @@ def _parser() -> argparse.ArgumentParser:
         "--publish",
         choices=("zenoh", "dds"),
         default=None,
-        help="also publish every cycle's messages live (see `omniant echo`)",
+        help="also publish every cycle's messages live (see `omniant echo`); with dds, first wait up to"
+        " 5 s for a subscriber to match, so a late-discovering one gets the whole run",
     )
     from omniant.commands.nodes import (
         add_graph_parser,
@@ -290,13 +291,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         recorder = None
         if args.publish is not None:
             from omniant.commands.nodes import open_cli_transport
-            from omniant.nodes.live import publishing_observer
+            from omniant.nodes.live import SUBSCRIBER_WAIT_S, publishing_observer
 
             args.transport = args.publish
             transport, where, _ = open_cli_transport(args, "peer")
             print(f"publishing on {where}", file=sys.stderr, flush=True)
             stack.callback(transport.close)
-            observers.append(publishing_observer(transport))
+            wait_s = SUBSCRIBER_WAIT_S if args.publish == "dds" else 0.0
+            observers.append(publishing_observer(transport, config, wait_s=wait_s))
         if args.record is not None:
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
 
@@ -309,7 +311,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )  # fmt: skip
             recorder = stack.enter_context(McapRecorder(args.record))
             recorder.add_metadata(RUN_METADATA, meta)  # first: a run cut short still says what it was
-            observers.append(trial_observer(recorder))
+            observers.append(trial_observer(recorder, config))
 
         def observe(rec: CycleRecord) -> None:
             for o in observers:

@@ -229,8 +229,8 @@ def test_run_record_writes_every_cycle_to_mcap(tmp_path: Path) -> None:
                 connections=[c for c in reader.connections if c.topic == "/scan"]
             )
         ]
-    topics = ("/scan", "/radar/points", "/odom", "/cmd_vel", "/clusters", "/ground_truth")
-    assert counts == dict.fromkeys(topics, cycles)
+    topics = ("/scan", "/radar/points", "/odom", "/cmd_vel", "/clusters", "/ground_truth", "/tf")
+    assert counts == {**dict.fromkeys(topics, cycles), "/tf_static": 1}
     assert (
         types["/scan"] == "sensor_msgs/msg/LaserScan"
         and types["/radar/points"] == "sensor_msgs/msg/PointCloud2"
@@ -273,7 +273,9 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         occupancy_grid_to_msg,
         odometry_to_msg,
         point_cloud_to_msg,
+        static_transforms,
         tracks_to_markers,
+        transforms_to_msg,
     )
 
     scene = Scene.from_primitives(segments=[[5.0, -3.0, 5.0, 3.0]])
@@ -296,6 +298,8 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
         "/ground_truth": ground_truth_to_msg(1.0, np.array([1.0, 2.0, 0.5]), np.array([0.1, 0.0, 0.2])),
         "/map": occupancy_grid_to_msg(np.array([[-1, 0], [50, 100]]), np.array([-1.0, 2.0]), 0.05, 1.0),
         "/tracks": tracks_to_markers(_one_track(), 1.0),
+        "/tf": transforms_to_msg(1.0, [("odom", "base_link", np.array([1.0, 2.0, 0.5]))]),
+        "/tf_static": static_transforms(1.0, np.array([0.08, 0.0, 0.0]), np.array([0.1, 0.02, -0.3])),
     }
     assert set(msgs) == set(GRAPH_TOPICS)
     path = tmp_path / "all.mcap"

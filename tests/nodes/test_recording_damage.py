@@ -35,17 +35,25 @@ from mcap.stream_reader import breakup_chunk
 
 from omniant.cli import main
 from omniant.core.errors import OmniantError
-from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TOPICS, cdr
+from omniant.nodes.messages import (
+    GROUND_TRUTH_TOPIC,
+    ODOMETRY,
+    TF_MESSAGE,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    TOPICS,
+    cdr,
+)
 from omniant.nodes.record import RUN_METADATA, McapRecorder, read_recording, run_metadata, trial_observer
 
-ALL_TOPICS = {**TOPICS, GROUND_TRUTH_TOPIC: ODOMETRY}
+ALL_TOPICS = {**TOPICS, GROUND_TRUTH_TOPIC: ODOMETRY, TF_TOPIC: TF_MESSAGE, TF_STATIC_TOPIC: TF_MESSAGE}
 CORRUPTIONS = 120
 SEED = 20240517
 
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """4 s of a fusion trial on course 1 through the recorder (40 cycles, 6 topics, 5 chunks)."""
+    """4 s of a fusion trial on course 1 through the recorder (40 cycles, 8 topics)."""
     from omniant.sim.course import load_course
     from omniant.trials.config import resolve_config
     from omniant.trials.runner import simulate
@@ -58,7 +66,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
             RUN_METADATA,
             run_metadata("course1", moving=True, sensors="fusion", seed=3, plant="ideal", config=config),
         )
-        simulate(course, config, moving=True, seed=3, sensors="fusion", observer=trial_observer(rec))
+        simulate(course, config, moving=True, seed=3, sensors="fusion", observer=trial_observer(rec, config))
     return path
 
 
@@ -80,6 +88,11 @@ def _same(a: dict[str, list[tuple[int, Any]]], b: dict[str, list[tuple[int, Any]
     )
 
 
+def _whole(msgs: dict[str, list[tuple[int, Any]]]) -> bool:
+    """Every message of the 40 cycles: 40 per topic, /tf_static once."""
+    return all(len(v) == (1 if t == TF_STATIC_TOPIC else 40) for t, v in msgs.items())
+
+
 def _plain_read(data: bytes) -> list[tuple[str, int, bytes]] | None:
     """What mcap's reader gives with no CRC checks (None if it raises)."""
     try:
@@ -94,7 +107,7 @@ def test_single_byte_corruptions_are_refused_or_harmless(
 ) -> None:
     data = recording.read_bytes()
     ref_meta, ref, notes = _read(recording)
-    assert notes == [] and ref_meta is not None and all(len(v) == 40 for v in ref.values())
+    assert notes == [] and ref_meta is not None and _whole(ref)
     plain_ref = _plain_read(data)
     rng = np.random.default_rng(SEED)
     offsets = rng.choice(len(data), size=CORRUPTIONS, replace=False)
@@ -189,7 +202,7 @@ def test_a_cut_short_recording_reads_its_complete_chunks(recording: Path, tmp_pa
     for cut in (summary_start + 20, len(data) - 3):
         cut_file.write_bytes(data[:cut])
         meta, msgs, notes = _read(cut_file)
-        assert meta is not None and all(len(v) == 40 for v in msgs.values()) and len(notes) == 1
+        assert meta is not None and _whole(msgs) and len(notes) == 1
         assert "every message is there" in notes[0] or "nothing is lost" in notes[0], notes
 
 

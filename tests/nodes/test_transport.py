@@ -34,6 +34,8 @@ from omniant.nodes.messages import (
     occupancy_grid_to_msg,
     odometry_to_msg,
     point_cloud_to_msg,
+    static_transforms,
+    transforms_to_msg,
     twist_to_msg,
 )
 from omniant.nodes.transport import InProcessTransport, TransportError, open_transport
@@ -84,6 +86,8 @@ def _sample_messages(seed: int) -> dict[str, bytes]:
         "/ground_truth": cdr(ground_truth_to_msg(1.25, rng.normal(size=3), rng.normal(size=3))),
         "/map": cdr(occupancy_grid_to_msg(rng.integers(-1, 101, (4, 6)), rng.normal(size=2), 0.05, 1.25)),
         "/tracks": cdr(clusters_to_markers(clusters, 1.25), MARKER_ARRAY),
+        "/tf": cdr(transforms_to_msg(1.25, [("odom", "base_link", rng.normal(size=3))])),
+        "/tf_static": cdr(static_transforms(1.25, rng.normal(size=3), rng.normal(size=3))),
     }
     assert set(out) == set(TOPICS)
     return out

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from typing import Any, Final
 
@@ -32,6 +33,7 @@ __all__ = [
     "add_launch_parser",
     "add_node_parser",
     "add_transport_args",
+    "cli_node_name",
     "open_cli_transport",
     "run_graph",
     "run_launch",
@@ -95,13 +97,25 @@ def transport_options(args: argparse.Namespace, role: str) -> tuple[str, dict[st
     )
 
 
+def cli_node_name(command: str, pid: int | None = None) -> str:
+    """The ROS node name a helper command's session takes: ``omniant_<command>_<pid>`` (``-`` becomes
+    ``_``; ``pid`` defaults to this process's), so two helpers (``echo`` in one shell,
+    ``send-waypoint`` in another, or two ``echo``) are two nodes in ``omniant graph`` / ``ros2 node
+    list``, not one ``/omniant`` seen twice."""
+    stem = re.sub(r"[^A-Za-z0-9_]", "_", command) or "cli"
+    return f"omniant_{stem}_{os.getpid() if pid is None else pid}"
+
+
 def open_cli_transport(
-    args: argparse.Namespace, role: str, node_name: str = "omniant"
+    args: argparse.Namespace, role: str, node_name: str | None = None
 ) -> tuple[Transport, str, dict[str, Any]]:
-    """Open the session of a command in ``role`` ``"hub"`` or ``"peer"`` (module docstring).
+    """Open the session of a command in ``role`` ``"hub"`` or ``"peer"`` (module docstring), as node
+    ``node_name`` (default :func:`cli_node_name` of ``args.command``).
 
     Returns the transport, a description, and the options a *node* process should use to join it
     (peer mode, connecting to where this session listens)."""
+    if node_name is None:
+        node_name = cli_node_name(str(getattr(args, "command", None) or "cli"))
     name, options, where = transport_options(args, role)
     if name == "dds":
         return open_transport(name, **options), where, options

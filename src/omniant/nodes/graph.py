@@ -8,7 +8,7 @@ node           subscribes                             publishes
 ``lidar``      (the URG driver)                       ``/scan`` LaserScan
 ``radar``      (the AWR1642 driver)                   ``/radar/points`` PointCloud2
 ``base``       ``/cmd_vel`` Twist                     ``/joint_states`` JointState (encoders)
-``odometry``   ``/joint_states``                      ``/odom`` Odometry
+``odometry``   ``/joint_states``                      ``/odom`` Odometry, ``/tf`` TFMessage
 ``perception`` ``/scan``, ``/radar/points``, ``/odom`` ``/clusters``, ``/tracks`` MarkerArray,
                                                       ``/map`` OccupancyGrid
 ``planner``    ``/odom``, ``/clusters``, ``/map``,    ``/cmd_vel`` Twist, ``/plan`` Path
@@ -16,17 +16,19 @@ node           subscribes                             publishes
 =============  =====================================  =========================================
 
 One cycle: every period the ``base`` reads the encoders and publishes ``/joint_states``; the
-``odometry`` integrates them into ``/odom``; the ``perception`` runs ``Controller.observe`` on the
-newest scan and RADAR frame at that pose and publishes ``/clusters``; the ``planner`` runs
-``Controller.plan`` (waypoints, minimal-deviation velocity obstacles, heading hold) and publishes
-``/cmd_vel``, which the ``base`` turns into wheel speeds at once. ``/odom``, ``/clusters`` and
-``/cmd_vel`` of a cycle carry the stamp of its ``/joint_states``, so every decision names the
-encoder reading it came from. The perception and the planner are the two halves of
+``odometry`` integrates them into ``/odom`` and the transform ``odom`` -> ``base_link`` on ``/tf``; the
+``perception`` runs ``Controller.observe`` on the newest scan and RADAR frame at that pose and publishes
+``/clusters``; the ``planner`` runs ``Controller.plan`` (waypoints, minimal-deviation velocity
+obstacles, heading hold) and publishes ``/cmd_vel``, which the ``base`` turns into wheel speeds at once.
+``/odom``, ``/clusters`` and ``/cmd_vel`` of a cycle carry the stamp of its ``/joint_states``, so every
+decision names the encoder reading it came from. The perception and the planner are the two halves of
 :class:`omniant.control.pipeline.Controller`, the class the simulator and the single-process runtime
-use, so a graph decides exactly what the controller decides. With ``navigation.planner: omniant``
-the perception's navigator builds the local grid and publishes it on ``/map`` before ``/clusters``,
-with the same stamp; the planner's navigator plans on the map of that cycle (``LocalGrid.receive``;
-without it, on the newest before, counted in ``unmatched_maps``).
+use, so a graph decides exactly what the controller decides. With ``navigation.planner: omniant`` the
+perception's navigator builds the local grid and publishes it on ``/map`` before ``/clusters``, with the
+same stamp; the planner's navigator plans on the map of that cycle (``LocalGrid.receive``; without it,
+on the newest before, counted in ``unmatched_maps``). The sensor mounts go once on ``/tf_static``
+(``base_link`` -> ``laser``, ``base_link`` -> ``radar``; :func:`publish_static_tf`), from whoever
+describes the robot: the launcher of ``omniant launch``, the :class:`GraphController`.
 
 Safety, spread over the graph as the single-process runtime does it in one loop:
 
@@ -90,6 +92,9 @@ from omniant.nodes.messages import (
     OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
+    TF_MESSAGE,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
     TRACKS_TOPIC,
     TWIST,
     MessageError,
@@ -106,8 +111,10 @@ from omniant.nodes.messages import (
     odometry_to_msg,
     point_cloud_from_msg,
     point_cloud_to_msg,
+    static_transforms,
     tracks_from_markers,
     tracks_to_markers,
+    transforms_to_msg,
     twist_to_msg,
     yaw_from_quaternion,
 )
@@ -129,6 +136,7 @@ __all__ = [
     "RadarNode",
     "RecorderNode",
     "graph_drive",
+    "publish_static_tf",
 ]
 
 GRAPH_TOPICS: Final[dict[str, str]] = {
@@ -144,6 +152,8 @@ GRAPH_TOPICS: Final[dict[str, str]] = {
     WAYPOINTS_TOPIC: PATH,
     PLAN_TOPIC: PATH,
     GROUND_TRUTH_TOPIC: ODOMETRY,
+    TF_TOPIC: TF_MESSAGE,
+    TF_STATIC_TOPIC: TF_MESSAGE,
 }
 """Every topic of the graph and its ROS 2 type (``/ground_truth`` only from a simulator/emulator)."""
 
@@ -404,6 +414,7 @@ class OdometryNode(Node):
         self.odometry = Odometry(robot, np.asarray(start_pose, dtype=np.float64))
         self._prev: tuple[int, FloatArray] | None = None
         self.advertise("/odom", ODOMETRY)
+        self.advertise(TF_TOPIC, TF_MESSAGE)
         self.subscribe(JOINT_STATES_TOPIC, JOINT_STATE, self._on_joints)
 
     def _on_joints(self, msg: Any, stamp_ns: int) -> None:
@@ -419,6 +430,8 @@ class OdometryNode(Node):
                 twist = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]]) / dt
             self._prev = (stamp_ns, est)
         self.publish("/odom", ODOMETRY, odometry_to_msg(stamp_ns / _NS, est, twist), stamp_ns)
+        odom_tf = transforms_to_msg(stamp_ns / _NS, [("odom", "base_link", est)])
+        self.publish(TF_TOPIC, TF_MESSAGE, odom_tf, stamp_ns)
 
 
 def _pose(msg: Any) -> FloatArray:
@@ -623,7 +636,7 @@ class RecorderNode(Node):
     def __init__(self, transport: Transport, recorder: Any, topics: dict[str, str] | None = None) -> None:
         super().__init__("recorder", transport)
         self.recorder = recorder
-        for topic, msgtype in (topics or GRAPH_TOPICS).items():
+        for topic, msgtype in (GRAPH_TOPICS if topics is None else topics).items():
             self._subs.append(transport.subscribe(topic, msgtype, self._writer(topic, msgtype)))
 
     def _writer(self, topic: str, msgtype: str) -> Callable[[bytes, int], None]:
@@ -633,6 +646,18 @@ class RecorderNode(Node):
                 self.received[topic] += 1
 
         return on_sample
+
+
+def publish_static_tf(
+    transport: Transport, lidar_mount: FloatArray, radar_mount: FloatArray, stamp_s: float
+) -> bytes:
+    """Publish ``/tf_static`` once (``base_link`` -> ``laser`` and -> ``radar`` at the mounts,
+    stamped ``stamp_s``) on ``transport``, whose QoS for it is transient local (a DDS reader that
+    joins later still gets it; the in-process transport keeps it too). Returns the CDR bytes sent."""
+    data = cdr(static_transforms(stamp_s, lidar_mount, radar_mount), TF_MESSAGE)
+    transport.advertise(TF_STATIC_TOPIC, TF_MESSAGE)
+    transport.publish(TF_STATIC_TOPIC, TF_MESSAGE, data, _ns(stamp_s))
+    return data
 
 
 class _Motors:
@@ -697,6 +722,7 @@ class GraphController:
             max_turn_rad_s=base_limits[1],
             clock=clock,
         )
+        publish_static_tf(transport, first.lidar_mount, first.radar_mount, 0.0)
         self._last: tuple[object, object] = (None, None)
         self._k = 0
 

@@ -15,7 +15,9 @@ publishing ``/ground_truth``), then ``lidar`` and/or ``radar`` (the real drivers
 
 then every node gets SIGTERM (the base stops the motors before it exits) and prints its counters
 as one JSON line, which the launcher collects into its summary. ``--record FILE.mcap`` records every
-topic of the graph from the launcher's own session.
+topic of the graph from the launcher's own session. The launcher describes the robot: it publishes
+``/tf_static`` (the sensor mounts of the configuration) once at the start, transient local, and
+writes it first into the recording.
 
 A node process (:func:`run_node`) reads its spec (transport, configuration, sensor set, waypoints,
 ports), builds its node and serves it until SIGTERM/SIGINT or, for the planner, the goal.
@@ -354,10 +356,20 @@ def launch(
     ``transport``: the launcher's own session (the meeting point the nodes join; also where
     ``record``, an open :class:`omniant.nodes.record.McapRecorder`, takes every topic from).
     ``on_status(text)`` is called with progress lines."""
-    from omniant.nodes.graph import RecorderNode
+    from omniant.nodes.graph import GRAPH_TOPICS, RecorderNode, publish_static_tf
+    from omniant.nodes.messages import TF_MESSAGE, TF_STATIC_TOPIC
+    from omniant.trials.config import sensor_layout
 
     say = on_status or (lambda _text: None)
-    recorder = RecorderNode(transport, record) if record is not None and transport is not None else None
+    recorder = None
+    if record is not None and transport is not None:  # /tf_static is the launcher's own, written below
+        topics = {t: m for t, m in GRAPH_TOPICS.items() if t != TF_STATIC_TOPIC}
+        recorder = RecorderNode(transport, record, topics)
+    if transport is not None:  # the robot's description, once, transient local (as a launch file's)
+        layout, now = sensor_layout(_config(spec)), time.time()
+        static = publish_static_tf(transport, layout.lidar_mount, layout.radar_mount, now)
+        if record is not None:
+            record.write_cdr(TF_STATIC_TOPIC, TF_MESSAGE, static, now)
     names = node_names(spec["sensors"], emulate)
     procs: list[_Proc] = []
     t0 = time.monotonic()

@@ -1,34 +1,47 @@
 """Live messages: publish a running trial's cycles on a transport, and echo a topic.
 
 ``publishing_observer(transport)`` is an observer for ``omniant.trials.runner.simulate`` that
-publishes every control cycle on ``/scan``, ``/radar/points``, ``/odom``, ``/cmd_vel`` and
-``/clusters`` (CDR bytes, stamped with the simulation time). ``runtime_publisher(transport)`` is the
-same for the robot runtime's ``on_cycle`` hook, stamped with host time. ``echo`` subscribes to one topic and
-prints one line per message: what ``omniant echo TOPIC`` shows.
+publishes every control cycle on ``/scan``, ``/radar/points``, ``/odom``, ``/cmd_vel``, ``/clusters``
+and ``/tf`` (CDR bytes, stamped with the simulation time), and ``/tf_static`` once; given a
+``wait_s``, it first waits (at most that long) for a subscriber to match, so a reader that discovers
+the publisher late (DDS discovery takes about a second) still gets the whole run.
+``runtime_publisher(transport)`` is the same for the robot runtime's ``on_cycle`` hook, stamped with
+host time. ``echo`` subscribes to one topic and prints one line per message: what ``omniant echo
+TOPIC`` shows.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, Final, TextIO
 
 from omniant.nodes.goal import PATH, PLAN_TOPIC, POSE_STAMPED, path_to_msg
 from omniant.nodes.messages import (
     JOINT_STATE,
     LASER_SCAN,
+    MAP_TOPIC,
     MARKER_ARRAY,
+    OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
+    TF_MESSAGE,
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    TOPICS,
+    TRACKS_TOPIC,
     TWIST,
     cycle_messages,
     from_cdr,
+    static_transforms,
+    transforms_from_msg,
     yaw_from_quaternion,
 )
 from omniant.nodes.messages import cdr as to_cdr
-from omniant.nodes.transport import Transport, TransportError
+from omniant.nodes.transport import MatchingTransport, Transport, TransportError
 from omniant.trials.runner import CycleRecord
 
 if TYPE_CHECKING:
@@ -40,11 +53,94 @@ def _ns(t: float) -> int:
     return round(t * 1e9)
 
 
-def publishing_observer(transport: Transport) -> Callable[[CycleRecord], None]:
-    """An observer that publishes each control cycle's messages on ``transport``."""
+RUN_TOPICS: Final[dict[str, str]] = {
+    **TOPICS,
+    TRACKS_TOPIC: MARKER_ARRAY,
+    MAP_TOPIC: OCCUPANCY_GRID,
+    TF_TOPIC: TF_MESSAGE,
+    TF_STATIC_TOPIC: TF_MESSAGE,
+}
+"""Every topic a published trial may send (:func:`publishing_observer`)."""
+SUBSCRIBER_WAIT_S: Final = 5.0
+"""How long ``omniant run --publish dds`` waits for a subscriber before its first message."""
+SETTLE_S: Final = 0.5
+"""After the first subscriber matched, how long to let the rest of its readers (and other
+subscribers) match before sending (a participant announces its readers together)."""
+
+
+def wait_for_readers(
+    transport: Transport,
+    topics: dict[str, str],
+    timeout_s: float,
+    settle_s: float = SETTLE_S,
+    clock: Callable[[], float] = time.monotonic,
+) -> tuple[str, ...]:
+    """Advertise every topic of ``topics`` (name -> type), then wait up to ``timeout_s`` until one
+    of them has a matched subscriber, and ``settle_s`` more (within the bound) for the others; the
+    topics with a subscriber when it returns. A transport that cannot tell (not a
+    :class:`MatchingTransport`) is not waited for: ``()``."""
+    for topic, msgtype in topics.items():
+        transport.advertise(topic, msgtype)
+    if not isinstance(transport, MatchingTransport):
+        return ()
+    deadline = clock() + timeout_s
+
+    def matched() -> tuple[str, ...]:
+        return tuple(t for t, m in topics.items() if transport.matched_subscribers(t, m))
+
+    found = matched()
+    while not found and clock() < deadline:
+        time.sleep(0.02)
+        found = matched()
+    if found:
+        time.sleep(max(0.0, min(settle_s, deadline - clock())))
+        found = matched()
+    return found
+
+
+def _note(text: str) -> None:
+    print(f"publishing: {text}", file=sys.stderr, flush=True)
+
+
+def publishing_observer(
+    transport: Transport,
+    config: Any = None,
+    *,
+    wait_s: float = 0.0,
+    on_wait: Callable[[str], None] | None = None,
+) -> Callable[[CycleRecord], None]:
+    """An observer that publishes each control cycle's messages on ``transport``, and, given the
+    trial's ``config`` (a ``TrialConfig``), ``/tf_static`` (its sensor mounts) once before the first
+    cycle's. With ``wait_s > 0``, before the first message it waits (at most ``wait_s``) for a
+    subscriber of any :data:`RUN_TOPICS` topic to match (:func:`wait_for_readers`), and tells
+    ``on_wait(text)`` what it found (default: a line on stderr)."""
     last_cloud: list[object] = [None]
+    pending: list[bool] = [True]
+    mounts = None
+    if config is not None:
+        from omniant.trials.config import sensor_layout
+
+        layout = sensor_layout(config)
+        mounts = (layout.lidar_mount, layout.radar_mount)
+
+    def start(t: float) -> None:
+        pending[0] = False
+        if wait_s > 0.0:
+            t0 = time.monotonic()
+            found = wait_for_readers(transport, RUN_TOPICS, wait_s)
+            took = time.monotonic() - t0
+            text = (
+                f"subscribers on {', '.join(found)} after {took:.1f} s"
+                if found
+                else f"no subscriber within {wait_s:g} s; publishing anyway"
+            )
+            (on_wait or _note)(text)
+        if mounts is not None:
+            transport.publish(TF_STATIC_TOPIC, TF_MESSAGE, to_cdr(static_transforms(t, *mounts)), _ns(t))
 
     def observe(rec: CycleRecord) -> None:
+        if pending[0]:
+            start(rec.t)
         cloud = rec.cloud if rec.cloud is not last_cloud[0] else None
         last_cloud[0] = rec.cloud if rec.cloud is not None else last_cloud[0]
         ns = _ns(rec.t)
@@ -68,11 +164,16 @@ def runtime_hook(
     convention. Assumption: the scan/cloud given is the newest read, which the controller used
     unless it was stale (the runtime stops the motors then). The route the controller follows goes
     on ``/plan`` (``nav_msgs/msg/Path``) at the first cycle and whenever it changed (a goal from
-    another shell), with the cycle's stamp, so a replay applies it at the same cycle."""
-    last: dict[str, object] = {"scan": None, "cloud": None, "route": None}
+    another shell), with the cycle's stamp, so a replay applies it at the same cycle. At the first
+    cycle, before anything else, ``/tf_static`` (the controller's sensor mounts) goes once."""
+    last: dict[str, object] = {"scan": None, "cloud": None, "route": None, "static": None}
 
     def on_cycle(runtime: Runtime, out: ControlOutput | None) -> None:
         t = clock()
+        if last["static"] is None:
+            c = runtime.controller
+            last["static"] = static = static_transforms(t, c.lidar_mount, c.radar_mount)
+            sink(TF_STATIC_TOPIC, TF_MESSAGE, static, t)
         route = runtime.controller.follower.waypoints
         if route is not last["route"]:
             last["route"] = route
@@ -130,6 +231,12 @@ def describe(msgtype: str, data: bytes) -> str:
         pts = ", ".join(f"({q.pose.position.x:+.2f}, {q.pose.position.y:+.2f})" for q in msg.poses[:5])
         more = f", ... {len(msg.poses)} in all" if len(msg.poses) > 5 else ""
         return f"Path {len(msg.poses)} poses: {pts}{more}"
+    if msgtype == TF_MESSAGE:
+        parts = [
+            f"{parent}->{child} ({p[0]:+.3f}, {p[1]:+.3f}, {math.degrees(p[2]):+.1f} deg)"
+            for parent, child, p in transforms_from_msg(msg)
+        ]
+        return f"TFMessage {len(parts)} transforms: {', '.join(parts)}"
     if msgtype == JOINT_STATE:
         angles = ", ".join(f"{n} {v:+.3f}" for n, v in zip(msg.name, msg.position, strict=False))
         return f"JointState {angles} rad"

@@ -25,12 +25,18 @@ Conventions (ROS REPs):
 - the navigator's local grid ``/map`` ``nav_msgs/msg/OccupancyGrid`` in ``odom``: row-major int8 cells,
   ``-1`` unknown, else the occupancy in percent; ``info.origin`` the corner of cell ``(0, 0)``;
 - wheel encoders ``/joint_states`` ``sensor_msgs/msg/JointState``: the three wheels' cumulative
-  angles ``2 pi * counts / counts_per_rev`` (rad, float64, so the integer counts come back exactly).
+  angles ``2 pi * counts / counts_per_rev`` (rad, float64, so the integer counts come back exactly);
+- transforms ``/tf`` and ``/tf_static`` ``tf2_msgs/msg/TFMessage`` (REP 105 frames): ``odom`` ->
+  ``base_link`` from the pose estimate every cycle on ``/tf``; ``base_link`` -> ``laser`` and
+  ``base_link`` -> ``radar`` (the sensors' ``frame_id`` in ``/scan`` and ``/radar/points``) from the
+  mounts on ``/tf_static``, once. A planar pose ``[x, y, yaw]`` becomes translation ``(x, y, 0)`` and
+  rotation :func:`quaternion_from_yaw`; the transform maps child-frame coordinates into the parent
+  frame (tf2's convention: a point at the child's origin is at ``translation`` in the parent).
 
 Nothing here does I/O; the type store is a read-only constant.
 
 Over 400 lines because it is the one translation between omniant's types and ROS 2 messages, under the
-conventions listed above (stamps, frames, float32 fields, marker layout): seven message types, most with a
+conventions listed above (stamps, frames, float32 fields, marker layout): eight message types, most with a
 conversion each way that the tests run as a round trip, make the length.
 """
 
@@ -70,6 +76,9 @@ Header = _ros.std_msgs__msg__Header
 Marker = _ros.visualization_msgs__msg__Marker
 MarkerArray = _ros.visualization_msgs__msg__MarkerArray
 MeshFile = _ros.visualization_msgs__msg__MeshFile
+Transform = _ros.geometry_msgs__msg__Transform
+TransformStamped = _ros.geometry_msgs__msg__TransformStamped
+TFMessageMsg = _ros.tf2_msgs__msg__TFMessage
 
 __all__ = [
     "GROUND_TRUTH_TOPIC",
@@ -82,6 +91,9 @@ __all__ = [
     "ODOMETRY",
     "POINT_CLOUD2",
     "RADAR_FIELDS",
+    "TF_MESSAGE",
+    "TF_STATIC_TOPIC",
+    "TF_TOPIC",
     "TOPICS",
     "TRACKS_TOPIC",
     "TWIST",
@@ -106,8 +118,11 @@ __all__ = [
     "point_cloud_to_msg",
     "quaternion_from_yaw",
     "seconds_from_time",
+    "static_transforms",
     "time_from_seconds",
     "tracks_to_markers",
+    "transforms_from_msg",
+    "transforms_to_msg",
     "twist_to_msg",
     "yaw_from_quaternion",
 ]
@@ -123,6 +138,18 @@ MARKER_ARRAY: Final = "visualization_msgs/msg/MarkerArray"
 OCCUPANCY_GRID: Final = "nav_msgs/msg/OccupancyGrid"
 MAP_TOPIC: Final = "/map"
 TRACKS_TOPIC: Final = "/tracks"
+TF_MESSAGE: Final = "tf2_msgs/msg/TFMessage"
+TF_TOPIC: Final = "/tf"
+"""Where ``odom`` -> ``base_link`` goes every cycle (tf2's dynamic transforms)."""
+TF_STATIC_TOPIC: Final = "/tf_static"
+"""Where ``base_link`` -> ``laser`` and ``base_link`` -> ``radar`` go once (tf2's static transforms,
+transient local: a late subscriber still gets them where the transport keeps them)."""
+ODOM_FRAME: Final = "odom"
+BASE_FRAME: Final = "base_link"
+LASER_FRAME: Final = "laser"
+"""The LIDAR's frame: ``frame_id`` of every ``/scan`` (``omniant.sim.lidar`` and ``omniant.drivers.urg``)."""
+RADAR_FRAME: Final = "radar"
+"""The RADAR's frame: ``frame_id`` of every ``/radar/points`` (``omniant.sim.radar``, ``omniant.drivers``)."""
 """Where the tracker's confirmed tracks are published (``navigation.planner: omniant``)."""
 """Where the perception publishes the navigator's local grid (``navigation.planner: omniant``)."""
 
@@ -133,7 +160,8 @@ TOPICS: Final[dict[str, str]] = {
     "/cmd_vel": TWIST,
     "/clusters": MARKER_ARRAY,
 }
-"""The topics a trial publishes and their ROS 2 types."""
+"""The sensor and control topics a trial publishes and their ROS 2 types (every cycle also ``/tf``,
+and once ``/tf_static``; the planner's ``/tracks`` and ``/map`` when it has them)."""
 
 GROUND_TRUTH_TOPIC: Final = "/ground_truth"
 """Where a simulator or the emulator publishes the robot's true pose and world twist: ``nav_msgs/msg/
@@ -353,6 +381,51 @@ def ground_truth_to_msg(stamp_s: float, pose: FloatArray, twist_world: FloatArra
     c, s = math.cos(float(p[2])), math.sin(float(p[2]))
     body = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]])
     return odometry_to_msg(stamp_s, p, body, frame_id="world")
+
+
+# --- Transforms -----------------------------------------------------------------------------------
+
+
+def transforms_to_msg(stamp_s: float, transforms: list[tuple[str, str, FloatArray]]) -> TFMessageMsg:
+    """``tf2_msgs/msg/TFMessage`` of planar transforms ``(parent, child, pose (3,) [x, y, yaw])``, all
+    stamped ``stamp_s``: translation ``(x, y, 0)``, rotation :func:`quaternion_from_yaw` ``(yaw)``."""
+    out = []
+    for parent, child, pose in transforms:
+        x, y, yaw = (float(v) for v in np.asarray(pose, dtype=np.float64).reshape(3))
+        out.append(
+            TransformStamped(
+                header=header(stamp_s, parent),
+                child_frame_id=child,
+                transform=Transform(translation=Vector3(x=x, y=y, z=0.0), rotation=quaternion_from_yaw(yaw)),
+            )
+        )
+    return TFMessageMsg(transforms=out)
+
+
+def transforms_from_msg(msg: TFMessageMsg) -> list[tuple[str, str, FloatArray]]:
+    """``(parent, child, [x, y, yaw])`` of each transform of a ``TFMessage``, in order (yaw by
+    :func:`yaw_from_quaternion`). Raises :class:`MessageError` naming the transform for one that is
+    not planar (``z`` translation, or a rotation about another axis than z) or not a unit quaternion."""
+    out = []
+    for i, t in enumerate(msg.transforms):
+        q, v = t.transform.rotation, t.transform.translation
+        norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+        if abs(norm - 1.0) > 1e-6 or abs(q.x) > 1e-9 or abs(q.y) > 1e-9 or abs(v.z) > 1e-9:
+            raise MessageError(
+                f"TFMessage: transforms[{i}] {t.header.frame_id!r} -> {t.child_frame_id!r} is not a planar "
+                f"rigid transform (z {v.z!r}, rotation {(q.x, q.y, q.z, q.w)!r})"
+            )
+        pose = np.array([v.x, v.y, yaw_from_quaternion(q)], dtype=np.float64)
+        out.append((str(t.header.frame_id), str(t.child_frame_id), pose))
+    return out
+
+
+def static_transforms(stamp_s: float, lidar_mount: FloatArray, radar_mount: FloatArray) -> TFMessageMsg:
+    """The ``/tf_static`` message: ``base_link`` -> ``laser`` at ``lidar_mount`` and ``base_link`` ->
+    ``radar`` at ``radar_mount`` (robot-frame poses ``(3,)`` ``[x, y, yaw]``, the controller's)."""
+    return transforms_to_msg(
+        stamp_s, [(BASE_FRAME, LASER_FRAME, lidar_mount), (BASE_FRAME, RADAR_FRAME, radar_mount)]
+    )
 
 
 # --- Clusters -------------------------------------------------------------------------------------
@@ -639,8 +712,8 @@ def cycle_messages(
     ``/radar/points`` for the data given (pass None for data that is not new), then, if the controller
     stepped (``output``), ``/odom`` (its pose estimate and twist), ``/cmd_vel`` and ``/clusters``, and
     ``/tracks`` and ``/map`` when it tracked and planned on a grid (``ControlOutput.tracks``,
-    ``ControlOutput.grid``), all stamped ``t`` (seconds).
-    Recording, live publishing and the robot runtime share it."""
+    ``ControlOutput.grid``), and ``/tf`` (``odom`` -> ``base_link`` at the pose estimate), all stamped
+    ``t`` (seconds). Recording, live publishing and the robot runtime share it."""
     msgs: list[tuple[str, str, object]] = []
     if scan is not None:
         msgs.append(("/scan", LASER_SCAN, laser_scan_to_msg(scan)))
@@ -654,4 +727,6 @@ def cycle_messages(
             msgs.append((TRACKS_TOPIC, MARKER_ARRAY, tracks_to_markers(output.tracks, t)))
         if output.grid is not None:
             msgs.append((MAP_TOPIC, OCCUPANCY_GRID, occupancy_grid_to_msg(*output.grid, t)))
+        odom_tf = transforms_to_msg(t, [(ODOM_FRAME, BASE_FRAME, output.pose_estimate)])
+        msgs.append((TF_TOPIC, TF_MESSAGE, odom_tf))
     return msgs

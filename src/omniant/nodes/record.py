@@ -2,7 +2,11 @@
 
 The file has profile ``ros2``; each message type gets one schema (encoding ``ros2msg``, the
 rosbag2-style concatenated ``.msg`` text that rosbags generates), each topic one channel (message
-encoding ``cdr``). Messages are stored as the CDR bytes of :func:`omniant.nodes.messages.cdr`, with
+encoding ``cdr``) with the metadata rosbag2's MCAP storage writes (ros2/rosbag2
+``rosbag2_storage_mcap/src/mcap_storage.cpp``, ``MCAPStorage::create_topic``): ``offered_qos_profiles``
+(:func:`offered_qos_text`) and ``topic_type_hash``, the type's REP 2016 ``RIHS01_`` hash as ROS 2
+Iron and later compute it (:func:`omniant.nodes.ros_graph.type_hash`, the one the Zenoh key
+expressions carry). Messages are stored as the CDR bytes of :func:`omniant.nodes.messages.cdr`, with
 ``log_time = publish_time =`` the stamp in whole nanoseconds.
 
 This is the edge of the system: it writes a file, and is used by the trial loop or a node, never by
@@ -36,12 +40,16 @@ from omniant.nodes.interrupts import held_signals
 from omniant.nodes.messages import (
     GROUND_TRUTH_TOPIC,
     ODOMETRY,
+    TF_MESSAGE,
+    TF_STATIC_TOPIC,
     TYPESTORE,
     cdr,
     cycle_messages,
     from_cdr,
     odometry_to_msg,
+    static_transforms,
 )
+from omniant.nodes.ros_graph import type_hash
 from omniant.nodes.transport import qos_for
 from omniant.trials.runner import CycleRecord
 
@@ -258,9 +266,8 @@ class McapRecorder:
         if schema_id is None:
             schema_id = writer.register_schema(msgtype, "ros2msg", schema_text(msgtype).encode())
             self._schemas[msgtype] = schema_id
-        channel_id: int = writer.register_channel(
-            topic, "cdr", schema_id, metadata={"offered_qos_profiles": offered_qos_text(topic)}
-        )
+        metadata = {"offered_qos_profiles": offered_qos_text(topic), "topic_type_hash": type_hash(msgtype)}
+        channel_id: int = writer.register_channel(topic, "cdr", schema_id, metadata=metadata)
         self._channels[topic] = (channel_id, msgtype)
         self._sequence[topic] = 0
         return channel_id
@@ -345,11 +352,14 @@ def read_recording(
     return meta, msgs
 
 
-def trial_observer(recorder: McapRecorder) -> Callable[[CycleRecord], None]:
+def trial_observer(recorder: McapRecorder, config: Any = None) -> Callable[[CycleRecord], None]:
     """An observer for ``omniant.trials.runner.simulate`` that records every control cycle:
     ``/scan`` (LaserScan), ``/radar/points`` (PointCloud2), ``/odom`` (Odometry: the robot's own
-    estimate), ``/cmd_vel`` (Twist: the commanded body twist) and ``/clusters`` (MarkerArray), and,
-    when the cycle carries the plant's true pose, ``/ground_truth`` (Odometry in frame ``world``).
+    estimate), ``/cmd_vel`` (Twist: the commanded body twist), ``/clusters`` (MarkerArray) and
+    ``/tf`` (``odom`` -> ``base_link``), and, when the cycle carries the plant's true pose,
+    ``/ground_truth`` (Odometry in frame ``world``). Given the trial's ``config`` (a ``TrialConfig``),
+    ``/tf_static`` (the sensor mounts of :func:`omniant.trials.config.sensor_layout`) is written once,
+    before the first cycle's messages, stamped with its time.
 
     The ground-truth twist is the mean true motion over the previous control period in the robot
     frame at the mid-period heading: with ``dtheta = wrap(theta_k - theta_{k-1})``,
@@ -358,8 +368,13 @@ def trial_observer(recorder: McapRecorder) -> Callable[[CycleRecord], None]:
     the instantaneous twist, which the cycle record does not carry."""
     last_cloud: list[object] = [None]
     last_true: list[tuple[float, FloatArray] | None] = [None]
+    mounts = None if config is None else _mounts(config)
 
     def observe(rec: CycleRecord) -> None:
+        nonlocal mounts
+        if mounts is not None:
+            recorder.write(TF_STATIC_TOPIC, TF_MESSAGE, static_transforms(rec.t, *mounts), rec.t)
+            mounts = None
         cloud = rec.cloud if rec.cloud is not last_cloud[0] else None
         last_cloud[0] = rec.cloud if rec.cloud is not None else last_cloud[0]
         for topic, msgtype, msg in cycle_messages(rec.t, rec.scan, cloud, rec.output):
@@ -379,6 +394,14 @@ def trial_observer(recorder: McapRecorder) -> Callable[[CycleRecord], None]:
             recorder.write(GROUND_TRUTH_TOPIC, ODOMETRY, msg, rec.t)
 
     return observe
+
+
+def _mounts(config: Any) -> tuple[FloatArray, FloatArray]:
+    """The LIDAR's and the RADAR's robot-frame poses of a trial configuration (what its controller uses)."""
+    from omniant.trials.config import sensor_layout
+
+    layout = sensor_layout(config)
+    return layout.lidar_mount, layout.radar_mount
 
 
 def run_metadata(

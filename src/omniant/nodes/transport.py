@@ -7,7 +7,8 @@ bytes back, so the same node code runs over any transport.
 - ``InProcessTransport`` (``"inprocess"``, the default): one process, synchronous, deterministic.
   ``publish`` delivers to every matching subscriber before it returns, in publish order (a publish
   made from inside a callback is queued behind the one being delivered), subscribers in the order they
-  subscribed.
+  subscribed. On a transient-local topic (``/tf_static``) it keeps the last ``depth`` samples and
+  hands them to a subscriber when it subscribes, as a DDS writer does for a late reader.
 - ``ZenohTransport`` (``"zenoh"``, ``omniant.nodes.zenoh_transport``): rmw_zenoh's key expressions and
   attachments, so ROS 2 nodes on ``rmw_zenoh_cpp`` see the data. Needs the optional ``eclipse-zenoh``
   package (``pip install 'omniant[zenoh]'``).
@@ -33,6 +34,8 @@ from omniant.core.errors import OmniantError
 __all__ = [
     "SENSOR_DATA",
     "SYSTEM_DEFAULT",
+    "TF_DYNAMIC",
+    "TF_STATIC",
     "TRANSPORTS",
     "Callback",
     "InProcessTransport",
@@ -74,14 +77,24 @@ SYSTEM_DEFAULT: Final = QosProfile("reliable", "volatile", 10)
 """rclcpp's default profile (``rmw_qos_profile_default``): reliable, volatile, keep-last 10."""
 SENSOR_DATA: Final = QosProfile("best_effort", "volatile", 5)
 """``rmw_qos_profile_sensor_data``: best effort, volatile, keep-last 5 (what ROS LIDAR drivers use)."""
+TF_DYNAMIC: Final = QosProfile("reliable", "volatile", 100)
+"""tf2_ros' ``DynamicBroadcasterQoS`` (``/tf``): reliable, volatile, keep-last 100 (ros2/geometry2
+``tf2_ros/include/tf2_ros/qos.hpp``)."""
+TF_STATIC: Final = QosProfile("reliable", "transient_local", 1)
+"""tf2_ros' ``StaticBroadcasterQoS`` (``/tf_static``): reliable, transient local, keep-last 1: a
+subscriber that joins later still gets the last message (same header)."""
 _SENSOR_TOPICS: Final = frozenset({"/scan", "/radar/points", "/joint_states"})
+_TOPIC_QOS: Final[dict[str, QosProfile]] = {"/tf": TF_DYNAMIC, "/tf_static": TF_STATIC}
 
 
 def qos_for(topic: str) -> QosProfile:
     """The QoS omniant uses on ``topic``: sensor data on ``/scan``, ``/radar/points`` and
-    ``/joint_states`` (a late or lost sample is replaced by the next one), the default elsewhere
-    (commands, odometry, goals: every sample matters)."""
-    return SENSOR_DATA if check_topic(topic) in _SENSOR_TOPICS else SYSTEM_DEFAULT
+    ``/joint_states`` (a late or lost sample is replaced by the next one), tf2's profiles on ``/tf``
+    and ``/tf_static`` (:data:`TF_DYNAMIC`, :data:`TF_STATIC`), the default elsewhere (commands,
+    odometry, goals: every sample matters)."""
+    if check_topic(topic) in _SENSOR_TOPICS:
+        return SENSOR_DATA
+    return _TOPIC_QOS.get(topic, SYSTEM_DEFAULT)
 
 
 class TransportError(OmniantError):
@@ -177,6 +190,7 @@ class InProcessTransport:
         self._subs: dict[str, list[_InProcessSubscription]] = {}
         self._types: dict[str, str] = {}
         self._queue: deque[tuple[str, bytes, int]] = deque()
+        self._latched: dict[str, deque[tuple[bytes, int]]] = {}
         self._delivering = False
         self._closed = False
 
@@ -192,6 +206,9 @@ class InProcessTransport:
     def publish(self, topic: str, msgtype: str, cdr_bytes: bytes, stamp_ns: int) -> None:
         self._check(topic, msgtype)
         self._queue.append((topic, bytes(cdr_bytes), check_stamp(stamp_ns)))
+        qos = qos_for(topic)
+        if qos.durability == "transient_local":
+            self._latched.setdefault(topic, deque(maxlen=qos.depth)).append(self._queue[-1][1:])
         if self._delivering:
             return
         self._delivering = True
@@ -217,6 +234,9 @@ class InProcessTransport:
         self._check(topic, msgtype)
         sub = _InProcessSubscription(self, topic, callback)
         self._subs.setdefault(topic, []).append(sub)
+        for data, stamp in list(self._latched.get(topic, ())):  # transient local: what a late reader gets
+            if sub.active:
+                callback(data, stamp)
         return sub
 
     def _remove(self, sub: _InProcessSubscription) -> None:
