@@ -140,7 +140,8 @@ def _parser() -> argparse.ArgumentParser:
         choices=("zenoh", "dds"),
         default=None,
         help="also publish every cycle's messages live (see `omniant echo`); with dds, first wait up to"
-        " 5 s for a subscriber to match, so a late-discovering one gets the whole run",
+        " 5 s for a subscriber to match, then send the cycles at real time, so a late-discovering"
+        " subscriber gets the whole run",
     )
     from omniant.commands.nodes import (
         add_graph_parser,
@@ -297,8 +298,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             transport, where, _ = open_cli_transport(args, "peer")
             print(f"publishing on {where}", file=sys.stderr, flush=True)
             stack.callback(transport.close)
-            wait_s = SUBSCRIBER_WAIT_S if args.publish == "dds" else 0.0
-            observers.append(publishing_observer(transport, config, wait_s=wait_s))
+            dds = args.publish == "dds"
+            wait_s, speed = (SUBSCRIBER_WAIT_S, 1.0) if dds else (0.0, None)
+            observers.append(publishing_observer(transport, config, wait_s=wait_s, speed=speed))
         if args.record is not None:
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
 

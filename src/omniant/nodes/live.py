@@ -108,14 +108,22 @@ def publishing_observer(
     *,
     wait_s: float = 0.0,
     on_wait: Callable[[str], None] | None = None,
+    speed: float | None = None,
+    clock: Callable[[], float] = time.monotonic,
 ) -> Callable[[CycleRecord], None]:
     """An observer that publishes each control cycle's messages on ``transport``, and, given the
     trial's ``config`` (a ``TrialConfig``), ``/tf_static`` (its sensor mounts) once before the first
     cycle's. With ``wait_s > 0``, before the first message it waits (at most ``wait_s``) for a
     subscriber of any :data:`RUN_TOPICS` topic to match (:func:`wait_for_readers`), and tells
-    ``on_wait(text)`` what it found (default: a line on stderr)."""
+    ``on_wait(text)`` what it found (default: a line on stderr). With ``speed``, cycles go out paced
+    to ``speed`` times real time by ``clock`` (the cycle at simulated time ``t`` not before
+    ``(t - t_first) / speed`` seconds after the first): a best-effort reader (``/scan``, keep-last 5)
+    drops samples that come in a burst faster than it takes them."""
     last_cloud: list[object] = [None]
     pending: list[bool] = [True]
+    origin: list[float] = [0.0, 0.0]  # (first cycle's simulated time, the clock then)
+    if speed is not None and not (math.isfinite(speed) and speed > 0.0):
+        raise TransportError(f"publish speed {speed!r}: need a positive factor of real time")
     mounts = None
     if config is not None:
         from omniant.trials.config import sensor_layout
@@ -141,6 +149,9 @@ def publishing_observer(
     def observe(rec: CycleRecord) -> None:
         if pending[0]:
             start(rec.t)
+            origin[:] = [rec.t, clock()]
+        elif speed is not None:
+            time.sleep(max(0.0, origin[1] + (rec.t - origin[0]) / speed - clock()))
         cloud = rec.cloud if rec.cloud is not last_cloud[0] else None
         last_cloud[0] = rec.cloud if rec.cloud is not None else last_cloud[0]
         ns = _ns(rec.t)
