@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import itertools
+import math
+import re
 import socket
 import subprocess
 import sys
@@ -129,6 +132,7 @@ def _check_recording(log: Path) -> None:
     with log.open("rb") as f:
         topics = {c.topic for c in make_reader(f).get_summary().channels.values()}  # type: ignore[union-attr]
     assert {"/scan", "/joint_states", "/odom", "/clusters", "/cmd_vel", "/ground_truth", "/plan"} <= topics
+    assert {"/tf", "/tf_static"} <= topics
     from rosbags.highlevel import AnyReader
 
     with AnyReader([log]) as reader:
@@ -139,6 +143,13 @@ def _check_recording(log: Path) -> None:
     assert last is not None
     p = last.pose.pose.position
     assert abs(p.x) < 0.2 and abs(p.y + 0.5) < 0.2, (p.x, p.y)  # at the goal sent from the other shell
+    with AnyReader([log]) as reader:  # the launcher's /tf_static (once, the mounts) and the odometry's /tf
+        conns = {c.topic: c for c in reader.connections}
+        assert conns["/tf_static"].msgcount == 1 and conns["/tf"].msgcount == conns["/odom"].msgcount
+        (_, _, raw) = next(iter(reader.messages(connections=[conns["/tf_static"]])))
+        laser, radar = reader.deserialize(raw, "tf2_msgs/msg/TFMessage").transforms
+    assert (laser.child_frame_id, laser.transform.translation.x) == ("laser", 0.08)
+    assert (radar.child_frame_id, radar.transform.translation.x) == ("radar", 0.10)
 
 
 def test_launch_ends_when_the_planner_gives_an_unreachable_goal_up() -> None:
@@ -157,6 +168,46 @@ def test_launch_ends_when_the_planner_gives_an_unreachable_goal_up() -> None:
     assert done.returncode == 1, done.stdout + done.stderr
     assert "goal_unreachable after" in done.stdout and "gave up the goal (1.200, 0.050)" in done.stdout
     assert "no collision" in done.stdout, done.stdout
+    _check_status_lines(done.stderr, (1.2, 0.05))
+
+
+_STATUS = re.compile(
+    r"^launch: cycle (\d+), t (\d+\.\d) s, (pose -|pose \(([-+]\d+\.\d{3}), ([-+]\d+\.\d{3})\) m "
+    r"[-+]\d+\.\d deg), (goal -|goal (\d+\.\d{3}) m), stops (\d+), rejects (\d+)$"
+)
+
+
+def _check_status_lines(err: str, goal: tuple[float, float]) -> None:
+    """About one status line a second from the start of the nodes to the end; the cycles count
+    up; once the planner planned, the pose is the robot's estimate and the goal distance is to
+    ``goal`` (from the start pose (0, 0))."""
+    rows = [_STATUS.match(line) for line in err.splitlines() if line.startswith("launch: cycle")]
+    assert len(rows) >= 5 and all(r is not None for r in rows), err
+    found = [r for r in rows if r is not None]
+    times = [float(r[2]) for r in found]
+    assert all(0.9 <= b - a <= 1.6 for a, b in itertools.pairwise(times)), times
+    cycles = [int(r[1]) for r in found]
+    assert cycles == sorted(cycles) and cycles[-1] > 10, cycles
+    posed = [r for r in found if r[4] is not None]
+    assert posed, err
+    x, y, gap = float(posed[0][4]), float(posed[0][5]), float(posed[0][7])
+    assert gap == pytest.approx(math.hypot(goal[0] - x, goal[1] - y), abs=2e-3)
+    assert float(posed[-1][4]) > x + 0.3  # it went on towards the goal
+
+
+def test_status_line_of_node_counters() -> None:
+    from omniant.commands.nodes import launch_status
+
+    statuses = {
+        "odometry": {"published": {"/odom": 42}},
+        "planner": {"pose_estimate": [0.3, 0.4, 0.0], "goal": [0.0, 0.0], "goals_rejected": 2,
+                    "rejected": {"/clusters": 1}},
+        "base": {"timeout_stops": 3, "encoder_errors": 1, "rejected": {"/cmd_vel": 4}},
+    }  # fmt: skip
+    assert launch_status(statuses, 7.25) == (
+        "launch: cycle 42, t 7.2 s, pose (+0.300, +0.400) m +0.0 deg, goal 0.500 m, stops 4, rejects 7"
+    )
+    assert launch_status({}, 0.0) == "launch: cycle 0, t 0.0 s, pose -, goal -, stops 0, rejects 0"
 
 
 @pytest.mark.parametrize(
@@ -190,7 +241,7 @@ def test_launch_on_real_device_ports(tmp_path: Path) -> None:
             _omniant(
                 "launch", "--sensors", "lidar", "--lidar", emu.urg.port_name,
                 "--md25", f"{emu.base.board_a.port},{emu.base.board_b.port}", "--waypoints", "0.0,0.5",
-                "--transport", "zenoh", "--listen", endpoint, "--timeout", "60",
+                "--transport", "zenoh", "--listen", endpoint, "--timeout", "60", "--quiet",
             ),
             capture_output=True, text=True, timeout=90,
         )  # fmt: skip
@@ -198,6 +249,7 @@ def test_launch_on_real_device_ports(tmp_path: Path) -> None:
             pose = emu.plant.pose.copy()
     assert r.returncode == 0, r.stdout + r.stderr
     assert "5 processes" in r.stdout and "goal after" in r.stdout
+    assert "launch: cycle" not in r.stderr and "rejects" not in r.stderr, r.stderr  # --quiet
     # the emulated robot really went there (goal tolerance 0.1 m by odometry, plus the few cm it
     # coasts while the launch stops the nodes)
     assert float(np.hypot(pose[0], pose[1] - 0.5)) < 0.2, (pose, r.stdout)

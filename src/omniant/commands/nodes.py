@@ -220,6 +220,15 @@ def run_launch(args: argparse.Namespace) -> int:
             )
             recorder.add_metadata(RUN_METADATA, {**meta, **route_metadata(waypoints, start, tolerance)})
         print(f"launch: {where}", file=sys.stderr)
+        progress = None
+        if not args.quiet:
+            from omniant.runtime.status import StatusThrottle
+
+            throttle = StatusThrottle(lambda text: print(text, file=sys.stderr, flush=True))
+
+            def progress(statuses: dict[str, dict[str, Any]], elapsed_s: float) -> None:
+                throttle(lambda: launch_status(statuses, elapsed_s))
+
         result = launch(
             spec=spec,
             emulate=args.emulate,
@@ -227,6 +236,7 @@ def run_launch(args: argparse.Namespace) -> int:
             record=recorder,
             transport=transport,
             on_status=lambda text: print(f"launch: {text}", file=sys.stderr),
+            on_progress=progress,
         )
     finally:
         if recorder is not None:
@@ -238,6 +248,25 @@ def run_launch(args: argparse.Namespace) -> int:
         print(f"recorded {args.record}: {counts}")
     emu = result.summaries.get("emulator", {})
     return 0 if result.reached and not emu.get("collided", False) else 1
+
+
+def launch_status(statuses: dict[str, dict[str, Any]], elapsed_s: float) -> str:
+    """The launch's status line (``omniant.commands.robot.status_line``) from the nodes' newest
+    counters: the cycle is the odometry's ``/odom`` count, the pose the planner's last estimate, the
+    goal its last waypoint, the stops the base's (command timeouts and encoder failures), the rejects
+    every node's rejected messages and the planner's rejected goals."""
+    import math
+
+    from omniant.runtime.status import status_line
+
+    odo, planner, base = (statuses.get(n, {}) for n in ("odometry", "planner", "base"))
+    pose, goal = planner.get("pose_estimate"), planner.get("goal")
+    gap = None if pose is None or goal is None else math.hypot(pose[0] - goal[0], pose[1] - goal[1])
+    stops = int(base.get("timeout_stops", 0)) + int(base.get("encoder_errors", 0))
+    rejects = sum(sum(v.get("rejected", {}).values()) for v in statuses.values())
+    rejects += int(planner.get("goals_rejected", 0))
+    cycle = int(odo.get("published", {}).get("/odom", 0))
+    return status_line("launch", cycle, elapsed_s, pose, gap, stops, rejects)
 
 
 def _summary(result: Any, args: argparse.Namespace, planner: str) -> str:

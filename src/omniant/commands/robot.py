@@ -4,12 +4,18 @@ Wiring into ``omniant.cli`` (one line each): ``add_robot_parser(sub)`` in ``_par
 ``if args.command == "robot": return run_robot(args)`` in ``main``. Exit codes: 0 the last waypoint
 was reached (and, emulated, without a collision in ground truth); 1 the run failed (timeout,
 collision, a fault that ended it, Ctrl-C); 2 bad input.
+
+While it runs, ``robot`` (and ``launch``) print a status line on stderr about once a second
+(:func:`omniant.runtime.status.status_line`; ``--quiet`` silences it): the cycle, the time since the
+start, the pose estimate, the distance from it to the last waypoint, the protective stops and the
+rejected goals so far.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -18,12 +24,16 @@ import numpy as np
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SENSOR_SETS, SensorSet
 from omniant.core.types import FloatArray
+from omniant.runtime.status import StatusThrottle, status_line
 
 if TYPE_CHECKING:
     from omniant.sim.course import Course
     from omniant.trials.config import TrialConfig
 
 __all__ = ["add_robot_parser", "run_config", "run_robot"]
+
+def _stderr_line(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
 
 EXAMPLES = """\
 examples:
@@ -66,6 +76,12 @@ def add_device_args(p: Any) -> None:
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="give up after S s (default 120)")
     p.add_argument(
         "--goal-bound", type=float, default=100.0, metavar="M", help="reject goals with |x| or |y| > M m"
+    )
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no status line on stderr (default: one a second with cycle, pose, distance to goal, stops,"
+        " rejects)",
     )
     from omniant.commands.params import add_parameter_args
 
@@ -194,6 +210,8 @@ class _Hooks:
             route = {} if wps is None else route_metadata(wps, start, tolerance)
             self.recorder.add_metadata(RUN_METADATA, {**meta, **route})
         hooks = []
+        if not getattr(args, "quiet", False):
+            hooks.append(self._status_hook())
         if self.live is not None:
             hooks.append(self.live.on_cycle)
         if self.recorder is not None:
@@ -203,6 +221,24 @@ class _Hooks:
         self.on_cycle = None if not hooks else _chain(hooks)
         self.on_truth = None if self.recorder is None else self._write_truth
         self.before_cycle = None if self.live is None else self.live.before_cycle
+
+    def _status_hook(self) -> Any:
+        """An ``on_cycle`` hook printing :func:`status_line` about once a second (stderr)."""
+        throttle, start = StatusThrottle(_stderr_line), [-1.0]
+
+        def text(runtime: Any, out: Any) -> str:
+            if start[0] < 0.0:
+                start[0] = time.monotonic()
+            c = runtime.controller
+            pose = out.pose_estimate if out is not None else c.odometry.pose
+            goal = np.asarray(c.follower.waypoints, dtype=np.float64).reshape(-1, 2)[-1]
+            gap = float(np.hypot(*(np.asarray(pose, dtype=np.float64)[:2] - goal)))
+            k = runtime.counters
+            rejects = 0 if self.live is None else self.live.inbox.total_rejected
+            stops = k.stale_stops + k.encoder_stops
+            return status_line("robot", k.cycles, time.monotonic() - start[0], pose, gap, stops, rejects)
+
+        return lambda runtime, out: throttle(lambda: text(runtime, out))
 
     def _write_truth(self, pose: FloatArray, twist_world: FloatArray) -> None:
         import time

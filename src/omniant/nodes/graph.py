@@ -620,6 +620,8 @@ class PlannerNode(Node):
             "done": self.done.is_set(),
             "goal_unreachable": None if self.gave_up is None else list(self.gave_up),
             "goals": self.inbox.summary(),
+            "goals_rejected": self.inbox.total_rejected,
+            "goal": [float(v) for v in np.asarray(self.controller.follower.waypoints, dtype=np.float64)[-1]],
             "pose_estimate": None if out is None else [float(v) for v in out.pose_estimate],
         }
 

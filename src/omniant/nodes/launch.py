@@ -52,10 +52,14 @@ from omniant.core.errors import OmniantError
 from omniant.core.sensors import SensorSet
 from omniant.nodes.transport import Transport, open_transport
 
-__all__ = ["SUMMARY_PREFIX", "LaunchResult", "launch", "node_names", "run_node"]
+__all__ = ["STATUS_PREFIX", "SUMMARY_PREFIX", "LaunchResult", "launch", "node_names", "run_node"]
 
 SUMMARY_PREFIX: Final = "omniant-node-summary "
 """Prefix of the JSON line a node process prints on stdout when it ends."""
+STATUS_PREFIX: Final = "omniant-node-status "
+"""Prefix of the JSON line of counters a node process prints about once a second while it serves
+(the same fields as its summary), which the launcher hands to ``on_progress``."""
+STATUS_PERIOD_S: Final = 1.0
 PORTS_PREFIX: Final = "omniant-emulator-ports "
 """Prefix of the JSON line the emulator prints once its ptys are ready."""
 EXIT_COLLISION: Final = 3
@@ -218,6 +222,28 @@ def _build(
     raise LaunchError(f"node {name!r}: unknown; known: {', '.join(node_names('fusion', True))}")
 
 
+class _Reporter:
+    """Prints ``STATUS_PREFIX`` + the node's counters (its summary, under its lock) every
+    ``STATUS_PERIOD_S`` on a daemon thread, until :meth:`stop` (which waits for it, so the final
+    summary line is never interleaved with a status line)."""
+
+    def __init__(self, node: Any) -> None:
+        self._node, self._stop = node, threading.Event()
+        self._thread = threading.Thread(target=self._run, name="omniant-status", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(STATUS_PERIOD_S):
+            with self._node.lock:
+                text = json.dumps(self._node.summary())
+            print(STATUS_PREFIX + text, flush=True)
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+
+
 def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
     """Serve node ``name`` of the spec at ``spec_path`` until SIGTERM/SIGINT (or the goal, for the
     planner); prints its counters as one JSON line and returns the process exit code."""
@@ -235,6 +261,7 @@ def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
             summary, code = _run_emulator(spec, config, transport)
         else:
             node, tick, closers = _build(name, spec, config, transport)
+            reporter = _Reporter(node)
             try:
                 failures = 0
                 if tick is not None:
@@ -248,8 +275,10 @@ def run_node(name: str, spec_path: str | os.PathLike[str]) -> int:
                             code = EXIT_UNREACHABLE
                 else:
                     _STOP.wait()
+                reporter.stop()
                 summary = {**node.summary(), "tick_failures": failures}
             finally:
+                reporter.stop()
                 node.close()
                 for close in reversed(closers):
                     with contextlib.suppress(Exception):
@@ -295,6 +324,15 @@ class _Proc:
     ports: list[dict[str, Any]]
     reader: threading.Thread
     stderr_path: Path
+
+    def status(self) -> dict[str, Any] | None:
+        """The node's newest counters: its summary if it printed one, else its newest status line."""
+        for line in reversed(self.lines[-5:]):
+            for prefix in (SUMMARY_PREFIX, STATUS_PREFIX):
+                if line.startswith(prefix):
+                    parsed: dict[str, Any] = json.loads(line[len(prefix) :])
+                    return parsed
+        return None
 
     def summary(self) -> dict[str, Any] | None:
         for line in reversed(self.lines):
@@ -350,12 +388,14 @@ def launch(
     record: Any = None,
     transport: Transport | None = None,
     on_status: Any = None,
+    on_progress: Any = None,
 ) -> LaunchResult:
     """Start the graph of ``spec`` (see :func:`run_node`) as processes and supervise it.
 
     ``transport``: the launcher's own session (the meeting point the nodes join; also where
     ``record``, an open :class:`omniant.nodes.record.McapRecorder`, takes every topic from).
-    ``on_status(text)`` is called with progress lines."""
+    ``on_status(text)`` is called with progress lines; ``on_progress(statuses, elapsed_s)``, while the
+    nodes run, about every 50 ms with each node's newest counters by name (``STATUS_PREFIX``)."""
     from omniant.nodes.graph import GRAPH_TOPICS, RecorderNode, publish_static_tf
     from omniant.nodes.messages import TF_MESSAGE, TF_STATIC_TOPIC
     from omniant.trials.config import sensor_layout
@@ -416,6 +456,9 @@ def launch(
                     why = f"no goal within {timeout_s:.0f} s"
                     result = LaunchResult("timeout", time.monotonic() - t0, why)
                     break
+                if on_progress is not None:
+                    statuses = {p.name: st for p in procs if (st := p.status()) is not None}
+                    on_progress(statuses, time.monotonic() - t0)
                 time.sleep(0.05)
         except KeyboardInterrupt:
             result = LaunchResult("interrupted", time.monotonic() - t0, "interrupted (Ctrl-C)")
