@@ -100,6 +100,16 @@ def test_a_sensor_ahead_of_a_turned_robot_is_where_geometry_puts_it() -> None:
     np.testing.assert_allclose(r, [0.1 + math.cos(0.3), 0.02 - math.sin(0.3), 0.0], atol=1e-12)
 
 
+def test_echo_describes_a_tf_message() -> None:
+    from omniant.nodes.live import describe
+
+    msg = static_transforms(0.0, np.array([0.08, 0.0, 0.0]), np.array([0.1, 0.0, math.radians(-30)]))
+    assert describe(TF_MESSAGE, cdr(msg)) == (
+        "TFMessage 2 transforms: base_link->laser (+0.080, +0.000, +0.0 deg), "
+        "base_link->radar (+0.100, +0.000, -30.0 deg)"
+    )
+
+
 def test_transforms_round_trip_and_non_planar_ones_are_refused() -> None:
     poses = [("odom", "base_link", np.array([-0.3, 4.0, -2.5])), ("base_link", "laser", np.zeros(3))]
     back = transforms_from_msg(from_cdr(cdr(transforms_to_msg(3.0, poses)), TF_MESSAGE))  # type: ignore[arg-type]

@@ -23,16 +23,13 @@ from omniant.nodes.goal import PATH, PLAN_TOPIC, POSE_STAMPED, path_to_msg
 from omniant.nodes.messages import (
     JOINT_STATE,
     LASER_SCAN,
-    MAP_TOPIC,
     MARKER_ARRAY,
-    OCCUPANCY_GRID,
     ODOMETRY,
     POINT_CLOUD2,
     TF_MESSAGE,
     TF_STATIC_TOPIC,
     TF_TOPIC,
     TOPICS,
-    TRACKS_TOPIC,
     TWIST,
     cycle_messages,
     from_cdr,
@@ -53,14 +50,9 @@ def _ns(t: float) -> int:
     return round(t * 1e9)
 
 
-RUN_TOPICS: Final[dict[str, str]] = {
-    **TOPICS,
-    TRACKS_TOPIC: MARKER_ARRAY,
-    MAP_TOPIC: OCCUPANCY_GRID,
-    TF_TOPIC: TF_MESSAGE,
-    TF_STATIC_TOPIC: TF_MESSAGE,
-}
-"""Every topic a published trial may send (:func:`publishing_observer`)."""
+RUN_TOPICS: Final[dict[str, str]] = {**TOPICS, TF_TOPIC: TF_MESSAGE, TF_STATIC_TOPIC: TF_MESSAGE}
+"""The topics every published trial sends (:func:`publishing_observer`; ``/tracks`` and ``/map``
+too under ``navigation.planner: omniant``), and where it waits for a subscriber."""
 SUBSCRIBER_WAIT_S: Final = 5.0
 """How long ``omniant run --publish dds`` waits for a subscriber before its first message."""
 SETTLE_S: Final = 0.5
