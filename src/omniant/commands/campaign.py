@@ -3,7 +3,8 @@
 The spec is read and every cell's configuration resolved before ``DIR`` is touched (bad input: one
 line, exit 2, nothing written); then ``trials.campaign.run_campaign`` runs the trials not yet in
 ``DIR/campaign.sqlite`` on the chosen executor, with a progress bar and ETA on standard error
-(tqdm; none with ``--quiet``), and exports ``results.csv`` and ``results.json``.
+(tqdm; none with ``--quiet``), and exports ``results.csv``, ``results.json``, ``summary.md`` and
+``report.html``; ``--open`` prints the report's ``file://`` URL last (it starts no browser).
 
 Wiring into ``omniant.cli``: ``add_campaign_parser(sub)`` in ``_parser`` and ``run_campaign_command``
 in ``_dispatch``. Exit codes: 0 the campaign ran to the end (failed trials are results); 1 it
@@ -24,7 +25,7 @@ EXAMPLES = """\
 examples:
   omniant campaign my_spec.yaml --out out/campaign           (docs/campaigns.md: how to write one)
   omniant campaign my_spec.yaml --out out/c1 --jobs 2     (the same command again resumes)
-  omniant campaign my_spec.yaml --out out/c1 --quiet
+  omniant campaign my_spec.yaml --out out/c1 --quiet --open   (prints the report's file:// URL)
   omniant campaign my_spec.yaml --out out/c1 --executor dask://lab-1:8786   (a Dask cluster)
 """
 
@@ -36,7 +37,8 @@ def add_campaign_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "campaign",
         help="run a campaign spec (courses x sensor sets x plants x planners x parameter grid x seeds) "
-        "into DIR/campaign.sqlite, resumably, and export results.csv and results.json",
+        "into DIR/campaign.sqlite, resumably, and export results.csv, results.json, summary.md and "
+        "report.html",
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -54,6 +56,11 @@ def add_campaign_parser(subparsers: Any) -> None:
         help=f"where the trials run: {'; '.join(f'{k}: {v}' for k, v in EXECUTORS.items())} (default: local)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    p.add_argument(
+        "--open",
+        action="store_true",
+        help="print the report's file:// URL on the last line (to open it; no browser is started)",
+    )
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
@@ -116,5 +123,10 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         f"campaign {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
         f"{run.skipped} already stored; {run.planned - failed} reached the goal, {failed} failed"
     )
-    print(f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}, {run.paths['summary']}")
+    print(
+        f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}, {run.paths['summary']}, "
+        f"{run.paths['report']}"
+    )
+    if args.open:
+        print(run.paths["report"].resolve().as_uri())
     return 0  # the campaign ran: a failed trial is a result, not an error

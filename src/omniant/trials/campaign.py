@@ -13,8 +13,9 @@ key are the same simulation, bit for bit.
 :func:`run_campaign` is the coordinator. It opens ``DIR/campaign.sqlite`` (``trials.store``), leaves
 out every trial whose key is stored, hands the others to an executor (``trials.executors``) and
 commits each result the moment it arrives; when all are in, it exports ``results.csv``,
-``results.json`` (the spec's trials, in plan order) and ``summary.md`` (their statistics,
-``trials.stats``) under temporary names and renames them into place. Only this process writes:
+``results.json`` (the spec's trials, in plan order), ``summary.md`` (their statistics,
+``trials.stats``) and ``report.html`` (``trials.campaign_report``) under temporary names and renames
+them into place. Only this process writes:
 killed at any instant (``kill -9``), the database holds every row committed before, and the same
 command runs each missing trial once. A lock on ``DIR/campaign.lock`` keeps a second coordinator out
 of the folder while one runs.
@@ -35,7 +36,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -49,6 +50,9 @@ from omniant.trials.executors import Executor
 from omniant.trials.spec import CampaignSpec
 from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore
 
+if TYPE_CHECKING:
+    from omniant.trials.trial import TrialResult
+
 __all__ = [
     "KEY_FORMAT",
     "CampaignRun",
@@ -60,7 +64,9 @@ __all__ = [
     "plan_campaign",
     "run_campaign",
     "run_planned_trial",
+    "simulate_planned_trial",
     "trial_key",
+    "trial_row",
 ]
 
 KEY_FORMAT = 1
@@ -236,22 +242,34 @@ def _nested(point: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_planned_trial(trial: PlannedTrial) -> dict[str, Any]:
-    """Run one trial (in whichever process the executor chose); its row for the store: what was run,
-    every metric, ``params`` and the resolved ``config``."""
+def simulate_planned_trial(trial: PlannedTrial) -> TrialResult:
+    """Run one trial (in whichever process the executor chose) and check that the configuration it
+    ran is the one planned (by its digest); the whole result, traces included."""
     from omniant.trials.trial import run_trial
 
     result = run_trial(
         trial.course, sensors=trial.sensors, moving=trial.moving, seed=trial.seed, plant_preset=trial.plant,
         overrides=trial.overrides,
     )  # fmt: skip
-    doc = result.to_json()
-    if config_digest(doc["config"]) != trial.config_sha256:  # resolution is deterministic: a bug if not
+    if config_digest(to_dict(result.config)) != trial.config_sha256:  # resolution is deterministic
         raise RuntimeError(f"trial {trial.key}: the configuration run is not the one planned")
+    return result
+
+
+def trial_row(trial: PlannedTrial, result: TrialResult) -> dict[str, Any]:
+    """The store's row of ``trial`` run as ``result``: what was run, every metric, ``params`` and the
+    resolved ``config``."""
+    doc = result.to_json()
     row = {k: doc[k] for k in doc if k not in ("config",)}
     row.update(cell=trial.cell, planner=trial.planner, params=trial.params)
     row.update(config_sha256=trial.config_sha256, config=doc["config"])
     return row
+
+
+def run_planned_trial(trial: PlannedTrial) -> dict[str, Any]:
+    """Run one trial (in whichever process the executor chose); its row for the store
+    (:func:`trial_row`)."""
+    return trial_row(trial, simulate_planned_trial(trial))
 
 
 @dataclass(frozen=True, slots=True)
@@ -315,7 +333,7 @@ def run_campaign(
                 progress(row)
         rows = store.rows([t.key for t in trials])
         configs = store.configs(r["config_sha256"] for r in rows)
-    paths = export_rows(rows, configs, out_dir, spec)
+        paths = export_rows(rows, configs, out_dir, spec, plan=trials, executor=executor)
     return CampaignRun(len(trials), skipped, len(pending), time.perf_counter() - t0, rows, paths)
 
 
@@ -323,15 +341,19 @@ CSV_FIXED = ("key", *IDENTITY)
 
 
 def export_rows(
-    rows: Sequence[Mapping[str, Any]], configs: Mapping[str, Any], out_dir: Path, spec: CampaignSpec
-) -> dict[str, Path]:
+    rows: Sequence[Mapping[str, Any]], configs: Mapping[str, Any], out_dir: Path, spec: CampaignSpec,
+    *, plan: Sequence[PlannedTrial] = (), executor: Executor | None = None,
+) -> dict[str, Path]:  # fmt: skip
     """``results.csv`` (one row per trial: what was run, one column per grid key, every metric, the
     configuration's digest; non-finite numbers as empty cells), ``results.json`` (strict JSON: the
     spec's name and source, the statistics, ``configs``: each cell's resolved configuration by its
     digest, and every row with its ``params`` and ``config_sha256``) and ``summary.md`` (the
-    statistics: ``trials.stats``), put in place together. ``rows``: without their configurations
+    statistics: ``trials.stats``) and ``report.html`` with its ``report/`` folder
+    (``trials.campaign_report``: the worst and median trial of each cell run again from ``plan`` on
+    ``executor`` for their figures), put in place together. ``rows``: without their configurations
     (``CampaignStore.rows``); ``configs``: ``{config_sha256: config}`` of them."""
     grid_keys = [k for k, _ in spec.grid]
+    from omniant.trials.campaign_report import write_report
     from omniant.trials.stats import campaign_statistics, summary_markdown
 
     statistics = campaign_statistics(rows)
@@ -355,10 +377,16 @@ def export_rows(
                 values = [*(row[k] for k in CSV_FIXED), *(_cell(params.get(k)) for k in grid_keys),
                           *(row[k] for k in METRICS), row["config_sha256"]]  # fmt: skip
                 writer.writerow(["" if v is None else v for v in finite_or_none(values)])
+        by_key = {t.key: t for t in plan}
+        report = write_report(
+            stage, out_dir, name=spec.name, spec=spec.source, rows=rows, statistics=statistics, plan=by_key,
+            executor=executor,
+        )  # fmt: skip
     return {
         "csv": out_dir / "results.csv",
         "json": out_dir / "results.json",
         "summary": out_dir / "summary.md",
+        "report": report,
     }
 
 
