@@ -612,6 +612,7 @@ class PlannerNode(Node):
 
     def summary(self) -> dict[str, Any]:
         out = self.last_output
+        route = np.asarray(self.controller.follower.waypoints, dtype=np.float64).reshape(-1, 2)
         return {
             **super().summary(),
             "unmatched_clusters": self.unmatched,
@@ -621,7 +622,7 @@ class PlannerNode(Node):
             "goal_unreachable": None if self.gave_up is None else list(self.gave_up),
             "goals": self.inbox.summary(),
             "goals_rejected": self.inbox.total_rejected,
-            "goal": [float(v) for v in np.asarray(self.controller.follower.waypoints, dtype=np.float64)[-1]],
+            "goal": None if not len(route) else [float(v) for v in route[-1]],
             "pose_estimate": None if out is None else [float(v) for v in out.pose_estimate],
         }
 

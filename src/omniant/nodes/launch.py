@@ -234,8 +234,12 @@ class _Reporter:
 
     def _run(self) -> None:
         while not self._stop.wait(STATUS_PERIOD_S):
-            with self._node.lock:
-                text = json.dumps(self._node.summary())
+            try:
+                with self._node.lock:
+                    text = json.dumps(self._node.summary())
+            except Exception as exc:  # a status line is a courtesy: never the node's end
+                print(f"status: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+                continue
             print(STATUS_PREFIX + text, flush=True)
 
     def stop(self) -> None:
