@@ -213,28 +213,32 @@ def _parse(html: str) -> _Page:
 
 
 def test_the_page_has_every_cell_every_headline_and_labels_what_each_number_is() -> None:
-    rows = (_rows("lidar", _clean(6)) + _rows("radar", _crashing(6, 2)) + _rows("fusion", _clean(3))
-            + _rows("lidar", _clean(3), course="course2"))  # fmt: skip
+    rows = (_rows("lidar", _clean(20)) + _rows("radar", _crashing(20, 12)) + _rows("fusion", _clean(20))
+            + _rows("lidar", _clean(3), course="course2") + _rows("radar", _crashing(3, 3), course="course2")
+            + _rows("lidar", _clean(3), course="course3"))  # fmt: skip
     stats = campaign_statistics(rows)
     html = render_report(name="t<&>", spec="s.yaml", rows=rows, statistics=stats, picked=pick_trials(rows),
                          figures={})  # fmt: skip
     page = _parse(html)
     cells = [c["cell"] for c in stats["cells"]]
-    assert page.cell_rows == cells
+    assert len(cells) == 6 and page.cell_rows == cells
     assert len(page.articles) == len(cells)
-    assert [h.split(".")[0] for h in page.headlines] == [
-        "Collisions",
-        "Reaching the goal",
-        "Distance kept",
-    ] * 2
-    assert {h.text for h in headlines(stats)} == {h.split(". ", 1)[1].strip() for h in page.headlines}
-    assert page.images == [f"{ASSETS}/rates.png", f"{ASSETS}/min_distance.png"]  # no trial drawn: none shown
+    questions = ["Collisions", "Reaching the goal", "Distance kept"]
+    assert [h.split(".")[0] for h in page.headlines] == questions * 3
+    assert [h.text for h in headlines(stats)] == [h.split(". ", 1)[1].strip() for h in page.headlines]
+    collisions = " ".join(page.headlines[::3])
+    for branch in ("LIDAR is safer than RADAR", "fusion is safer than RADAR",  # A better, B better
+                   "no difference in collisions between LIDAR and fusion was detected",
+                   "Too few trials to tell LIDAR and RADAR apart", "Only one sensor set ran"):  # fmt: skip
+        assert collisions.count(branch) == 1, branch
     text = " ".join(page.text)
+    for label in ("A better", "B better", "no difference detected", "too few trials"):  # the verdict column
+        assert f"<td>{label}</td>" in html, label
+    assert page.images == [f"{ASSETS}/rates.png", f"{ASSETS}/min_distance.png"]  # no trial drawn: none shown
     assert "Campaign t<&>" in text and "<&>" not in html  # escaped
     assert "nominal-model gap" in text and "not a real robot against a simulation" in text
     assert "protective stops" in text and "end: timeout" in text and "end: collision" in text
-    assert "Not drawn: the trial is not in this run's plan." in text
-    assert text.count("too few trials") >= 1
+    assert text.count("Not drawn: the trial is not in this run's plan.") == 6 * 2
 
 
 # ------------------------------------------------------------------------------------ a real campaign
