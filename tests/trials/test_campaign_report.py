@@ -235,6 +235,9 @@ def test_the_page_has_every_cell_every_headline_and_labels_what_each_number_is()
     for label in ("A better", "B better", "no difference detected", "too few trials"):  # the verdict column
         assert f"<td>{label}</td>" in html, label
     assert page.images == [f"{ASSETS}/rates.png", f"{ASSETS}/min_distance.png"]  # no trial drawn: none shown
+    assert ("Collisions, LIDAR against RADAR over 2 conditions: LIDAR safer in 1, RADAR safer in 0, no "
+            "difference detected in 0, too few trials in 1.") in text  # fmt: skip
+    assert "Collisions, RADAR against fusion over 1 condition: RADAR safer in 0, fusion safer in 1," in text
     assert "Campaign t<&>" in text and "<&>" not in html  # escaped
     assert "nominal-model gap" in text and "not a real robot against a simulation" in text
     assert "protective stops" in text and "end: timeout" in text and "end: collision" in text
@@ -300,9 +303,10 @@ def test_same_database_same_report_bytes_and_no_trial_run_again(
         raise AssertionError("a figure drawn before was drawn again")
 
     monkeypatch.setattr(campaign_report, "draw_trial", no_rerun)
+    (out / ASSETS / "trial-0123456789abcdef.png").write_bytes(b"a figure no longer in the report")
     again = run_campaign(load_spec(campaign / "tiny.yaml"), out, LocalExecutor(1))
     assert again.ran == 0
-    assert _tree(out) == before
+    assert _tree(out) == before  # the stray figure removed, the rest byte for byte
     monkeypatch.undo()
     shutil.rmtree(out / ASSETS)  # every figure drawn again from the stored configurations and seeds
     run_campaign(load_spec(campaign / "tiny.yaml"), out, LocalExecutor(1))

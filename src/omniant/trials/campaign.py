@@ -353,7 +353,7 @@ def export_rows(
     ``executor`` for their figures), put in place together. ``rows``: without their configurations
     (``CampaignStore.rows``); ``configs``: ``{config_sha256: config}`` of them."""
     grid_keys = [k for k, _ in spec.grid]
-    from omniant.trials.campaign_report import write_report
+    from omniant.trials.campaign_report import prune_figures, write_report
     from omniant.trials.stats import campaign_statistics, summary_markdown
 
     statistics = campaign_statistics(rows)
@@ -382,6 +382,7 @@ def export_rows(
             stage, out_dir, name=spec.name, spec=spec.source, rows=rows, statistics=statistics, plan=by_key,
             executor=executor,
         )  # fmt: skip
+    prune_figures(out_dir)
     return {
         "csv": out_dir / "results.csv",
         "json": out_dir / "results.json",

@@ -7,7 +7,8 @@ distance with its bootstrap interval), then a clause per pair of sensor sets (:f
 did better when the Holm-adjusted p value is below ``ALPHA``; no difference was detected when it is
 not; too few trials when even the most lopsided data could not give a p value below ``ALPHA`` at
 these sample sizes (:func:`smallest_p`: the same ``trials.stats`` test on that data). Every number is
-the statistics' own; nothing is recomputed differently.
+the statistics' own; nothing is recomputed differently. :func:`tallies` counts the verdicts over the
+conditions (a campaign of many conditions is read from there first).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "percent",
     "sensor_label",
     "smallest_p",
+    "tallies",
     "verdict",
 ]
 
@@ -188,4 +190,36 @@ def headlines(statistics: Mapping[str, Any]) -> list[Headline]:
             else:
                 text += " Only one sensor set ran in this condition: nothing to compare."
             out.append(Headline(condition, metric, question, text, verdicts))
+    return out
+
+
+BETTER = {
+    "collided": "safer",
+    "success": "reached the goal more often",
+    "min_distance_m": "kept more distance",
+}
+
+
+def tallies(items: Sequence[Headline]) -> list[str]:
+    """Over every condition, per question and pair of sensor sets, how many verdicts of each kind
+    :func:`headlines` gave (a count of its verdicts, nothing else): ``Collisions, LIDAR against RADAR
+    over 6 conditions: LIDAR safer in 4, RADAR safer in 0, no difference detected in 2, too few trials
+    in 0.``"""
+    counts: dict[tuple[str, str, str], dict[Verdict, int]] = {}
+    for h in items:
+        for a, b, v in h.verdicts:
+            tally = counts.setdefault((h.metric, a, b), {"a": 0, "b": 0, "none": 0, "too_few": 0})
+            tally[v] += 1
+    out = []
+    for metric, question in QUESTIONS:
+        for (m, a, b), n in counts.items():
+            if m != metric:
+                continue
+            better, la, lb = BETTER[metric], sensor_label(a), sensor_label(b)
+            total = sum(n.values())
+            out.append(
+                f"{question}, {la} against {lb} over {total} condition{'s' if total != 1 else ''}: "
+                f"{la} {better} in {n['a']}, {lb} {better} in {n['b']}, no difference detected in "
+                f"{n['none']}, too few trials in {n['too_few']}."
+            )
     return out

@@ -37,6 +37,7 @@ from omniant.trials.campaign_headlines import (
     p_value,
     percent,
     sensor_label,
+    tallies,
     verdict,
 )
 from omniant.trials.metrics import SAFE_DISTANCE_M, TIMING_KEYS
@@ -47,7 +48,15 @@ if TYPE_CHECKING:
     from omniant.trials.campaign import PlannedTrial
     from omniant.trials.executors import Executor
 
-__all__ = ["ASSETS", "REPORT_NAME", "draw_trial", "pick_trials", "render_report", "write_report"]
+__all__ = [
+    "ASSETS",
+    "REPORT_NAME",
+    "draw_trial",
+    "pick_trials",
+    "prune_figures",
+    "render_report",
+    "write_report",
+]
 
 REPORT_NAME = "report.html"
 ASSETS = "report"
@@ -174,6 +183,19 @@ def write_report(
     return out_dir / REPORT_NAME
 
 
+def prune_figures(out_dir: Path) -> None:
+    """Remove the trial figures of ``out_dir/report`` that its index no longer names (trials that were
+    the worst or median of an earlier export); run after the new report is in place."""
+    try:
+        index = json.loads((out_dir / ASSETS / FIGURE_INDEX).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    keep = {str(entry.get("file")) for entry in index.values()} if isinstance(index, dict) else set()
+    for png in (out_dir / ASSETS).glob("trial-*.png"):
+        if png.name not in keep:
+            png.unlink(missing_ok=True)
+
+
 def _rate(r: Mapping[str, Any]) -> str:
     low, high = r["ci95"]
     return f"{r['count']}/{r['n']} ({percent(r['rate'])} %; {percent(low)}–{percent(high)} %)"
@@ -248,7 +270,8 @@ def render_report(
     reasons = [e for e in END_REASONS if e in seen or e != "goal_unreachable"]
     reasons += sorted(seen - set(reasons))
     conditions: dict[str, list[Headline]] = {}
-    for h in headlines(statistics):
+    answers = headlines(statistics)
+    for h in answers:
         conditions.setdefault(h.condition, []).append(h)
     sections = []
     for i, c in enumerate(statistics["cells"]):
@@ -264,7 +287,8 @@ def render_report(
     return env.get_template("campaign_report.html.j2").render(
         name=name, spec=spec, version=__version__, n_trials=len(rows), alpha=ALPHA,
         n_cells=len(statistics["cells"]), comparisons=statistics["comparisons"]["count"],
-        conditions=conditions, cells=[_cell_row(c, reasons) for c in statistics["cells"]], reasons=reasons,
+        conditions=conditions, tallies=tallies(answers) if len(conditions) > 1 else [],
+        cells=[_cell_row(c, reasons) for c in statistics["cells"]], reasons=reasons,
         tests=[_comparison_row(t) for t in statistics["comparisons"]["tests"]], sections=sections,
         notes=METRIC_NOTES, assets=ASSETS, safe_m=SAFE_DISTANCE_M,
     )  # fmt: skip
