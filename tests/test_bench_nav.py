@@ -80,7 +80,7 @@ def test_the_presets_run_on_the_same_worlds_with_their_own_settings(tmp_path: Pa
     assert by["omniant"] == by["thesis"] and len(by["omniant"]) == 2
     new, thesis = (doc["planners"][c]["config"] for c in ("omniant", "thesis"))
     assert new["avoidance"]["memory_s"] > 0.0 and new["avoidance"]["coverage_distance_m"] > 0.0
-    assert new["clustering"]["max_cluster_radius_m"] == 0.03
+    assert new["clustering"]["max_cluster_radius_m"] == 0.01
     for field, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
         assert thesis["avoidance"][field] == value
     assert thesis["clustering"]["max_cluster_radius_m"] == 0.10

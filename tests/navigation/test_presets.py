@@ -47,8 +47,11 @@ def test_each_preset_sets_what_it_says() -> None:
     for field, value in PRESET_DEFAULTS["thesis"]["avoidance"].items():
         assert getattr(thesis.avoidance, field) == value != getattr(reactive.avoidance, field)
     assert thesis.clustering == reactive.clustering
-    assert new.avoidance == replace(reactive.avoidance, ttc_warning_s=3.0) != reactive.avoidance
-    assert new.clustering.max_cluster_radius_m == 0.03 != reactive.clustering.max_cluster_radius_m
+    timed = replace(reactive.avoidance, ttc_warning_s=3.0, time_horizon_s=1.0, cruise_speed_mps=0.3)
+    assert new.avoidance == timed != reactive.avoidance
+    assert new.clustering == replace(reactive.clustering, max_cluster_radius_m=0.01) != reactive.clustering
+    assert new.detection == replace(reactive.detection, median_beams=5) != reactive.detection
+    assert thesis.detection == reactive.detection
     assert not thesis.navigation.uses_map and not reactive.navigation.uses_map and new.navigation.uses_map
 
 

@@ -33,11 +33,11 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   (``ttc_min_s`` with no clearance cost: in the open that cost keeps every choice far above the
   hard limit);
 - the grid and its planner (``navigation.*`` but the preset itself): only the ``omniant`` preset
-  builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take,
-  with fusion (static RADAR points enter the grid); in 15 s the stuck monitor fires, so its
-  settings show too. The probe also fingerprints the navigator's guidance (intermediate goal,
-  clearance, replans) each cycle. The grid's own settings (``GRID_FIELDS``) are probed on
-  ``LocalGrid`` itself.
+  builds them, so a course whose plan goes to a wall's 0.45 m gap that the avoidance will not take
+  (with the package's 0.10 m clusters: the preset's 0.01 m ones pass it), with fusion (static RADAR
+  points enter the grid); in 15 s the stuck monitor fires, so its settings show too. The probe also
+  fingerprints the navigator's guidance (intermediate goal, clearance, replans) each cycle. The
+  grid's own settings (``GRID_FIELDS``) are probed on ``LocalGrid`` itself.
 
 A new field is probed by the default probe unless it is listed, so it is checked the day it is added.
 """
@@ -214,7 +214,7 @@ PROBES: dict[str, dict[str, Any]] = {
     },
     "nav": {
         "course": GAP, "moving": False, "sensors": "fusion", "timeout": 15.0,
-        "set": {"navigation": {"planner": "omniant"}},
+        "set": {"navigation": {"planner": "omniant"}, "clustering": {"max_cluster_radius_m": 0.1}},
     },
 }
 

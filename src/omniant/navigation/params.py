@@ -84,16 +84,16 @@ class NavigationParams:
         },
     )
     min_margin_m: float = field(
-        default=0.07,
+        default=0.03,
         metadata={
             "min": 0.0,
             "max": 2.0,
-            "doc": "least safety margin of the avoidance along a narrow planned path (measured: "
-            "0.04 m grazed 3 of 36 benchmark worlds by 1 mm, 0.07 m none)",
+            "doc": "least safety margin of the avoidance along a narrow planned path (LIDAR noise after "
+            "the preset's running median, a step of travel; docs/navigation.md)",
         },
     )
     narrow_speed_mps: float = field(
-        default=0.08,
+        default=0.12,
         metadata={
             "min": 0.0,
             "max": 5.0,
