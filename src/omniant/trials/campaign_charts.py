@@ -33,6 +33,8 @@ CHART_DPI = 90
 TRIAL_DPI = 80
 JITTER_SEED = 0
 """Seeds the vertical spread of the points of :func:`distance_chart` (the same chart every time)."""
+COUNTS_UP_TO = 40
+"""Cells up to which :func:`rates_chart` writes each count beside its point."""
 
 
 def png_bytes(fig: Figure, dpi: int) -> bytes:
@@ -50,30 +52,40 @@ def _height(n_cells: int) -> float:
     return 1.6 + 0.34 * n_cells
 
 
+def _by_sensors(sensors: Sequence[str]) -> dict[str, np.ndarray]:
+    """The positions of each sensor set's cells: one drawing call per colour, not per cell."""
+    out: dict[str, list[int]] = {}
+    for i, s in enumerate(sensors):
+        out.setdefault(s, []).append(i)
+    return {s: np.asarray(idx) for s, idx in out.items()}
+
+
 def rates_chart(cells: Sequence[Mapping[str, Any]]) -> bytes:
     """Success, collision and safe rate of each cell (``campaign_statistics(...)["cells"]``), a point
-    at the rate and a bar over its 95 % Wilson interval; one panel per rate, one row per cell."""
+    at the rate and a bar over its 95 % Wilson interval; one panel per rate, one row per cell; the
+    counts beside the points up to ``COUNTS_UP_TO`` cells (the table has them all)."""
     from matplotlib.figure import Figure
 
     n = len(cells)
     fig = Figure(figsize=(12, _height(n)), layout="constrained")
     axes = fig.subplots(1, len(RATES), sharey=True)
-    y = np.arange(n)
+    groups = _by_sensors([str(c["sensors"]) for c in cells])
     for ax, (key, label) in zip(axes, RATES, strict=True):
-        for i, c in enumerate(cells):
-            r = c[key]
-            low, high = r["ci95"]
-            ax.errorbar(
-                [r["rate"]], [i], xerr=[[r["rate"] - low], [high - r["rate"]]], fmt="o", capsize=3,
-                color=_color(c["sensors"]), ms=5,
-            )  # fmt: skip
-            ax.annotate(f"{r['count']}/{r['n']}", (r["rate"], i), xytext=(0, 5), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7)  # fmt: skip
+        rate = np.array([c[key]["rate"] for c in cells], dtype=np.float64)
+        low = np.array([c[key]["ci95"][0] for c in cells], dtype=np.float64)
+        high = np.array([c[key]["ci95"][1] for c in cells], dtype=np.float64)
+        for sensors, idx in groups.items():
+            ax.errorbar(rate[idx], idx, xerr=[rate[idx] - low[idx], high[idx] - rate[idx]], fmt="o",
+                        capsize=3, color=_color(sensors), ms=5, label=sensors)  # fmt: skip
+        if n <= COUNTS_UP_TO:
+            for i, c in enumerate(cells):
+                ax.annotate(f"{c[key]['count']}/{c[key]['n']}", (rate[i], i), xytext=(0, 5), ha="center",
+                            textcoords="offset points", va="bottom", fontsize=7)  # fmt: skip
         ax.set_xlim(-0.03, 1.03)
         ax.set_title(f"{label} rate (95 % Wilson)", fontsize=10)
         ax.set_xlabel("fraction of the cell's trials")
         ax.grid(axis="x", alpha=0.3)
-    axes[0].set_yticks(y, labels=[c["cell"] for c in cells], fontsize=8)
+    axes[0].set_yticks(np.arange(n), labels=[c["cell"] for c in cells], fontsize=8)
     axes[0].set_ylim(n - 0.5, -0.5)
     return png_bytes(fig, CHART_DPI)
 
@@ -85,30 +97,32 @@ def distance_chart(cells: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> b
     counted in the cell's label."""
     from matplotlib.figure import Figure
 
-    by_cell: dict[str, list[Mapping[str, Any]]] = {c: [] for c in cells}
-    for r in rows:
-        by_cell[str(r["cell"])].append(r)
+    where = {c: i for i, c in enumerate(cells)}
     n = len(cells)
+    pos = np.array([where[str(r["cell"])] for r in rows], dtype=np.int64)
+    d = np.array([float(r["min_distance_m"]) for r in rows], dtype=np.float64)
+    hit = np.array([bool(r["collided"]) for r in rows])
+    sensors = [str(r["sensors"]) for r in rows]
+    ok = np.isfinite(d)
+    jitter = np.random.default_rng(JITTER_SEED).uniform(-0.18, 0.18, size=d.size)
     fig = Figure(figsize=(12, _height(n)), layout="constrained")
     ax = fig.add_subplot()
-    rng = np.random.default_rng(JITTER_SEED)
-    labels = []
-    for i, cell in enumerate(cells):
-        rs = by_cell[cell]
-        d = np.array([float(r["min_distance_m"]) for r in rs])
-        hit = np.array([bool(r["collided"]) for r in rs])
-        ok = np.isfinite(d)
-        left_out = int((~ok).sum())
-        labels.append(cell + (f" ({left_out} with nothing near, left out)" if left_out else ""))
-        jitter = rng.uniform(-0.18, 0.18, size=d.size)
-        if ok.any():
-            ax.boxplot([d[ok]], positions=[i], orientation="horizontal", widths=0.6, showfliers=False,
-                       medianprops={"color": "k"}, boxprops={"color": "0.4"})  # fmt: skip
-        keep = ok & ~hit
-        ax.scatter(d[keep], i + jitter[keep], s=9, color=_color(str(rs[0]["sensors"])), alpha=0.6, zorder=3)
-        crash = ok & hit
-        if crash.any():
-            ax.scatter(d[crash], i + jitter[crash], s=30, marker="x", color="tab:red", zorder=4)
+    boxes = [(i, d[ok & (pos == i)]) for i in range(n)]
+    boxes = [(i, x) for i, x in boxes if x.size]
+    if boxes:
+        ax.boxplot([x for _, x in boxes], positions=[i for i, _ in boxes], orientation="horizontal",
+                   widths=0.6, showfliers=False, medianprops={"color": "k"},
+                   boxprops={"color": "0.4"})  # fmt: skip
+    for s, idx in _by_sensors(sensors).items():
+        keep = idx[ok[idx] & ~hit[idx]]
+        ax.scatter(d[keep], pos[keep] + jitter[keep], s=9, color=_color(s), alpha=0.6, zorder=3)
+    crash = ok & hit
+    if crash.any():
+        ax.scatter(d[crash], pos[crash] + jitter[crash], s=30, marker="x", color="tab:red", zorder=4)
+    left_out = np.bincount(pos[~ok], minlength=n)
+    labels = [
+        c + (f" ({k} with nothing near, left out)" if k else "") for c, k in zip(cells, left_out, strict=True)
+    ]
     ax.axvline(SAFE_DISTANCE_M, color="tab:red", ls="--", lw=1.0)
     ax.annotate(f"{SAFE_DISTANCE_M} m", (SAFE_DISTANCE_M, n - 0.5), xytext=(3, 3), textcoords="offset points",
                 color="tab:red", fontsize=8, va="bottom")  # fmt: skip

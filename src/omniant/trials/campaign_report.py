@@ -128,6 +128,10 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
+def _figure_name(key: str) -> str:
+    return f"trial-{key[:16]}.png"
+
+
 def _figures(
     picked: Sequence[Mapping[str, Any]], plan: Mapping[str, PlannedTrial], executor: Executor | None,
     out_dir: Path, stage: Path,
@@ -144,8 +148,9 @@ def _figures(
     for row in picked:
         key = row["key"]
         old = index.get(key) if isinstance(index, dict) else None
-        if isinstance(old, dict) and (out_dir / ASSETS / str(old.get("file"))).is_file():
-            (stage / ASSETS / old["file"]).write_bytes((out_dir / ASSETS / old["file"]).read_bytes())
+        before = out_dir / ASSETS / _figure_name(key)
+        if isinstance(old, dict) and old.get("file") == before.name and before.is_file():
+            (stage / ASSETS / before.name).write_bytes(before.read_bytes())
             out[key] = old
         elif key in plan:
             todo.append(row)
@@ -156,7 +161,7 @@ def _figures(
         results = executor.map_unordered(draw_trial, trials)
     for i, drawn in results:
         row = todo[i]
-        name = f"trial-{row['key'][:16]}.png"
+        name = _figure_name(row["key"])
         (stage / ASSETS / name).write_bytes(drawn["png"])
         differs = [k for k in METRICS if k not in TIMING_KEYS and not _same(row[k], drawn["metrics"][k])]
         out[row["key"]] = {"file": name, "reproduced": not differs, "differs": differs}
