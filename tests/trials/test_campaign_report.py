@@ -357,12 +357,18 @@ def _render(browser: str, page: Path, profile: Path) -> tuple[str, list[str]]:
     return done.stdout, console
 
 
+BROWSER = next((b for b in BROWSERS if shutil.which(b)), None)
+
+
+@pytest.mark.skipif(
+    BROWSER is None,
+    reason=f"no headless browser ({', '.join(BROWSERS)}) on PATH: the report was not rendered",
+)
 def test_the_report_renders_in_headless_chromium_without_console_errors(
     campaign: Path, tmp_path: Path
 ) -> None:
-    browser = next((b for b in BROWSERS if shutil.which(b)), None)
-    if browser is None:
-        pytest.skip(f"no headless browser ({', '.join(BROWSERS)}) on PATH: the report was not rendered")
+    assert BROWSER is not None
+    browser = BROWSER
     out = campaign / "out"
     dom, console = _render(browser, out / REPORT_NAME, tmp_path / "profile")
     assert console == []
