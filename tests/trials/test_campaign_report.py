@@ -5,6 +5,7 @@ and the page rendered in headless Chromium where one is installed."""
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 import shutil
 import subprocess
@@ -22,7 +23,7 @@ from omniant.trials.campaign_report import ASSETS, REPORT_NAME, pick_trials, ren
 from omniant.trials.executors import LocalExecutor
 from omniant.trials.spec import load_spec
 from omniant.trials.stats import campaign_statistics
-from omniant.trials.store import METRICS
+from omniant.trials.store import DB_NAME, METRICS, CampaignStore
 
 # ------------------------------------------------------------------------------------ constructed rows
 
@@ -311,6 +312,29 @@ def test_same_database_same_report_bytes_and_no_trial_run_again(
     shutil.rmtree(out / ASSETS)  # every figure drawn again from the stored configurations and seeds
     run_campaign(load_spec(campaign / "tiny.yaml"), out, LocalExecutor(1))
     assert _tree(out) == before
+
+
+def test_a_trial_that_does_not_reproduce_its_stored_row_is_said_under_its_figure(
+    campaign: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(campaign / "out", out)
+    png = next((out / ASSETS).glob("trial-*.png")).read_bytes()
+    shutil.rmtree(out / ASSETS)
+
+    def drifted(trial: Any) -> dict[str, Any]:  # stands in for a re-run that came out otherwise
+        with CampaignStore(out / DB_NAME) as store:
+            (row,) = store.rows([trial.key])
+        return {"png": png, "metrics": {**{k: row[k] for k in METRICS}, "min_distance_m": -1.0}}
+
+    monkeypatch.setattr(campaign_report, "draw_trial", drifted)
+    run_campaign(load_spec(campaign / "tiny.yaml"), out, LocalExecutor(1))
+    html = (out / REPORT_NAME).read_text()
+    assert html.count("Run again, it differed from the stored row in: min_distance_m.") == 4
+    assert "the same metrics as stored" not in html
+    index = json.loads((out / ASSETS / "trials.json").read_text())
+    assert len(index) == 4
+    assert all(e["reproduced"] is False and e["differs"] == ["min_distance_m"] for e in index.values())
 
 
 def test_a_report_that_fails_leaves_every_export_as_it_was(
