@@ -101,6 +101,9 @@ def test_set_reaches_the_config(tmp_path: Path) -> None:
         assert doc["planners"][name]["config"]["robot"]["body_radius_m"] == 0.25
     _, plain = _bench(tmp_path / "c")
     assert plain["planners"]["omniant"]["config"]["robot"]["body_radius_m"] == 0.15
+    # the worlds keep a path for the robot that runs them (cluttered_worlds(..., body_radius_m))
+    assert "cluttered_worlds(n, seed=0, body_radius_m=0.25)" in (tmp_path / "b" / "summary.md").read_text()
+    assert "cluttered_worlds(n, seed=0))" in (tmp_path / "c" / "summary.md").read_text()
 
 
 @pytest.mark.parametrize(

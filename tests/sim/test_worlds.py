@@ -287,7 +287,11 @@ def test_three_hundred_distinct_worlds(three_hundred: list[Course]) -> None:
         ({"smoothing": True}, "smoothing"),
         ({"smoothing": 21}, "smoothing"),
         ({"clearance_margin_m": -0.01}, "clearance_margin_m"),
-        ({"clearance_margin_m": 0.2}, "clearance_margin_m"),
+        ({"clearance_margin_m": 0.3}, "clearance_margin_m"),
+        ({"body_radius_m": 0.0}, "body_radius_m"),
+        ({"body_radius_m": 0.45}, "body_radius_m"),
+        ({"body_radius_m": math.nan}, "body_radius_m"),
+        ({"body_radius_m": 0.3, "clearance_margin_m": 0.2}, "clearance_margin_m"),
         ({"max_attempts": 0}, "max_attempts"),
     ],
 )
@@ -328,3 +332,25 @@ def test_the_docs_example_runs() -> None:
     exec(compile(block.group(1), "courses.md: Generated cluttered worlds", "exec"), scope)
     assert scope["course"].name == "cluttered-0042"  # type: ignore[attr-defined]
     assert len(scope["suite"]) == 24  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------ a wider robot's worlds
+
+
+def _vertices(course: Course) -> list[np.ndarray]:
+    return [shape.vertices for shape in course.static]  # type: ignore[union-attr]
+
+
+def test_worlds_for_a_wider_robot_keep_a_path_for_it_and_the_native_ones_are_unchanged() -> None:
+    """``body_radius_m`` is the robot the path check keeps a way for (BARN keeps a world only if its
+    robot's footprint passes): worlds for a 0.25 m body have a route keeping 0.27 m in the shapes
+    themselves, some native worlds have none, and naming the native radius changes nothing."""
+    native = worlds.cluttered_worlds(12)
+    wide = worlds.cluttered_worlds(12, body_radius_m=0.25)
+    assert all(c.robot.body_radius_m == 0.25 and "0.25 m body" in c.description for c in wide)
+    assert all(route_exists(c, clearance=0.27) for c in wide)
+    assert not all(route_exists(c, clearance=0.27) for c in native)
+    same = worlds.cluttered_worlds(12, body_radius_m=native[0].robot.body_radius_m)
+    for a, b in zip(native, same, strict=True):
+        assert len(a.static) == len(b.static)
+        assert all(np.array_equal(u, v) for u, v in zip(_vertices(a), _vertices(b), strict=True))

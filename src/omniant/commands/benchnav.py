@@ -360,6 +360,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     from omniant import __version__
     from omniant.core.config import to_dict
     from omniant.core.files import check_output_dir, staged_outputs, strict_json
+    from omniant.robot.params import RobotParams
     from omniant.sim.worlds import cluttered_worlds
     from omniant.trials.config import merge_overrides, parse_set_options, resolve_config
     from omniant.trials.matrix import in_workers
@@ -377,8 +378,11 @@ def run_bench_nav(args: argparse.Namespace) -> int:
 
         lo, hi = args.walker_speed
         worlds = crowd_scenes(args.worlds, WORLD_SEED, CrowdParams(min_speed_mps=lo, max_speed_mps=hi))
-    else:
-        worlds = cluttered_worlds(args.worlds, WORLD_SEED)
+    else:  # worlds with a path for the robot that runs them (--set robot.body_radius_m)
+        first = cluttered_worlds(1, WORLD_SEED)
+        radius = resolve_config(first[0], args.plant, layers[planners[0]]).robot.body_radius_m
+        native = radius == first[0].robot.body_radius_m
+        worlds = cluttered_worlds(args.worlds, WORLD_SEED, body_radius_m=None if native else radius)
     configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in planners}
     check_output_dir(args.out, "--out")
 
@@ -414,11 +418,13 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     runs = [r for r in rows if r is not None]
     summary = summary_rows(runs, planners)
     table = summary_table(summary)
+    r = worlds[0].robot.body_radius_m if worlds else RobotParams().body_radius_m
+    for_robot = "" if r == RobotParams().body_radius_m else f", body_radius_m={r:g}"
     what = (
         f"{args.worlds} crowd scenes (crowd_scenes(n, seed={WORLD_SEED}), walkers "
         f"{args.walker_speed[0]:g}-{args.walker_speed[1]:g} m/s)"
         if moving
-        else f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED}))"
+        else f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED}{for_robot}))"
     )
     redirected = (
         f", 1-{n_changes} goal changes per run (the first at 5-25 % of the timeout, then every 2-10 %; "

@@ -53,7 +53,7 @@ to goal whose every point keeps ``r + margin`` from every obstacle and wall.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -91,9 +91,9 @@ FILL_THRESHOLD = 5
 CLEAR_THRESHOLD = 1
 """A cell with at most this many filled neighbours becomes empty (BARN)."""
 
-_APRON = 2
-"""Open cells checked before and after the field (0.3 m: farther than ``MAX_CLEARANCE_M`` from it)."""
-MAX_CLEARANCE_M = 0.25
+_APRON = 3
+"""Open cells checked before and after the field (0.45 m: farther than ``MAX_CLEARANCE_M`` from it)."""
+MAX_CLEARANCE_M = 0.4
 """The most :func:`traversable` handles: the apron's first column must be clear of the field."""
 _X0 = -PEN_CELLS * CELL_M  # the arena's back wall
 _FIELD_X0 = PEN_CELLS * CELL_M  # the field's first column
@@ -240,12 +240,15 @@ def cluttered_world(
     clearance_margin_m: float = 0.02,
     max_attempts: int = 200,
     name: str | None = None,
+    body_radius_m: float | None = None,
 ) -> Course:
     """A BARN-style cluttered world from ``seed`` (same seed and parameters, same world).
 
     ``fill``: initial fill fraction in [0, 0.5]; ``smoothing``: automaton steps in [0, 20];
     ``clearance_margin_m``: what the guaranteed path keeps beyond the body radius, in [0, 0.5];
-    ``max_attempts``: draws before giving up (ConfigError); ``name`` defaults to ``cluttered-NNNN``.
+    ``max_attempts``: draws before giving up (ConfigError); ``name`` defaults to ``cluttered-NNNN``;
+    ``body_radius_m``: the robot the path is guaranteed for and the course's robot (default
+    ``RobotParams``'s 0.15 m), as BARN keeps a world only if a path exists for its robot's footprint.
     Start (0, 0) facing +x, one waypoint at (10, 0), the field x in [0.9, 5.4], y in [-2.25, 2.25],
     the arena x in [-0.9, 10.8] with the same width.
     """
@@ -253,6 +256,9 @@ def cluttered_world(
     _check("fill", fill, *FILL_RANGE)
     _check("smoothing", smoothing, 0, SMOOTHING_MAX, integer=True)
     robot = RobotParams()
+    if body_radius_m is not None:
+        _check("body_radius_m", body_radius_m, 0.01, MAX_CLEARANCE_M)
+        robot = replace(robot, body_radius_m=float(body_radius_m))
     _check("clearance_margin_m", clearance_margin_m, 0.0, MAX_CLEARANCE_M - robot.body_radius_m)
     _check("max_attempts", max_attempts, 1, 10**6, integer=True)
     drawn = draw_field(
@@ -266,13 +272,15 @@ def cluttered_world(
     x0, y0, x1, y1 = arena_bounds()
     walls = np.array([[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]])
     label = name if name is not None else f"cluttered-{seed:04d}"
+    radius = "" if body_radius_m is None else f", body_radius_m={robot.body_radius_m!r}"
     return Course(
         name=label,
         description=(
             f"BARN-style cluttered field: seed {seed}, fill {fill:g}, smoothing {smoothing}, "
             f"{len(shapes)} rectangles, draw {drawn.attempts}"
+            + ("" if body_radius_m is None else f", a path for a {robot.body_radius_m:g} m body")
         ),
-        source=f"omniant.sim.worlds.cluttered_world({seed}, fill={fill!r}, smoothing={smoothing})",
+        source=f"omniant.sim.worlds.cluttered_world({seed}, fill={fill!r}, smoothing={smoothing}{radius})",
         walls=walls,
         static=shapes,
         moving=(),
@@ -292,15 +300,18 @@ def world_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
-def cluttered_worlds(n: int, seed: int = 0) -> list[Course]:
+def cluttered_worlds(n: int, seed: int = 0, body_radius_m: float | None = None) -> list[Course]:
     """``n`` worlds: world ``i`` is ``cluttered_world(world_seed(seed, i), fill=f, smoothing=s,
-    name=f"cluttered-{i:04d}")`` with ``(f, s) = BARN_SETS[i % 12]``."""
+    name=f"cluttered-{i:04d}", body_radius_m=body_radius_m)`` with ``(f, s) = BARN_SETS[i % 12]``."""
     _check("n", n, 0, 10**6, integer=True)
     _check("seed", seed, 0, 2**63 - 1, integer=True)
     out = []
     for i in range(n):
         fill, smoothing = BARN_SETS[i % len(BARN_SETS)]
         out.append(
-            cluttered_world(world_seed(seed, i), fill=fill, smoothing=smoothing, name=f"cluttered-{i:04d}")
+            cluttered_world(
+                world_seed(seed, i), fill=fill, smoothing=smoothing, name=f"cluttered-{i:04d}",
+                body_radius_m=body_radius_m,
+            )
         )
     return out
