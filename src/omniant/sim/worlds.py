@@ -238,7 +238,7 @@ def cluttered_world(
     fill: float = 0.20,
     smoothing: int = 4,
     clearance_margin_m: float = 0.02,
-    max_attempts: int = 200,
+    max_attempts: int = 2000,
     name: str | None = None,
     body_radius_m: float | None = None,
 ) -> Course:
