@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from omniant.control.pipeline import MOVER_MATCH_M, split_movers
+from omniant.control.pipeline import MOVER_MATCH_M, crowd_limited, split_movers
 from omniant.core.types import Clusters
 from omniant.perception.tracking import Tracks
 
@@ -66,3 +66,20 @@ def test_the_match_distance_is_the_radii_and_the_tolerance() -> None:
         tr, np.zeros(3), chunks([[2.0 + edge - 1e-9, 0.0], [2.0 + edge + 1e-6, 0.0]]), 0.2
     )
     assert static.centroid[:, 0].tolist() == [2.0 + edge + 1e-6]
+
+
+def _movers(*rows: tuple[float, float, float]) -> Clusters:
+    a = np.array(rows, dtype=np.float64).reshape(-1, 3)
+    return Clusters(centroid=a[:, :2].copy(), radius=a[:, 2].copy())
+
+
+def test_a_mover_within_range_slows_the_preferred_velocity_and_keeps_its_direction() -> None:
+    v = np.array([0.24, 0.18])  # 0.3 m/s
+    near = _movers((2.0, 2.0, 0.25), (10.0, 0.0, 0.25))  # surface 2.58 m away
+    got = crowd_limited(v, near, 0.2, 3.0)
+    np.testing.assert_allclose(got, [0.16, 0.12])
+    np.testing.assert_array_equal(crowd_limited(v, near, 0.2, 2.5), v)  # 2.58 m > 2.5 m
+    np.testing.assert_array_equal(crowd_limited(v, _movers(), 0.2, 3.0), v)  # no mover
+    slow = np.array([0.1, 0.0])
+    np.testing.assert_array_equal(crowd_limited(slow, near, 0.2, 3.0), slow)  # already slower
+    np.testing.assert_array_equal(crowd_limited(np.zeros(2), near, 0.2, 3.0), np.zeros(2))

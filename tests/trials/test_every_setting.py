@@ -28,7 +28,8 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
 - what the avoidance knows beyond its view (``coverage_distance_m``, ``seen_free_s``, ``memory_s``,
   ``unreachable_after_s``): a second waypoint behind the robot, past a box it drove by, and too close
   to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory);
-- the time-aware avoidance (``ttc_*``, ``mover_speed_mps``, ``max_speed_mps``, ``speed_levels``): the
+- the time-aware avoidance (``ttc_*``, ``mover_speed_mps``, ``max_speed_mps``, ``speed_levels``,
+  ``crowd_*``): the
   ``omniant`` preset with walkers crossing the robot's way, a fast one and a slow one
   (``ttc_min_s`` with no clearance cost: in the open that cost keeps every choice far above the
   hard limit);
@@ -157,7 +158,10 @@ def _course(tmp: Path, text: str) -> Course:
     return load_course(path)
 
 
-TIMED_FIELDS = ("ttc_warning_s", "ttc_weight_m", "mover_speed_mps", "max_speed_mps", "speed_levels")
+TIMED_FIELDS = (
+    "ttc_warning_s", "ttc_weight_m", "mover_speed_mps", "max_speed_mps", "speed_levels",
+    "crowd_speed_mps", "crowd_range_m",
+)
 """The time-aware avoidance's settings but ``ttc_min_s``, probed on the walkers course."""
 
 # (section, field) -> (probe, why), for the fields the default probe cannot show
@@ -247,6 +251,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("robot", "wheel_drive_angles_deg"): (0.0, 238.0, 120.0),
     ("avoidance", "time_horizon_s"): 2.0,
     ("detection", "median_beams"): 5,
+    ("avoidance", "crowd_range_m"): 0.5,  # the walkers come within 3 m (and 4.5 m) from the start
     ("avoidance", "path_weight"): 0.0,
     ("fusion", "unmatched_range_m"): 0.3,
     ("fusion", "match_distance_m"): 0.05,

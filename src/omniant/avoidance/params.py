@@ -108,6 +108,24 @@ class AvoidanceParams:
             "0.67 m/s, eq. 9; 0.5 leaves room for the heading hold's turn)",
         },
     )
+    crowd_speed_mps: float = field(
+        default=0.2,
+        metadata={
+            "min": 0.01,
+            "max": 5.0,
+            "doc": "time-aware avoidance: the preferred speed is at most this while a tracked mover's "
+            "surface is within crowd_range_m (a cruise above it is for static scenes)",
+        },
+    )
+    crowd_range_m: float = field(
+        default=3.0,
+        metadata={
+            "min": 0.0,
+            "max": 100.0,
+            "doc": "time-aware avoidance: how near a tracked mover's surface slows the robot to "
+            "crowd_speed_mps (3 m: 2.5 s of a 1.2 m/s walker closing at the robot's 0.3 m/s)",
+        },
+    )
     speed_levels: int = field(
         default=5,
         metadata={

@@ -242,8 +242,10 @@ class Controller:
         can_turn = self.params.heading_gain_per_s > 0.0 and self.params.max_turn_rate_rad_s > 0.0
         movers, static = None, clusters
         tracks = self.tracks if tracks is None else tracks
-        if tracks is not None and self.params.avoidance.ttc_warning_s > 0.0:
-            movers, static = split_movers(tracks, est, clusters, self.params.avoidance.mover_speed_mps)
+        av = self.params.avoidance
+        if tracks is not None and av.ttc_warning_s > 0.0:
+            movers, static = split_movers(tracks, est, clusters, av.mover_speed_mps)
+            preferred = crowd_limited(preferred, movers, av.crowd_speed_mps, av.crowd_range_m)
         decision = self.avoidance.step(
             preferred, static, est, goal, may_look=can_turn, margin_m=margin, movers=movers
         )
@@ -303,6 +305,21 @@ class Controller:
         if norm > 0.0 and speed < norm:
             preferred = np.asarray(preferred, dtype=np.float64) * (speed / norm)
         return preferred, margin
+
+
+def crowd_limited(preferred: FloatArray, movers: Clusters, speed_mps: float, range_m: float) -> FloatArray:
+    """``preferred`` (robot frame ``(2,)``) at most ``speed_mps`` fast while some mover's surface
+    (robot-frame centroid less its radius) lies within ``range_m`` of the robot's centre; else as
+    it is. A robot slows among people: the ``omniant`` preset's 0.3 m/s cruise is for static scenes
+    (docs/avoidance.md, "Crowds")."""
+    v = np.asarray(preferred, dtype=np.float64)
+    if len(movers) == 0:
+        return v
+    gap = np.hypot(movers.centroid[:, 0], movers.centroid[:, 1]) - movers.radius
+    norm = math.hypot(float(v[0]), float(v[1]))
+    if norm <= speed_mps or not bool(np.any(gap <= range_m)):
+        return v
+    return v * (speed_mps / norm)
 
 
 MOVER_MATCH_M = 0.1
