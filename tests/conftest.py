@@ -16,6 +16,7 @@ SERIAL_MODULES = frozenset(
     {
         "tests/nodes/test_dds_transport.py",
         "tests/nodes/test_goal.py",
+        "tests/nodes/test_helper_names.py",
         "tests/nodes/test_launch.py",
         "tests/nodes/test_live.py",
         "tests/nodes/test_recording_damage.py",
@@ -23,6 +24,7 @@ SERIAL_MODULES = frozenset(
         "tests/nodes/test_transport.py",
         "tests/nodes/test_zenoh_graph.py",
         "tests/runtime/test_planner_robot.py",
+        "tests/runtime/test_robot_status.py",
         "tests/runtime/test_runtime.py",
         "tests/test_docs.py",
         "tests/test_mutation_script.py",

@@ -308,6 +308,7 @@ _COUNTING_SUBSCRIBER = textwrap.dedent(
 )
 
 
+@pytest.mark.serial  # real time across processes: under the parallel pass's load, a reader matched late
 def test_a_late_dds_subscriber_gets_the_whole_published_run() -> None:
     """The subscriber is another process that starts with the run: it discovers the publisher
     after its Python start-up (about a second), long after a 30-cycle run would have been sent in
