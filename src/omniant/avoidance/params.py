@@ -123,7 +123,7 @@ class AvoidanceParams:
             "min": 0.0,
             "max": 100.0,
             "doc": "time-aware avoidance: how near a tracked mover's surface slows the robot to "
-            "crowd_speed_mps (3 m: 2.5 s of a 1.2 m/s walker closing at the robot's 0.3 m/s)",
+            "crowd_speed_mps (3 m: 2 s of a 1.2 m/s walker closing at the robot's 0.3 m/s)",
         },
     )
     speed_levels: int = field(

@@ -379,10 +379,10 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         lo, hi = args.walker_speed
         worlds = crowd_scenes(args.worlds, WORLD_SEED, CrowdParams(min_speed_mps=lo, max_speed_mps=hi))
     else:  # worlds with a path for the robot that runs them (--set robot.body_radius_m)
-        first = cluttered_worlds(1, WORLD_SEED)
-        radius = resolve_config(first[0], args.plant, layers[planners[0]]).robot.body_radius_m
-        native = radius == first[0].robot.body_radius_m
-        worlds = cluttered_worlds(args.worlds, WORLD_SEED, body_radius_m=None if native else radius)
+        worlds = cluttered_worlds(args.worlds, WORLD_SEED)
+        radius = resolve_config(worlds[0], args.plant, layers[planners[0]]).robot.body_radius_m
+        if radius != worlds[0].robot.body_radius_m:
+            worlds = cluttered_worlds(args.worlds, WORLD_SEED, body_radius_m=radius)
     configs = {c: resolve_config(worlds[0], args.plant, layers[c]) for c in planners}
     check_output_dir(args.out, "--out")
 

@@ -18,6 +18,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -195,3 +196,40 @@ def check_creatable(path: Path, where: str) -> None:
         raise ConfigError(where, f"cannot create {path}: {p} is a file")
     if not os.access(p, os.W_OK | os.X_OK):
         raise ConfigError(where, f"cannot write into {p}")
+
+
+class YamlLines:
+    """The 1-based line of each field path (``a.b[2].c``) of a YAML node tree (``PlainYamlLoader``'s
+    nodes), for errors that name where a field is; a key repeated in one mapping (which YAML would
+    keep, the last, silently) is a ``ConfigError`` at ``"<label>: <path>"``."""
+
+    def __init__(self, node: yaml.Node | None, label: str) -> None:
+        self.label = label
+        self.lines: dict[str, int] = {}
+        if node is not None:
+            self._index(node, "")
+
+    def _index(self, node: yaml.Node, path: str) -> None:
+        self.lines.setdefault(path, node.start_mark.line + 1)
+        if isinstance(node, yaml.MappingNode):
+            seen: set[str] = set()
+            for key, value in node.value:
+                sub = f"{path}.{key.value}" if path else str(key.value)
+                if sub in seen:
+                    where, line = f"{self.label}: {sub}", key.start_mark.line + 1
+                    raise ConfigError(where, f"duplicate key (line {line})")
+                seen.add(sub)
+                self.lines[sub] = key.start_mark.line + 1
+                self._index(value, sub)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                self._index(item, f"{path}[{i}]")
+
+    def line(self, path: str) -> int | None:
+        """The line of ``path``, or of its nearest ancestor that has one (None: none has)."""
+        while path:
+            if path in self.lines:
+                return self.lines[path]
+            parent = re.sub(r"(\.[^.\[]*|\[\d+\])$", "", path)
+            path = "" if parent == path else parent
+        return None

@@ -27,7 +27,7 @@ import yaml
 
 from omniant.core.config import apply_overrides, quote, suggest
 from omniant.core.errors import ConfigError
-from omniant.core.files import MAX_FILE_BYTES, PlainYamlLoader, read_text_capped, yaml_problem
+from omniant.core.files import MAX_FILE_BYTES, PlainYamlLoader, YamlLines, read_text_capped, yaml_problem
 from omniant.core.types import FloatArray
 from omniant.robot.params import RobotParams
 from omniant.sim.params import LidarParams, PlantParams
@@ -122,7 +122,6 @@ class _Doc:
 
     def __init__(self, text: str, label: str) -> None:
         self.label = label
-        self.lines: dict[str, int] = {}
         if len(text) > MAX_FILE_BYTES:
             raise ConfigError(label, f"the course is longer than {MAX_FILE_BYTES} characters; refused")
         loader = PlainYamlLoader(text)  # no aliases: the node tree is as large as the text
@@ -132,41 +131,19 @@ class _Doc:
                 raise ConfigError(
                     label, "the file is empty; a course needs at least format, start, waypoints"
                 )
-            self._index(node, "")
+            self._lines = YamlLines(node, label)
+            self.lines: dict[str, int] = self._lines.lines
             self.data: Any = loader.construct_document(node)
         except yaml.YAMLError as e:
             raise ConfigError(label, f"malformed YAML: {yaml_problem(e)}") from None
         finally:
             loader.dispose()
 
-    def _index(self, node: yaml.Node, path: str) -> None:
-        self.lines.setdefault(path, node.start_mark.line + 1)
-        if isinstance(node, yaml.MappingNode):
-            seen: set[str] = set()
-            for key, value in node.value:
-                name = str(key.value)
-                sub = f"{path}.{name}" if path else name
-                if name in seen:
-                    raise ConfigError(
-                        self.where(sub), f"duplicate key {name!r} (line {key.start_mark.line + 1})"
-                    )
-                seen.add(name)
-                self.lines[sub] = key.start_mark.line + 1
-                self._index(value, sub)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, item in enumerate(node.value):
-                self._index(item, f"{path}[{i}]")
-
     def where(self, path: str) -> str:
         return f"{self.label}: {path}" if path else self.label
 
     def line(self, path: str) -> int | None:
-        while path:
-            if path in self.lines:
-                return self.lines[path]
-            parent = re.sub(r"(\.[^.\[]*|\[\d+\])$", "", path)
-            path = "" if parent == path else parent
-        return None
+        return self._lines.line(path)
 
     def error(self, path: str, message: str) -> ConfigError:
         line = self.line(path)

@@ -27,7 +27,6 @@ are checked when the campaign resolves each cell's configuration (``trials.campa
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +36,7 @@ import yaml
 
 from omniant.core.config import apply_overrides, check_seed, quote, suggest
 from omniant.core.errors import ConfigError
-from omniant.core.files import PlainYamlLoader, read_text_capped, yaml_problem
+from omniant.core.files import PlainYamlLoader, YamlLines, read_text_capped, yaml_problem
 from omniant.core.sensors import SensorSet
 from omniant.navigation.params import PLANNERS
 from omniant.sim.course import Course, load_course
@@ -85,43 +84,8 @@ class CampaignSpec:
     seeds: tuple[int, ...]
 
 
-class _Lines:
-    """The 1-based line of each field path (``grid.avoidance.safety_margin_m[1]``) of a YAML document."""
-
-    def __init__(self, node: yaml.Node | None, label: str) -> None:
-        self.lines: dict[str, int] = {}
-        self.label = label
-        if node is not None:
-            self._index(node, "")
-
-    def _index(self, node: yaml.Node, path: str) -> None:
-        self.lines.setdefault(path, node.start_mark.line + 1)
-        if isinstance(node, yaml.MappingNode):
-            seen: set[str] = set()
-            for key, value in node.value:
-                sub = f"{path}.{key.value}" if path else str(key.value)
-                if sub in seen:  # YAML would keep the last silently
-                    raise ConfigError(
-                        f"{self.label}: {sub}", f"duplicate key (line {key.start_mark.line + 1})"
-                    )
-                seen.add(sub)
-                self.lines[sub] = key.start_mark.line + 1
-                self._index(value, sub)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, item in enumerate(node.value):
-                self._index(item, f"{path}[{i}]")
-
-    def line(self, path: str) -> int | None:
-        while path:
-            if path in self.lines:
-                return self.lines[path]
-            parent = re.sub(r"(\.[^.\[]*|\[\d+\])$", "", path)
-            path = "" if parent == path else parent
-        return None
-
-
 class _Reader:
-    def __init__(self, label: str, lines: _Lines) -> None:
+    def __init__(self, label: str, lines: YamlLines) -> None:
         self.label, self.lines = label, lines
 
     def error(self, path: str, message: str) -> ConfigError:
@@ -165,7 +129,7 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
         raise ConfigError(source, f"not valid YAML: {yaml_problem(e)}") from None
     finally:
         loader.dispose()
-    r = _Reader(source, _Lines(node, source))
+    r = _Reader(source, YamlLines(node, source))
     if not isinstance(data, dict):
         raise r.error("", f"expected a mapping with keys {', '.join(TOP_KEYS)}, got {quote(data)}")
     for key in data:
