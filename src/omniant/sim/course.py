@@ -506,6 +506,14 @@ def load_course(name_or_path: str | Path) -> Course:
     return parse_course(read_text_capped(text, "course file"), source=text, label=text)
 
 
+def shipped_course_file(name: str) -> Any:
+    """The file (a ``Traversable``, on disk for an installed package) of shipped course ``name``."""
+    names = _shipped_names()
+    if name not in names:
+        raise ConfigError("", f"unknown course {name!r}{suggest(name, names)}; shipped courses: {', '.join(names)}")
+    return _shipped_dir().joinpath(f"{name}.yaml")
+
+
 def shipped_courses() -> list[tuple[str, str]]:
     """``(name, one-line description)`` of every shipped course, sorted by name."""
     out = []
