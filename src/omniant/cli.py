@@ -7,8 +7,8 @@ value), reported on one line without a traceback and before any output is opened
 
 Over 400 lines because it is where every command meets: the parser with each subcommand's options, the
 exit-code table every ``--help`` prints, the dispatcher that turns errors into those codes, and the
-handlers of the commands small enough to need no module of their own (run, trials, replay, courses,
-echo, send-waypoint). Larger commands already live in ``omniant.commands`` and ``omniant.nodes``.
+handlers of the commands small enough to need no module of their own (run, trials, replay, echo,
+send-waypoint). Larger commands already live in ``omniant.commands`` and ``omniant.nodes``.
 """
 
 from __future__ import annotations
@@ -56,7 +56,9 @@ EXIT_CODES: dict[str, str] = {
     "before anything is written; 130 interrupted (a rerun goes on)",
     "bench-nav": "0 the benchmark ran to the end (failed runs are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any run",
-    "courses": "0 listed",
+    "courses": "0 listed, drawn (--show), printed (--export) or converted (--import-irsim); 2 bad input (an "
+    "unknown course, an unreadable or invalid course or world file, an --out that cannot be written), "
+    "nothing written",
     "replay": "0 replayed (decisions that differ are reported, not an error); 2 bad input (an unreadable "
     "or empty recording, a bad --config or --set)",
     "compare": "0 compared, figure and JSON written; 2 bad input (an unreadable log, an unknown course, a "
@@ -193,7 +195,9 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("log", type=Path, metavar="LOG.mcap", help="a recording of 'omniant run --record'")
     add_parameter_args(replay, on="the recorded configuration")
 
-    sub.add_parser("courses", help="list the shipped courses")
+    from omniant.commands.courses import add_courses_parser
+
+    add_courses_parser(sub)
 
     echo = sub.add_parser(
         "echo",
@@ -511,14 +515,6 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_courses(_: argparse.Namespace) -> int:
-    from omniant.sim.course import shipped_courses
-
-    for name, description in shipped_courses():
-        print(f"{name:10s} {description}")
-    return 0
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``omniant`` console script."""
     args = _parser().parse_args(argv)
@@ -547,7 +543,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "courses":
-            return _cmd_courses(args)
+            from omniant.commands.courses import run_courses
+
+            return run_courses(args)
         if args.command == "trials":
             return _cmd_trials(args)
         if args.command == "echo":
