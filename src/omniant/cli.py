@@ -133,6 +133,14 @@ def _parser() -> argparse.ArgumentParser:
         help="record /scan, /radar/points, /odom, /cmd_vel, /clusters to an MCAP file (ROS 2, CDR)",
     )
     run.add_argument(
+        "--animate",
+        type=Path,
+        default=None,
+        metavar="FILE.gif|FILE.mp4",
+        help="also write the trial as an animation: robot, movers, path, LIDAR beams and RADAR points, a"
+        " frame every 2 cycles at 10 frames/s (GIF via Pillow; MP4 needs ffmpeg)",
+    )
+    run.add_argument(
         "--graph",
         action="store_true",
         help="run the controller as the node graph over the in-process transport (ROS 2 messages)",
@@ -290,9 +298,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_output_dir(out, "--out")
     if args.record is not None:
         check_output_file(args.record, "--record")
+    animation = None
+    if args.animate is not None:
+        from omniant.trials.animate import AnimationRecorder, check_animation_path
+        from omniant.trials.config import sensor_layout
+
+        check_animation_path(args.animate)  # before the trial: the format, ffmpeg for MP4, the folder
+        animation = AnimationRecorder(sensor_layout(config))
 
     with ExitStack() as stack:
-        observers: list[Observer] = []
+        observers: list[Observer] = [animation] if animation is not None else []
         recorder = None
         if args.publish is not None:
             from omniant.commands.nodes import open_cli_transport
@@ -342,6 +357,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     json_path, png_path = _written(lambda: write_result(result, out), out)
     print(summary_line(result))
     print(f"wrote {json_path} and {png_path}")
+    if animation is not None:
+        from omniant.trials.animate import write_animation
+
+        title = f"{course.name}{' + moving' if args.moving else ''} · {args.sensors} · seed {args.seed}"
+        n = _written(
+            lambda: write_animation(
+                course, animation, args.animate, moving=args.moving,
+                body_radius_m=config.robot.body_radius_m, title=title,
+            ),
+            args.animate,
+        )  # fmt: skip
+        print(f"wrote {args.animate} ({n} frames)")
     return 0 if result.metrics["success"] else 1
 
 

@@ -115,10 +115,19 @@ def _draw_fov(ax: Axes, pose: np.ndarray, fov: Any, color: str, label: str) -> N
     )
 
 
-def draw_course(ax: Axes, course: Course, config: TrialConfig | None = None, *, sensors: bool = True) -> None:
-    """Draw ``course`` on ``ax`` (walls, obstacles, movers and their paths, start, waypoints and, with
-    ``sensors``, the fields of view at the start pose from ``config``'s sensor layout; default: the
-    course's resolved configuration on the ideal plant)."""
+def draw_course(
+    ax: Axes,
+    course: Course,
+    config: TrialConfig | None = None,
+    *,
+    sensors: bool = True,
+    moving: bool = True,
+    mover_shapes: bool = True,
+) -> None:
+    """Draw ``course`` on ``ax``: walls, static obstacles, start and waypoints; with ``moving`` the
+    movers' paths (and, with ``mover_shapes``, each mover where it first is); with ``sensors`` the
+    fields of view at the start pose from ``config``'s sensor layout (default: the course's resolved
+    configuration on the ideal plant)."""
     walls = np.asarray(course.walls, dtype=np.float64).reshape(-1, 4)
     for i, (x1, y1, x2, y2) in enumerate(walls):
         ax.plot([x1, x2], [y1, y2], color=STATIC_COLOR, lw=2.0, label="walls" if i == 0 else None)
@@ -131,20 +140,21 @@ def draw_course(ax: Axes, course: Course, config: TrialConfig | None = None, *, 
             alpha=0.9,
             label="static obstacle" if i == 0 else None,
         )
-    files = _trajectory_files(course) if course.moving else {}
-    for j, mover in enumerate(course.moving):
+    files = _trajectory_files(course) if course.moving and moving else {}
+    for j, mover in enumerate(course.moving if moving else ()):
         motion = mover.motion
         inner = motion.motion if isinstance(motion, Lifetime) else motion
         t0 = inner.times[0] if isinstance(inner, TrajectoryMotion) else 0.0
         t_shown = max(float(t0), motion.appear_s if isinstance(motion, Lifetime) else 0.0)
-        _draw_shape(
-            ax,
-            mover.shape_at(t_shown),
-            facecolor=MOVING_COLOR,
-            edgecolor="#a0307e",
-            alpha=0.6,
-            label="moving obstacle (first seen)" if j == 0 else None,
-        )
+        if mover_shapes:
+            _draw_shape(
+                ax,
+                mover.shape_at(t_shown),
+                facecolor=MOVING_COLOR,
+                edgecolor="#a0307e",
+                alpha=0.6,
+                label="moving obstacle (first seen)" if j == 0 else None,
+            )
         pts = np.asarray(inner.points, dtype=np.float64)
         if isinstance(inner, PathMotion) and inner.mode == "loop":
             pts = np.vstack([pts, pts[:1]])
