@@ -128,6 +128,11 @@ class TrialRun:
     ``wait_at_goal``: reaching the goal (or giving it up) does not end the run; the robot stands
     (the controller commands no translation) until new waypoints come, as a robot waiting for its
     next goal; ``at_goal`` then says which of the two it is doing (None while it drives).
+
+    ``controller_ends`` (True): the controller's own verdicts end the run, a goal given up as
+    unreachable and no feasible motion for ``loop.stuck_timeout_s`` (``stalled``). False when
+    something else chooses the commands (:meth:`sense` then :meth:`actuate`; the Gymnasium
+    environment, ``omniant.trials.gym_env``): only the goal, a collision and the timeout end it.
     """
 
     def __init__(
@@ -166,6 +171,7 @@ class TrialRun:
         self.end: EndReason | None = None
         self.at_goal: Literal["goal", "goal_unreachable"] | None = None
         self.wait_at_goal = False
+        self.controller_ends = True
         self.last: ControlOutput | None = None
         d0 = self.world.distance(start[None, :2], np.array([0.0]))
         self.min_distance_m = float(d0[0])
@@ -192,12 +198,26 @@ class TrialRun:
         self.at_goal = None
 
     def step(self) -> EndReason | None:
-        """One control cycle and the physics up to the next; returns (and sets) ``end``."""
+        """One control cycle and the physics up to the next; returns (and sets) ``end``:
+        :meth:`sense`, then :meth:`actuate` with the controller's wheel speeds."""
         if self.end is not None:
             return self.end
         if self.k >= self.n_steps:
             self.end = "timeout"
             return self.end
+        out = self.sense()
+        if self.end is None:
+            self.actuate(out.wheel_speeds)
+        return self.end
+
+    def sense(self) -> ControlOutput:
+        """The first half of :meth:`step`: the sensors at the true pose, the controller's cycle, the
+        trace's cycle record; ends the run at the goal (or a goal given up) and, with
+        ``controller_ends``, when no feasible motion was found for ``loop.stuck_timeout_s``.
+
+        Something other than the controller may then drive the plant with :meth:`actuate`
+        (``omniant.trials.gym_env``, which senses again after a run ended, for its last
+        observation: a set ``end`` is kept)."""
         plant, t, sensors = self.plant, self.t, self.sensors
         true_pose = plant.pose
         scene = self.world.scene_at(t)
@@ -210,7 +230,7 @@ class TrialRun:
             )
             self._next_radar_t += self.radar.frame_period_s
         c0 = time.perf_counter()
-        out = self.controller.step(plant.encoder_counts(), self._scan, self._cloud)
+        out: ControlOutput = self.controller.step(plant.encoder_counts(), self._scan, self._cloud)
         self._cycle.append(time.perf_counter() - c0)
         self.last = out
         self.k += 1
@@ -225,21 +245,28 @@ class TrialRun:
         self._modes.append(decision.mode)
         self._feas.append(bool(decision.feasible))
         self._ncl.append(len(out.clusters))
+        if self.end is not None:
+            return out
 
-        if out.done or out.goal_unreachable:
+        if out.done or (out.goal_unreachable and self.controller_ends):
             self.at_goal = "goal" if out.done else "goal_unreachable"
             if not self.wait_at_goal:
                 self.end = self.at_goal
-                return self.end
-        if decision.feasible:
+                return out
+        if decision.feasible or not self.controller_ends:
             self._infeasible_since = None
         elif self._infeasible_since is None:
             self._infeasible_since = t
         elif t - self._infeasible_since >= self.config.loop.stuck_timeout_s:
             self.end = "stalled"
-            return self.end
+        return out
 
-        plant.command(out.wheel_speeds)
+    def actuate(self, wheel_speeds: FloatArray) -> EndReason | None:
+        """The second half of :meth:`step`: the plant holds the wheel speed commands ``(3,)`` rad/s
+        for one control period at the physics step, each step checked against the world (a
+        collision ends the run); returns ``end``."""
+        plant = self.plant
+        plant.command(wheel_speeds)
         trace = plant.advance(self.period_s)
         d = self.world.distance(trace.poses[:, :2], trace.times)
         self._phys_t.append(trace.times)
