@@ -94,6 +94,34 @@ def run_trial(
 
     Raises :class:`ConfigError` naming the bad argument before anything runs.
     """
+    course, sensor_set, seed, layers = checked_trial_args(
+        course, sensors=sensors, seed=seed, plant=plant, planner=planner, moving=moving,
+        overrides=overrides, config=config,
+    )  # fmt: skip
+    result = _run_trial(
+        course, sensors=sensor_set.value, moving=moving, seed=seed, plant_preset=plant, overrides=layers
+    )
+    _freeze(result.trace)
+    _freeze(result.nominal)
+    return result
+
+
+def checked_trial_args(
+    course: Course | str | Path,
+    *,
+    sensors: SensorSet | str,
+    seed: int,
+    plant: str,
+    planner: str | None,
+    moving: bool,
+    overrides: Mapping[str, Any] | None,
+    config: str | Path | None,
+) -> tuple[Course, SensorSet, int, dict[str, dict[str, Any]]]:
+    """:func:`run_trial`'s arguments checked, each bad one a :class:`ConfigError` naming it:
+    ``(course, sensor set, seed, layers)``, ``layers`` the overrides ``trials.config.resolve_config``
+    takes (the file's, then ``overrides``, then ``planner``), already resolved once with ``plant`` to
+    check every name, value and relation. Also what the Gymnasium environment checks its own with
+    (``omniant.trials.gym_env``)."""
     if not isinstance(course, Course):
         course = load_course(course)
     sensor_set = SensorSet.parse(sensors, "sensors")
@@ -118,12 +146,7 @@ def run_trial(
         if not e.where.startswith("--set:"):
             raise
         raise ConfigError("overrides:" + e.where.removeprefix("--set:"), e.message) from None
-    result = _run_trial(
-        course, sensors=sensor_set.value, moving=moving, seed=seed, plant_preset=plant, overrides=layers
-    )
-    _freeze(result.trace)
-    _freeze(result.nominal)
-    return result
+    return course, sensor_set, seed, layers
 
 
 def plot(result: TrialResult) -> Figure:
