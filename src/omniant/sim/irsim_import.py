@@ -146,7 +146,7 @@ def _flow(value: Any) -> str:
 def _per_object(value: Any, number: int) -> list[Any]:
     """IR-SIM's ``convert_list_length``: a list of dicts or of lists holds one entry per object (the
     last repeated); anything else is shared by all ``number`` objects."""
-    if isinstance(value, list) and value and not all(isinstance(v, int | float) for v in value):
+    if isinstance(value, list) and value and all(isinstance(v, list | Mapping) for v in value):
         return [value[min(i, len(value) - 1)] for i in range(number)]
     return [value] * number
 
