@@ -132,9 +132,10 @@ def _show(args: argparse.Namespace) -> int:
     except OSError as e:
         tmp.unlink(missing_ok=True)
         raise OmniantError(f"--out: {out}: cannot write the figure: {e.strerror or e}") from None
+    n = len(course.waypoints)
     print(
         f"wrote {out} ({course.name}: {len(course.walls)} wall segments, {len(course.static)} static and "
-        f"{len(course.moving)} moving obstacles, {len(course.waypoints)} waypoints)"
+        f"{len(course.moving)} moving obstacles, {n} waypoint{'' if n == 1 else 's'})"
     )
     return 0
 
