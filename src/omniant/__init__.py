@@ -15,9 +15,15 @@ The public API, for notebooks and scripts (docs/api.md)::
 The names of ``__all__`` live in ``omniant.trials.api`` and are imported on first use (PEP 562
 ``__getattr__``): ``import omniant`` alone imports neither numpy nor matplotlib nor numba.
 Everything else stays importable from its module but is not this API.
+
+With Gymnasium installed (the ``gym`` extra), ``gymnasium.make("omniant/Course-v0", ...)`` works after
+``import omniant`` (docs/gym.md); the id is registered when Gymnasium is imported, so ``import omniant``
+does not import it (``omniant.trials.gym_registration``).
 """
 
 from __future__ import annotations
+
+from omniant.trials import gym_registration as _gym_registration
 
 TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (about 20 ms), as mypy reads it
 
@@ -47,6 +53,9 @@ if TYPE_CHECKING:
         plot,
         run_trial,
     )
+
+
+_gym_registration.install()
 
 
 def __getattr__(name: str) -> Any:
