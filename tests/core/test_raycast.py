@@ -94,9 +94,11 @@ def check_against_reference(origin: np.ndarray, angles: np.ndarray, scene: Scene
         assert r.dtype == np.float64 and i.dtype == np.int64, meth
         np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-12, err_msg=meth)
         np.testing.assert_array_equal(i, i_ref, err_msg=meth)
-    # the two strategies evaluate the same formulas: bit-identical
-    np.testing.assert_array_equal(results["interval"][0], results["dense"][0])
-    np.testing.assert_array_equal(results["interval"][1], results["dense"][1])
+    # the strategies evaluate the same formulas: bit-identical (the compiled "auto" too, signed
+    # zeros included)
+    for meth in ("dense", "auto"):
+        assert results[meth][0].tobytes() == results["interval"][0].tobytes(), meth
+        np.testing.assert_array_equal(results[meth][1], results["interval"][1], err_msg=meth)
 
 
 def random_scene(rng: np.random.Generator, n_boxes: int, n_segments: int, n_circles: int) -> Scene:
@@ -486,3 +488,46 @@ def test_a_zero_range_reads_only_what_touches_the_origin() -> None:
         assert r.tolist() == [0.0, 0.0, 0.0] and i.tolist() == [0, 0, 0]
         r, i = cast_rays(np.array([0.0, 0.2]), np.array([0.3]), scene, 0.0, method=meth)
         assert r.tolist() == [INF] and i.tolist() == [-1]
+
+
+# --- the compiled kernel (core.raycast_kernels) against its numpy twins ------------------------------
+
+
+def _fan_cases(seed: int) -> tuple[Scene, np.ndarray, RayFan, list[float]]:
+    rng = np.random.default_rng(900 + seed)
+    scene = random_scene(rng, int(rng.integers(1, 8)), int(rng.integers(0, 6)), int(rng.integers(0, 5)))
+    origin = rng.uniform(-3.0, 3.0, 2)
+    base = (np.arange(44, 726) - 384) * (2 * np.pi / 1024) if seed % 2 == 0 else rng.uniform(-4.0, 4.0, 200)
+    return scene, origin, RayFan(base), [0.0, float(rng.uniform(-np.pi, np.pi)), float(rng.uniform(-80, 80))]
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_compiled_fan_cast_equals_the_numpy_strategies_bit_for_bit(seed: int) -> None:
+    """What the LIDAR and the RADAR call (``RayFan.cast``, method "auto") is the kernel; the numpy
+    strategies are its twins: the same bytes, on LIDAR fans and on beams in any order."""
+    scene, origin, fan, yaws = _fan_cases(seed)
+    hits = 0
+    for yaw in yaws:
+        for max_range in (0.5, 4.0, INF):
+            r0, i0 = fan.cast(origin, yaw, scene, max_range, method="interval")
+            r1, i1 = fan.cast(origin, yaw, scene, max_range)
+            assert r1.tobytes() == r0.tobytes() and i1.tobytes() == i0.tobytes(), (yaw, max_range)
+            hits += int(np.count_nonzero(i1 >= 0))
+    assert hits > 0
+
+
+def test_a_broken_compiled_kernel_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
+    from omniant.core import raycast_kernels
+
+    scene, origin, fan, yaws = _fan_cases(0)
+    r0, _ = fan.cast(origin, yaws[1], scene, INF, method="interval")
+    assert np.isfinite(r0).sum() > 100
+    real = raycast_kernels.cast
+
+    def off(*args: object) -> None:  # the origin moved by 1e-12 m: a hair, as a bug would
+        real(float(args[0]) + 1e-12, *args[1:])  # type: ignore[arg-type]
+
+    monkeypatch.setattr(raycast_kernels, "cast", off)
+    r1, _ = fan.cast(origin, yaws[1], scene, INF)
+    assert r1.tobytes() != r0.tobytes()
+    np.testing.assert_allclose(r1, r0, rtol=0, atol=1e-9)

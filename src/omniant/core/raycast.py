@@ -161,8 +161,50 @@ def cast_rays(
     m, k = seg.shape[0], cir.shape[0]
     if n == 0 or m + k == 0:
         return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+    if method == "auto":
+        a0, ext, table = _layout(a)
+        d = np.ascontiguousarray(directions, dtype=np.float64)
+        return _compiled(o, None, d, a0, ext, table, seg, cir, float(max_range))
     with np.errstate(divide="ignore", invalid="ignore"):
         return _cast(o, a, directions, seg, cir, float(max_range), method)
+
+
+def _compiled(
+    o: FloatArray,
+    rotation: tuple[FloatArray, FloatArray, float, float] | None,
+    d: FloatArray | None,
+    a0: float,
+    ext: FloatArray,
+    table: IntArray,
+    seg: FloatArray,
+    cir: FloatArray,
+    max_range: float,
+) -> tuple[FloatArray, IntArray]:
+    """The ``"auto"`` cast: the compiled kernel (``raycast_kernels.cast``, loaded on first use).
+
+    Directions are either ``d`` ``(2, N)`` or, with ``rotation = (cos_b, sin_b, c, s)``, formed in
+    the kernel as :meth:`RayFan.directions` forms them.
+    """
+    from omniant.core import raycast_kernels  # first use: compiles or loads numba's cache
+
+    if rotation is None:
+        assert d is not None
+        cos_b = sin_b = d[0]
+        c = s = 0.0
+        rotate = False
+    else:
+        cos_b, sin_b, c, s = rotation
+        d = np.empty((2, cos_b.shape[0]))
+        rotate = True
+    n = d.shape[1]
+    ranges = np.empty(n)
+    index = np.empty(n, dtype=np.int64)
+    raycast_kernels.cast(
+        float(o[0]), float(o[1]), rotate, cos_b, sin_b, c, s, a0, ext, table,
+        np.ascontiguousarray(seg, dtype=np.float64), np.ascontiguousarray(cir, dtype=np.float64),
+        max_range, d[0], d[1], ranges, index,
+    )  # fmt: skip
+    return ranges, index
 
 
 class RayFan:
@@ -211,12 +253,15 @@ class RayFan:
             # the same checks and messages as cast_rays
             return cast_rays(o, self._angles, scene, max_range, method=method)
         yaw = float(yaw)
-        d = self.directions(yaw)
-        n = d.shape[1]
+        n = self._angles.shape[0]
         seg, cir = scene.segments, scene.circles
         if seg.shape[0] + cir.shape[0] == 0:
             return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
         a0 = yaw + self._a0  # = float(yaw + angles[0]), the bearing cast_rays would take
+        if method == "auto":
+            rotation = (self._cos, self._sin, math.cos(yaw), math.sin(yaw))
+            return _compiled(o, rotation, None, a0, self._ext, self._table, seg, cir, float(max_range))
+        d = self.directions(yaw)
         with np.errstate(divide="ignore", invalid="ignore"):
             return _cast(o, (a0, self._ext, self._table), d, seg, cir, float(max_range), method)
 

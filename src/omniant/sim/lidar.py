@@ -144,20 +144,15 @@ class LidarModel:
         """
         p = self.params
         true, _ = self.cast(robot_pose, scene)
-        z = rng.standard_normal(true.shape[0])
-        # measured = true + sigma(true) z (noise_sigma's arithmetic, in place)
-        with np.errstate(invalid="ignore"):  # a miss: inf + inf * z is inf or nan, both -> +inf
-            m = np.maximum(p.accuracy_far_fraction * true, p.accuracy_near_m)
-            m *= p.noise_sigma_fraction_of_accuracy
-            m *= z
-            m += true
-            if p.resolution_m > 0.0:
-                m /= p.resolution_m
-                np.rint(m, out=m)
-                m *= p.resolution_m
-            measured = np.where(m <= p.usable_range_m, m, np.inf)
-        # in the blind zone (truly or after noise): REP 117 "too close"; no nan is left here
-        measured[np.minimum(true, measured) < p.range_min_m] = -np.inf
+        z = np.asarray(rng.standard_normal(true.shape[0]))  # N draws, whatever the scene
+        measured = np.empty(true.shape[0])
+        from omniant.sim import lidar_kernels  # first use: compiles or loads numba's cache
+
+        # measured = true + sigma(true) z (noise_sigma's arithmetic), quantised, REP 117's infinities
+        lidar_kernels.measure(
+            true, z, p.accuracy_far_fraction, p.accuracy_near_m, p.noise_sigma_fraction_of_accuracy,
+            p.resolution_m, p.usable_range_m, p.range_min_m, measured,
+        )  # fmt: skip
         scan_time = 1.0 / p.rate_hz
         return LaserScan(
             stamp=float(stamp),
