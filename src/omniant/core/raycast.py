@@ -36,7 +36,12 @@ Two evaluation strategies give bit-identical results:
   within ``1e-6 * (1 + |o_x| + |o_y|)`` of the origin (where bearings of its ends are
   ill-conditioned) is given every beam. The per-beam minimum is an unbuffered ``np.minimum.at`` reduction.
 
-``"auto"`` uses ``"dense"`` when ``N * (M + K)`` is small (``DENSE_MAX_PAIRS``), else ``"interval"``.
+``"auto"`` (the default) is a compiled kernel (:mod:`omniant.core.raycast_kernels`, numba,
+loaded on first use): the interval method's candidate search and the same exact solve in one
+pass over the primitives, with no intermediate arrays, bit-identical to the two numpy strategies,
+which stay as its twins (tested against each other and against the one-ray reference in
+``tests/core/test_raycast.py``). It costs about 40 us for the LIDAR's 682 beams in an
+85-primitive arena where the numpy interval method takes 0.6-1.7 ms (docs/performance.md).
 
 A sensor that casts the same beams from pose after pose (a LIDAR) prepares them once as a
 :class:`RayFan`: the beams' unit vectors and the sorted beam layout of the interval search are
@@ -58,10 +63,6 @@ TWO_PI = 2.0 * np.pi
 ANGLE_MARGIN = 1e-9
 """Widening (rad) of each primitive's angular interval; far above the ~1e-15 rad error of the
 bearings, so no beam the exact solve would accept is left out."""
-DENSE_MAX_PAIRS = 2048
-"""``"auto"`` uses the dense broadcast up to this many (beam, primitive) pairs (measured crossover
-on a 2-core machine: the interval method's fixed cost is about 70 us)."""
-
 Method = Literal["auto", "interval", "dense"]
 
 _NO_HIT = np.iinfo(np.int64).max
@@ -132,7 +133,8 @@ def cast_rays(
         scene: the surfaces; primitive ``j`` is ``scene.segments[j]`` for ``j < M`` and
             ``scene.circles[j - M]`` otherwise.
         max_range: hits farther than this (m, inclusive bound) are misses; may be ``inf``.
-        method: ``"auto"``, ``"interval"`` or ``"dense"`` (same results, see the module doc).
+        method: ``"auto"`` (the compiled kernel), ``"interval"`` or ``"dense"`` (numpy; the
+            same results, see the module doc).
         directions: optional ``(2, N)`` unit vectors ``[cos(angles); sin(angles)]`` when the caller
             has them already (a sensor rotating fixed beams saves the trigonometry). They define
             the rays; ``angles`` only steer the candidate search, so the two need to agree to far
@@ -328,7 +330,7 @@ def _cast(
     cen = np.sqrt(e2)
     dist = cen - rad
     keep = dist <= max_range * (1.0 + 1e-9) + 1e-12
-    if method == "dense" or (method == "auto" and n * mk <= DENSE_MAX_PAIRS):
+    if method == "dense":
         return _dense(A, m, X[mk : mk + m], Y[mk : mk + m], dx, dy, max_range)
 
     # Angular interval [lo, lo + width] of each primitive, as seen from the origin. For a
