@@ -56,6 +56,10 @@ FPS = 10
 BEAM_EVERY = 4
 """Every how many LIDAR beams a beam line is drawn (every hit gets its dot)."""
 DPI = 80
+SIZE_IN = (9.0, 5.4)
+"""The frame: 9 x 5.4 in at 80 dpi, 720 x 432 pixels."""
+TRAIL_COLOR = "tab:green"
+MOVER_EDGE = "#a0307e"
 FORMATS = (".gif", ".mp4")
 
 
@@ -151,6 +155,36 @@ def check_animation_path(path: Path, where: str = "--animate") -> None:
     check_output_file(path, where)
 
 
+def _background(course: Course, moving: bool, title: str) -> tuple[Any, tuple[float, ...], Any, Any]:
+    """The frame's unchanging part, drawn once: the course, axes, legend and title as an RGBA image
+    ``(H, W, 4)``, with the plot area's place in the figure and its x and y limits."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig = Figure(figsize=SIZE_IN, dpi=DPI, layout="constrained")
+    ax = fig.add_subplot()
+    draw_course(ax, course, sensors=False, moving=moving, mover_shapes=False)
+    handles, labels = ax.get_legend_handles_labels()
+    extra: list[tuple[Any, str]] = []
+    if moving and course.moving:
+        extra.append((Patch(facecolor=MOVING_COLOR, edgecolor=MOVER_EDGE, alpha=0.8), "moving obstacle"))
+    extra += [
+        (Line2D([], [], color=LIDAR_COLOR, lw=0.8, marker=".", ms=4), "LIDAR beams and hits"),
+        (Line2D([], [], ls="none", marker="o", color=RADAR_COLOR, mec="k", mew=0.4), "RADAR points"),
+        (Line2D([], [], color=TRAIL_COLOR, lw=1.6), "path so far"),
+        (Patch(facecolor=TRAIL_COLOR, edgecolor="k", alpha=0.55), "robot (true pose)"),
+    ]
+    ax.legend([*handles, *(h for h, _ in extra)], [*labels, *(t for _, t in extra)], loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.85)  # fmt: skip
+    ax.set_title(title, fontsize=9)
+    canvas = FigureCanvasAgg(fig)  # this figure's own canvas: the process's backend is not touched
+    canvas.draw()
+    image = np.asarray(canvas.buffer_rgba()).copy()
+    return image, tuple(ax.get_position().bounds), ax.get_xlim(), ax.get_ylim()
+
+
 def write_animation(
     course: Course,
     recorder: AnimationRecorder,
@@ -162,7 +196,12 @@ def write_animation(
     fps: int = FPS,
 ) -> int:
     """Write the recorded trial to ``path`` (``.gif``: Pillow; ``.mp4``: ffmpeg) and return the number
-    of frames. Written to a temporary name beside ``path`` and renamed when complete."""
+    of frames. Written to a temporary name beside ``path`` and renamed when complete.
+
+    The course, axes and legend are drawn once (:func:`_background`) and shown as an image under a
+    transparent plot area of the same place and limits that holds what moves: each frame redraws
+    only the robot, the movers, the beams, the points, the path and the clock (about 5 times faster
+    than redrawing the whole figure, whose text layout dominates)."""
     from matplotlib import animation
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -172,36 +211,36 @@ def write_animation(
     frames = recorder.frames
     if not frames:
         raise ConfigError("--animate", "the trial recorded no cycle to animate")
-    fig = Figure(figsize=(9, 5.4), layout="constrained")
-    ax = fig.add_subplot()
-    draw_course(ax, course, sensors=False, moving=moving, mover_shapes=False)
+    image, bounds, xlim, ylim = _background(course, moving, title)
+    fig = Figure(figsize=SIZE_IN, dpi=DPI)
+    under = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    under.imshow(image, interpolation="nearest", aspect="auto")
+    under.set_axis_off()
+    ax = fig.add_axes(bounds)
+    ax.set_xlim(xlim)
+    ax.set_ylim(ylim)
+    ax.set_axis_off()
     movers = course.moving if moving else ()
     patches: list[Any] = []
-    for j, mover in enumerate(movers):
+    for mover in movers:
         shape = mover.shape_at(frames[0].t)
-        style = {
-            "facecolor": MOVING_COLOR,
-            "edgecolor": "#a0307e",
-            "alpha": 0.8,
-            "label": "moving obstacle" if j == 0 else None,
-        }
+        style = {"facecolor": MOVING_COLOR, "edgecolor": MOVER_EDGE, "alpha": 0.8}
         if isinstance(shape, Circle):
             patch: Any = CirclePatch(tuple(shape.center), shape.radius, **style)
         else:
             patch = PolygonPatch(shape.vertices, closed=True, **style)
         ax.add_patch(patch)
         patches.append(patch)
-    beams = LineCollection([], colors=LIDAR_COLOR, linewidths=0.5, alpha=0.35, label="LIDAR beams")
+    beams = LineCollection([], colors=LIDAR_COLOR, linewidths=0.5, alpha=0.35)
     ax.add_collection(beams)
     (hits,) = ax.plot([], [], ".", color=LIDAR_COLOR, ms=2.5)
-    (radar,) = ax.plot([], [], "o", color=RADAR_COLOR, mec="k", mew=0.4, ms=4.5, label="RADAR points")
-    (trail,) = ax.plot([], [], color="tab:green", lw=1.6, label="path so far")
-    body = CirclePatch(
-        (0.0, 0.0), body_radius_m, facecolor="tab:green", edgecolor="k", alpha=0.55, label="robot", zorder=6
-    )
+    (radar,) = ax.plot([], [], "o", color=RADAR_COLOR, mec="k", mew=0.4, ms=4.5)
+    (trail,) = ax.plot([], [], color=TRAIL_COLOR, lw=1.6)
+    body = CirclePatch((0.0, 0.0), body_radius_m, facecolor=TRAIL_COLOR, edgecolor="k", alpha=0.55, zorder=6)
     ax.add_patch(body)
     (heading,) = ax.plot([], [], color="k", lw=1.8, zorder=7)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.85)
+    clock = ax.text(0.99, 0.01, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=9,
+                    bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})  # fmt: skip
     path_xy = np.asarray(recorder.path, dtype=np.float64).reshape(-1, 2)
 
     def update(i: int) -> list[Any]:
@@ -223,8 +262,8 @@ def write_animation(
         body.set_center((x, y))
         r = 1.8 * body_radius_m
         heading.set_data([x, x + r * math.cos(th)], [y, y + r * math.sin(th)])
-        ax.set_title(f"{title}  t = {f.t:5.1f} s" if title else f"t = {f.t:5.1f} s", fontsize=9)
-        return [*patches, beams, hits, radar, trail, body, heading]
+        clock.set_text(f"t = {f.t:5.1f} s")
+        return [*patches, beams, hits, radar, trail, body, heading, clock]
 
     anim = animation.FuncAnimation(
         fig, update, frames=len(frames), interval=1000 / fps, blit=False, repeat=False
