@@ -66,3 +66,8 @@ def test_the_campaign_spec_of_the_docs_plans_the_trials_it_says(tmp_path: Path) 
     (tmp_path / "my_spec.yaml").write_text(spec.group(1))
     plan = plan_campaign(load_spec(tmp_path / "my_spec.yaml"))
     assert len(plan) == int(stated.group(1).replace(" ", "")) == 5760
+
+
+def test_gym_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("gymnasium", reason="gymnasium is not installed (pip install 'omniant[gym]')")
+    assert _run_examples("gym.md", tmp_path, monkeypatch) == 3
