@@ -155,7 +155,9 @@ def check_animation_path(path: Path, where: str = "--animate") -> None:
     check_output_file(path, where)
 
 
-def _background(course: Course, moving: bool, title: str) -> tuple[Any, tuple[float, ...], Any, Any]:
+def _background(
+    course: Course, moving: bool, title: str
+) -> tuple[Any, tuple[float, float, float, float], Any, Any]:
     """The frame's unchanging part, drawn once: the course, axes, legend and title as an RGBA image
     ``(H, W, 4)``, with the plot area's place in the figure and its x and y limits."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -179,10 +181,11 @@ def _background(course: Course, moving: bool, title: str) -> tuple[Any, tuple[fl
     ax.legend([*handles, *(h for h, _ in extra)], [*labels, *(t for _, t in extra)], loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.85)  # fmt: skip
     ax.set_title(title, fontsize=9)
-    canvas = FigureCanvasAgg(fig)  # this figure's own canvas: the process's backend is not touched
+    canvas: Any = FigureCanvasAgg(fig)  # this figure's own canvas: the process's backend is not touched
     canvas.draw()
     image = np.asarray(canvas.buffer_rgba()).copy()
-    return image, tuple(ax.get_position().bounds), ax.get_xlim(), ax.get_ylim()
+    x, y, w, h = (float(v) for v in ax.get_position().bounds)
+    return image, (x, y, w, h), ax.get_xlim(), ax.get_ylim()
 
 
 def write_animation(
