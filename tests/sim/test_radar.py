@@ -26,6 +26,12 @@ from omniant.sim.radar import (
 
 QUIET = {"ghost_reflectivity": 0.0, "penetration_prob_thin": 0.0, "penetration_prob_thick": 0.0,
          "clutter_rate_per_frame": 0.0}
+RAW = {"cfar_window_bins": 0, "leakage_noise_db": -60.0, "multi_obj_beamforming": 0.0, "peak_grouping": False,
+       "multipath_doppler_prob": 0.0, "range_noise_fraction": 0.0, "snr_spread_db": 2.0,
+       "incidence_exponent": 0.0}
+"""The candidate level of the model: no CFAR rise or leakage (to 1e-5 dB beyond 0.5 m), no second
+angle, grouping or multipath, exact ranges before the bin, the old 2 dB fluctuation: each detected
+range-Doppler cell gives one point, its strongest candidate (:func:`_expected_points`)."""
 
 
 def model(**kw: object) -> RadarModel:
@@ -255,21 +261,35 @@ def _hits_near(m, sc, centre, radius, frames, seed=0):
     return n
 
 
+def _expected_points(m, refl, sel):
+    """Expected points a frame from the candidates ``sel``: per range-Doppler cell (``rint(range /
+    res)``, Doppler bin), the chance that any of its candidates is detected."""
+    p = m.params
+    margin = refl.snr_db - m.noise_rise_db(refl) - p.snr_threshold_db
+    pd = refl.factor / (1 + np.exp(-margin / p.snr_spread_db))
+    rb = np.rint(refl.range_m / m.range_resolution_m).astype(int)
+    db = doppler_bin(refl.doppler_mps, m.velocity_resolution_mps, p.num_loops)
+    miss = defaultdict(lambda: 1.0)
+    for i in np.flatnonzero(sel):
+        miss[(rb[i], db[i])] *= 1.0 - pd[i]
+    return sum(1.0 - v for v in miss.values())
+
+
 def test_detection_probability_falls_with_range_and_matches_logistic() -> None:
-    m = model(**QUIET)
+    m = model(**QUIET, **RAW, snr_ref_db=32.0)
     rates = []
     for x in (1.0, 1.8, 2.2):
         sc = scene(circles=[[x, 0.0, 0.1]])
         refl = m.reflectors(np.zeros(3), np.zeros(3), sc)
-        pd = 1 / (1 + np.exp(-(refl.snr_db - m.params.snr_threshold_db) / m.params.snr_spread_db))
+        expect = _expected_points(m, refl, refl.kind == REAL)
         n = _hits_near(m, sc, (x, 0.0), 0.3, 300)
-        assert n == pytest.approx(300 * pd.sum(), rel=0.15)
-        rates.append(n / (300 * len(pd)))
+        assert n == pytest.approx(300 * expect, rel=0.15)
+        rates.append(n / 300)
     assert rates[0] > rates[1] > rates[2]
 
 
 def test_bigger_targets_are_detected_more_often() -> None:
-    m = model(**QUIET)
+    m = model(**QUIET, snr_ref_db=32.0)
     rng = np.random.default_rng(5)
     seen = []
     for r in (0.03, 0.4):
@@ -297,26 +317,29 @@ def test_clutter_rate_and_static_world_doppler() -> None:
 
 
 def test_ghost_rate_scales_with_reflectivity() -> None:
-    sc = scene([[-1.0, 1.0, 4.0, 1.0]], [[1.2, 0.3, 0.1]])
+    # the circle moves so that its ghosts do not share the static wall's range-Doppler cells
+    sc = scene([[-1.0, 1.0, 4.0, 1.0]], [[1.2, 0.3, 0.1]], circ_v=[[0.0, 0.4]])
     counts = []
     for refl in (0.2, 0.8):
-        m = model(**{**QUIET, "ghost_reflectivity": refl, "range_noise_fraction": 0.0,
-                     "angle_noise_fraction": 0.0})
+        kw = {**QUIET, **RAW, "ghost_reflectivity": refl, "angle_crb_factor": 0.0, "angle_fft_size": 0}
+        m = model(**kw)
+        cand = m.reflectors(np.zeros(3), np.zeros(3), sc)
+        expect = _expected_points(m, cand, cand.kind == GHOST)
         rng = np.random.default_rng(7)
         n = 0
         for _ in range(300):
             xy = m.frame(np.zeros(3), np.zeros(3), sc, 0.0, rng).points[:, :2] + m.mount_pose[:2]
             n += int((xy[:, 1] > 1.05).sum())
+        assert n == pytest.approx(300 * expect, rel=0.2)
         counts.append(n)
-    assert counts[0] > 10
-    assert counts[1] / counts[0] == pytest.approx(4.0, rel=0.3)
+    assert counts[0] > 10 and counts[1] > 2.5 * counts[0]
 
 
 @pytest.mark.parametrize(
     ("depth", "prob_name"), [(0.02, "penetration_prob_thin"), (0.3, "penetration_prob_thick")]
 )
 def test_penetration_probability(depth: float, prob_name: str) -> None:
-    kw = {**QUIET, "penetration_prob_thin": 0.6, "penetration_prob_thick": 0.15}
+    kw = {**QUIET, **RAW, "penetration_prob_thin": 0.6, "penetration_prob_thick": 0.15}
     m = model(**kw)
     x0, x1 = 0.8, 0.8 + depth  # a board 1.2 m wide hiding a circle at 1.5 m
     board = [[x0, -0.6, x1, -0.6], [x1, -0.6, x1, 0.6], [x1, 0.6, x0, 0.6], [x0, 0.6, x0, -0.6]]
@@ -324,9 +347,8 @@ def test_penetration_probability(depth: float, prob_name: str) -> None:
     refl = m.reflectors(np.zeros(3), np.zeros(3), sc)
     pen = (refl.kind == PENETRATION) & (refl.owner == 1)
     assert pen.any() and np.allclose(refl.factor[pen], kw[prob_name])
-    pd = 1 / (1 + np.exp(-(refl.snr_db[pen] - m.params.snr_threshold_db) / m.params.snr_spread_db))
     n = _hits_near(m, sc, (1.6, 0.0), 0.25, 300, seed=8)
-    assert n == pytest.approx(300 * (refl.factor[pen] * pd).sum(), rel=0.25)
+    assert n == pytest.approx(300 * _expected_points(m, refl, pen), rel=0.25)
 
 
 # ---------------------------------------------------------------------------- frame contract
@@ -403,3 +425,136 @@ def test_penetration_culling_matches_the_unculled_solve(monkeypatch: pytest.Monk
         ref = m.reflectors(pose, tw, sc)
         for name in ("kind", "range_m", "azimuth_rad", "doppler_mps", "snr_db", "owner", "factor"):
             assert np.array_equal(getattr(got, name), getattr(ref, name)), name
+
+
+# ------------------------------------------------------------------- the demo's detection chain
+def _cands(range_m, doppler=None, snr=None, factor=None, az=None):
+    from omniant.sim.radar import Reflectors
+
+    r = np.asarray(range_m, dtype=float)
+    n = r.shape[0]
+    return Reflectors(
+        np.zeros(n, dtype=np.int64), r, np.zeros(n) if az is None else np.asarray(az, float),
+        np.zeros(n) if doppler is None else np.asarray(doppler, float),
+        np.full(n, 20.0) if snr is None else np.asarray(snr, float), np.zeros(n, dtype=np.int64),
+        np.ones(n) if factor is None else np.asarray(factor, float),
+    )  # fmt: skip
+
+
+def test_cfar_rise_ca_caso_guard_and_leakage() -> None:
+    res = RadarModel().range_resolution_m
+    # a 30 dB target 6 bins beyond a 20 dB one: inside the training window (guard 4, window 8)
+    c = _cands([1.0, 1.0 + 6 * res], snr=[20.0, 30.0])
+    quiet = {"leakage_noise_db": -60.0}
+    ca = model(**quiet).noise_rise_db(c)
+    # CA: the 1000 of the other over the 16 training cells (both sides in range)
+    assert ca[0] == pytest.approx(10 * math.log10(1 + 1000 / 16), abs=1e-6)
+    assert ca[1] == pytest.approx(10 * math.log10(1 + 100 / 16), abs=1e-6)
+    # CASO: the empty side wins for both
+    caso = model(**quiet, cfar_smallest_of=True).noise_rise_db(c)
+    np.testing.assert_allclose(caso, 0.0, atol=1e-4)
+    # inside the guard cells the other does not count; with no window the CFAR is off
+    near = _cands([1.0, 1.0 + 3 * res], snr=[20.0, 30.0])
+    np.testing.assert_allclose(model(**quiet).noise_rise_db(near), 0.0, atol=1e-4)
+    np.testing.assert_allclose(model(**quiet, cfar_guard_bins=1).noise_rise_db(near)[0],
+                               10 * math.log10(1 + 1000 / 16), atol=1e-6)
+    np.testing.assert_allclose(model(**quiet, cfar_window_bins=0).noise_rise_db(c), 0.0, atol=1e-4)
+    # another Doppler bin is another row of the range-Doppler map
+    other = _cands([1.0, 1.0 + 6 * res], doppler=[0.0, 0.5], snr=[20.0, 30.0])
+    np.testing.assert_allclose(model(**quiet).noise_rise_db(other), 0.0, atol=1e-4)
+    # leakage: 10 log10(1 + L r^-k) alone
+    m = model(cfar_window_bins=0, leakage_noise_db=3.9, leakage_exponent=7.6)
+    lone = _cands([0.3, 2.0])
+    expect = 10 * np.log10(1 + 10**0.39 * np.array([0.3, 2.0]) ** -7.6)
+    np.testing.assert_allclose(m.noise_rise_db(lone), expect)
+    assert model(leakage_exponent=4.0).noise_rise_db(_cands([0.3]))[0] < m.noise_rise_db(_cands([0.3]))[0]
+
+
+def test_range_doppler_cells_second_angle_and_peak_grouping() -> None:
+    m = model(peak_grouping=True)
+    ub = m.u_bin
+    # cell A (bin 10): 25 dB at u 0, 23 dB at u 0.3 (>= 2/8 away, > -3 dB): both, the second with 25 dB;
+    # a 21 dB one at u -0.5 (below half the power) is not; cell B (bin 11, 24 dB) is outshone by A
+    rb = np.array([10, 10, 10, 11, 20, 20])
+    dbin = np.array([0, 0, 0, 0, 0, 0])
+    u = np.array([0.0, 0.3, -0.5, 0.1, 0.0, 0.1])
+    snr = np.array([25.0, 23.0, 21.0, 24.0, 18.0, 17.9])
+    idx, s = m._demo_cells(np.arange(6), rb, dbin, u, snr)
+    assert sorted(idx.tolist()) == [0, 1, 4]
+    assert sorted(model(peak_grouping=True, multi_obj_beamforming=0.6)._demo_cells(
+        np.arange(6), rb, dbin, u, snr)[0].tolist()) == [0, 1, 4]  # 5 is within one bin of 4: one peak
+    assert s[1] == 25.0 and s[0] == 25.0
+    idx2, _ = model(peak_grouping=False)._demo_cells(np.arange(6), rb, dbin, u, snr)
+    assert sorted(idx2.tolist()) == [0, 1, 3, 4]
+    idx3, _ = model(multi_obj_beamforming=0.0)._demo_cells(np.arange(6), rb, dbin, u, snr)
+    assert sorted(idx3.tolist()) == [0, 3, 4]
+    # 23 dB is 10^-0.2 = 0.63 of 25 dB's power: a second angle at 0.6, none at 0.7
+    idx4, _ = model(multi_obj_beamforming=0.7)._demo_cells(np.arange(6), rb, dbin, u, snr)
+    assert sorted(idx4.tolist()) == [0, 3, 4]
+    assert ub == 0.25
+
+
+def test_angle_error_follows_the_cramer_rao_bound() -> None:
+    m = model(angle_noise_fraction=0.0)
+    for snr in (15.0, 25.0):
+        expect = math.sqrt(6 / (10 ** (snr / 10) * 63)) / math.pi
+        assert m.angle_sigma(np.array([snr]))[0] == pytest.approx(expect)
+    floor = model(angle_noise_fraction=0.1, angle_crb_factor=0.0)
+    assert floor.angle_sigma(np.array([40.0]))[0] == pytest.approx(0.1 * 0.25)
+    at15 = m.angle_sigma(np.array([15.0]))[0]
+    assert model(angle_crb_factor=2.0).angle_sigma(np.array([15.0]))[0] == pytest.approx(2 * at15)
+    # measured: the u of one target's points spread as the bound at their SNR (no grid)
+    mm = model(**QUIET, angle_fft_size=0, angle_noise_fraction=0.0, multi_obj_beamforming=0.0,
+               incidence_exponent=0.0)
+    sc = scene(circles=[[1.2, 0.14, 0.02]])  # u = 0.126: inside one u bin, seen by one cell
+    rng = np.random.default_rng(21)
+    us, sig = [], []
+    for _ in range(400):
+        f = mm.frame(np.zeros(3), np.zeros(3), sc, 0.0, rng)
+        r = np.hypot(f.points[:, 0], f.points[:, 1])
+        us += list(f.points[:, 1] / r)
+        sig += list(mm.angle_sigma(f.snr))
+    assert np.std(us) == pytest.approx(np.sqrt(np.mean(np.square(sig))), rel=0.15)
+
+
+def test_multipath_doppler_only_when_moving() -> None:
+    sc = _room()
+    sc = scene(sc.segments, sc.circles)  # all static
+    rest = model(multipath_doppler_prob=1.0)
+    rng = np.random.default_rng(22)
+    for _ in range(20):
+        assert (rest.frame(np.zeros(3), np.zeros(3), sc, 0.0, rng).doppler == 0.0).all()
+    tw = np.array([0.3, 0.0, 0.0])
+    out = []
+    for prob in (0.0, 0.5):
+        m = model(multipath_doppler_prob=prob, doppler_noise_mps=0.0)
+        bad = tot = 0
+        for _ in range(60):
+            f = m.frame(np.zeros(3), tw, sc, 0.0, rng)
+            u = f.points[:, 0] / np.hypot(f.points[:, 0], f.points[:, 1])
+            bad += int((np.abs(f.doppler + 0.3 * u) > m.velocity_resolution_mps + 0.02).sum())
+            tot += len(f)
+        out.append(bad / tot)
+    assert out[0] < 0.02 and out[1] > 0.15
+
+
+def test_incidence_loss_of_surfaces() -> None:
+    wall = scene([[1.0, -2.0, 1.0, 2.0]])
+    flat = model(**QUIET, incidence_exponent=0.0).reflectors(np.zeros(3), np.zeros(3), wall)
+    steep = model(**QUIET, incidence_exponent=2.0).reflectors(np.zeros(3), np.zeros(3), wall)
+    cos_i = np.abs(np.cos(flat.azimuth_rad))  # the wall's normal is the boresight
+    np.testing.assert_allclose(steep.snr_db - flat.snr_db, 20 * np.log10(cos_i), atol=0.2)
+    disc = scene(circles=[[1.5, 0.0, 0.3]])
+    a = model(**QUIET, incidence_exponent=0.0).reflectors(np.zeros(3), np.zeros(3), disc)
+    b = model(**QUIET, incidence_exponent=2.0).reflectors(np.zeros(3), np.zeros(3), disc)
+    front = np.argmin(np.abs(a.azimuth_rad))
+    assert b.snr_db[front] == pytest.approx(a.snr_db[front], abs=0.5)
+    assert (b.snr_db - a.snr_db).min() < -3.0  # the disc's flanks
+
+
+def test_reported_ranges_are_range_bins() -> None:
+    m = RadarModel()
+    f = m.frame(np.zeros(3), np.array([0.2, 0.0, 0.1]), _room(), 0.0, np.random.default_rng(23))
+    k = np.hypot(f.points[:, 0], f.points[:, 1]) / m.range_resolution_m
+    assert len(f) > 0
+    np.testing.assert_allclose(k, np.rint(k), atol=1e-9)

@@ -31,27 +31,40 @@ Model of one frame (:meth:`RadarModel.frame`); the deterministic part is :meth:`
 4. **SNR** (radar equation, ``RCS / R^4`` scaled to a reference, RCS ~ size): ``snr_ref_db + 10
    rcs_size_exponent log10(size / snr_ref_size_m) - 40 log10(R / snr_ref_range_m) - fov_edge_loss_db
    (az / half_fov)^2``; size is the primitive's (segment length or circle diameter) capped at
-   ``max_reflector_size_m``. The measured SNR is that plus a logistic draw of scale ``snr_spread_db``;
-   a cell is detected when it reaches the CFAR threshold, so ``P_d = logistic((snr - thr) / spread)``.
+   ``max_reflector_size_m``; a cell loses ``10 incidence_exponent log10(cos i)`` at the incidence ``i``
+   of its ray on the surface (segment normal, or a circle's radius through the hit): a surface sends
+   little back away from its normal, so a circle's return sits at its front.
 5. **Ghosts** (multipath): every obstacle cell mirrored about every segment at least
    ``ghost_min_segment_m`` long, when the specular path is plausible (:func:`specular_mirrors`),
    seen with probability ``ghost_reflectivity x P_d`` at the mirrored range, with the mirrored velocity.
 6. **Penetration**: behind each ray's first obstacle (not a wall), the next surface, detected with
    probability ``penetration_prob_thin`` (chord through the occluder below ``penetration_thickness_m``)
    or ``penetration_prob_thick``, times ``P_d``.
-7. **Clutter**: Poisson(``clutter_rate_per_frame``) false alarms uniform in azimuth and range, with
-   the static world's Doppler (ego motion) plus noise.
-8. **Measurement**: range noise ``range_noise_fraction x range_res``; ``u`` noise ``angle_noise_fraction
-   x 2 / N_virt`` then the angle-FFT grid; Doppler noise, quantisation and folding; points outside the
-   field of view or range dropped; the ``max_points`` highest-SNR points kept, listed by range.
+7. **CFAR and detection** (:meth:`RadarModel.noise_rise_db`): the CFAR's noise estimate is the floor
+   plus the near-range leakage plus the mean power of the training cells (CA, or CASO with
+   ``cfar_smallest_of``) in range; the measured SNR is the mean SNR minus that rise plus a logistic
+   draw of scale ``snr_spread_db``; a candidate is detected when it reaches the threshold, so ``P_d =
+   logistic((snr - rise - thr) / spread)``. Clutter: Poisson(``clutter_rate_per_frame``) false alarms
+   uniform in azimuth and range, with the static world's Doppler plus noise. With probability
+   ``multipath_doppler_prob`` a candidate carries the range rate of a path in another direction
+   (uniform over the circle; zero for a sensor at rest, as every static path's is).
+8. **Measurement**: range noise ``range_noise_fraction x range_res``, then the range bin (the demo
+   reports ``rangeIdx x range_res``); ``u`` noise of :meth:`RadarModel.angle_sigma` (the Cramer-Rao
+   bound at the point's SNR, with a floor) then the angle-FFT grid; Doppler noise, quantisation and
+   folding; points outside the field of view or range dropped.
+9. **Range-Doppler cells** (:meth:`RadarModel._demo_cells`): the demo reports one point per detected
+   range-Doppler cell (the strongest candidate), a second one at another angle (``multi_obj_beamforming``)
+   with the cell's SNR, and with ``peak_grouping`` only cells no neighbour outshines; the
+   ``max_points`` highest-SNR points kept, listed by range.
 
-Random draws per frame, in order: 5 arrays of one value per candidate (logistic, uniform, 3 normals),
-a Poisson count and 5 per clutter point, then z noise when enabled. The count depends on the scene, so
+Random draws per frame, in order: 5 arrays of one value per candidate (logistic, uniform, normal,
+uniform, uniform), one normal per candidate, a Poisson count and 5 per clutter point, one normal per
+detected point, then z noise when enabled. The count depends on the scene, so
 a trial should give the RADAR its own generator if other streams must not depend on what it saw.
 
-Over 400 lines because it is one model: the parameters (each default cited by its CFG line), the Doppler
-and mirror helpers and :class:`RadarModel` carry out the eight steps above, and this docstring, which
-derives them, is itself 50 lines.
+Over 400 lines because it is one model: the parameters (each default cited by its CFG line or by the
+calibration, docs/sensors.md), the Doppler and mirror helpers and :class:`RadarModel` carry out the
+nine steps above, and this docstring, which derives them, is itself 60 lines.
 """
 
 from __future__ import annotations
@@ -104,17 +117,47 @@ class RadarParams:
         default=64, metadata={"min": 0, "max": 1024, "doc": "MMW_NUM_ANGLE_BINS (TI demo); 0: no grid"}
     )
     ray_step_deg: float = _f(0.5, 0.01, 5.0, "surface sampling step of the ray fan (model choice)")
-    range_noise_fraction: float = _f(0.25, 0.0, 10.0, "range sigma / range resolution (assumption)")
-    angle_noise_fraction: float = _f(0.2, 0.0, 10.0, "sin(az) sigma / (2 / N_virt): ~2.9 deg (assumption)")
+    range_noise_fraction: float = _f(0.03, 0.0, 10.0, "range sigma / range resolution (capture at rest)")
+    angle_noise_fraction: float = _f(
+        0.0, 0.0, 10.0, "sin(az) sigma floor / (2 / N_virt), added to the CRB term (calibrated, see docs)"
+    )
+    angle_crb_factor: float = _f(
+        1.0, 0.0, 10.0, "sin(az) sigma / Cramer-Rao bound of an 8-element array at the point's SNR; 0: off"
+    )
+    multipath_doppler_prob: float = _f(
+        0.09, 0.0, 1.0, "chance a point carries the range rate of another path (multipath; calibrated)"
+    )
+    cfar_window_bins: int = field(
+        default=8,
+        metadata={"min": 0, "max": 64, "doc": "CFAR training cells each side in range, CFG 31; 0: off"},
+    )
+    cfar_guard_bins: int = field(default=4, metadata={"min": 0, "max": 64, "doc": "CFAR guard cells, CFG 31"})
+    cfar_smallest_of: bool = field(
+        default=False, metadata={"doc": "CASO: the smaller side's mean (SDK 3 averageMode 2); CFG 31: CA"}
+    )
+    leakage_noise_db: float = _f(
+        3.9, -60.0, 60.0, "near-range leakage noise at 1 m over the floor (fitted on the static capture)"
+    )
+    leakage_exponent: float = _f(7.6, 0.0, 20.0, "leakage noise ~ range^-exponent (static capture fit)")
+    peak_grouping: bool = field(
+        default=False,
+        metadata={"doc": "drop a range-Doppler cell with a stronger neighbour (SDK 3 cfarCfg; CFG 33: off)"},
+    )
+    multi_obj_beamforming: float = _f(
+        0.5, 0.0, 1.0, "second angle of a cell at this power ratio of the first (CFG 34); 0: off"
+    )
     doppler_noise_mps: float = _f(0.02, 0.0, 10.0, "Doppler sigma before binning (assumption)")
     z_noise_m: float = _f(0.0, 0.0, 1.0, "z sigma; the demo reports z = 0 (azimuth-only array)")
     snr_threshold_db: float = _f(15.0, 0.0, 60.0, "CFAR threshold: CFG 13, cfarCfg 5120 at CFG 31")
-    snr_ref_db: float = _f(32.0, -20.0, 100.0, "SNR of the reference target (assumption, see docs)")
+    snr_ref_db: float = _f(40.0, -20.0, 100.0, "SNR of the reference target before the leakage (calibrated)")
     snr_ref_range_m: float = _f(1.0, 0.01, 100.0, "range of the reference target")
     snr_ref_size_m: float = _f(0.3, 0.001, 100.0, "size of the reference target")
     rcs_size_exponent: float = _f(1.0, 0.0, 4.0, "RCS ~ size^exponent (assumption)")
+    incidence_exponent: float = _f(
+        2.0, 0.0, 20.0, "a cell's power ~ cos(incidence)^exponent (assumption, calibrated; see docs)"
+    )
     max_reflector_size_m: float = _f(1.0, 0.001, 100.0, "cap on a cell's reflector size (assumption)")
-    snr_spread_db: float = _f(2.0, 0.01, 20.0, "scale of the logistic SNR fluctuation (assumption)")
+    snr_spread_db: float = _f(0.37, 0.01, 20.0, "logistic scale of the SNR fluctuation (capture: 0.67 dB sd)")
     fov_edge_loss_db: float = _f(6.0, 0.0, 40.0, "two-way antenna loss at the FOV edge (assumption)")
     max_points: int = field(default=100, metadata={"min": 1, "max": 1024, "doc": "MMW_MAX_OBJ_OUT"})
     clutter_removal: bool = field(
@@ -122,8 +165,8 @@ class RadarParams:
     )
     ghost_reflectivity: float = _f(0.1, 0.0, 1.0, "probability factor of a multipath ghost (assumption)")
     ghost_min_segment_m: float = _f(1.0, 0.0, 100.0, "segments this long act as mirrors (assumption)")
-    clutter_rate_per_frame: float = _f(0.5, 0.0, 100.0, "mean false alarms per frame (assumption)")
-    clutter_doppler_sigma_mps: float = _f(0.05, 0.0, 10.0, "clutter Doppler spread (assumption)")
+    clutter_rate_per_frame: float = _f(0.2, 0.0, 100.0, "mean false alarms per frame (capture: 0.19)")
+    clutter_doppler_sigma_mps: float = _f(0.02, 0.0, 10.0, "clutter Doppler spread (assumption)")
     penetration_thickness_m: float = _f(0.05, 0.0, 10.0, "occluder chord counted as thin (assumption)")
     penetration_prob_thin: float = _f(0.5, 0.0, 1.0, "detection factor behind a thin occluder")
     penetration_prob_thick: float = _f(0.05, 0.0, 1.0, "detection factor behind any other obstacle")
@@ -343,9 +386,25 @@ class RadarModel:
         rb = (rh / self.range_resolution_m).astype(np.int64)
         key, mid = _cells(rb, self._ang_bin[hit], doppler_bin(dop, vres, n_dop), n_dop)
         az = self._fan.angles[hit]
+        snr0 = self.snr_db(size[ph[mid]], rh[mid], az[mid])
+        if p.incidence_exponent > 0.0 and mid.shape[0]:
+            js = ph[mid]
+            dm = d[:, mid]
+            cos_inc = np.ones(mid.shape[0])
+            on_seg = js < m
+            jj = js[on_seg]
+            tx, ty = sg[jj, 2] - sg[jj, 0], sg[jj, 3] - sg[jj, 1]
+            cos_inc[on_seg] = np.abs(dm[0, on_seg] * ty - dm[1, on_seg] * tx) / np.maximum(seg_len[jj], 1e-12)
+            kc = js[~on_seg] - m
+            ci = scene.circles[kc]
+            hp = pts[mid[~on_seg]]
+            cos_inc[~on_seg] = np.abs(
+                dm[0, ~on_seg] * (hp[:, 0] - ci[:, 0]) + dm[1, ~on_seg] * (hp[:, 1] - ci[:, 1])
+            ) / np.maximum(ci[:, 2], 1e-12)
+            snr0 += 10.0 * p.incidence_exponent * np.log10(np.clip(cos_inc, 1e-3, 1.0))
         out: list[tuple[np.ndarray, ...]] = [
-            (np.full(mid.shape[0], REAL), rh[mid], az[mid], dop[mid],
-             self.snr_db(size[ph[mid]], rh[mid], az[mid]), owner[ph[mid]], np.ones(mid.shape[0]))
+            (np.full(mid.shape[0], REAL), rh[mid], az[mid], dop[mid], snr0, owner[ph[mid]],
+             np.ones(mid.shape[0]))
         ]
         # ghosts: obstacle cells mirrored about long segments of other owners
         longs = np.flatnonzero(seg_len >= max(p.ghost_min_segment_m, 1e-9))
@@ -439,6 +498,105 @@ class RadarModel:
         return (np.full(mid.shape[0], PENETRATION), t2[mid], az, dop[mid],
                 self.snr_db(size[j[mid]], t2[mid], az), owner[j[mid]], fac)
 
+    def noise_rise_db(self, c: Reflectors) -> FloatArray:
+        """What the CFAR's noise estimate adds to the thermal floor for each candidate ``(N,)``, dB.
+
+        ``10 log10(1 + L (R / 1 m)^-k + T)``: ``L = 10^(leakage_noise_db / 10)``, ``k =
+        leakage_exponent`` (TX-RX leakage near the sensor, fitted on the captures' side-info noise), and
+        ``T`` the mean linear SNR of the training cells, ``cfar_guard_bins + 1`` to ``cfar_guard_bins +
+        cfar_window_bins`` range bins either side in the candidate's Doppler bin (no wrap in range, as
+        the demo's ``cyclicMode 0``), over the expected power ``factor x 10^(snr / 10)`` of every
+        candidate in each cell: CA averages both sides, CASO (``cfar_smallest_of``) takes the smaller
+        side's mean (a side with no cells in range does not count). An extended target (a wall along
+        the range) raises its own noise estimate, as on the device."""
+        p = self.params
+        res = self.range_resolution_m
+        leak = 10.0 ** (p.leakage_noise_db / 10.0) * np.maximum(c.range_m, 1e-3) ** -p.leakage_exponent
+        n = c.range_m.shape[0]
+        w, g = p.cfar_window_bins, p.cfar_guard_bins
+        if w == 0 or n == 0:
+            return np.asarray(10.0 * np.log10(1.0 + leak))
+        nr = int(self.max_range_m / res) + 2
+        nl = p.num_loops
+        rb = np.clip(np.rint(c.range_m / res).astype(np.int64), 0, nr - 1)
+        db = doppler_bin(c.doppler_mps, self.velocity_resolution_mps, nl) + nl // 2
+        pw = np.zeros((nl, nr))
+        np.add.at(pw, (db, rb), c.factor * np.power(10.0, c.snr_db / 10.0))
+        cs = np.zeros((nl, nr + 1))
+        np.cumsum(pw, axis=1, out=cs[:, 1:])
+        lo_a, lo_b = np.clip(rb - g - w, 0, nr), np.clip(rb - g, 0, nr)
+        hi_a, hi_b = np.clip(rb + g + 1, 0, nr), np.clip(rb + g + w + 1, 0, nr)
+        n_lo, n_hi = lo_b - lo_a, hi_b - hi_a
+        s_lo, s_hi = cs[db, lo_b] - cs[db, lo_a], cs[db, hi_b] - cs[db, hi_a]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m_lo = np.where(n_lo > 0, s_lo / n_lo, np.nan)
+            m_hi = np.where(n_hi > 0, s_hi / n_hi, np.nan)
+        t = np.fmin(m_lo, m_hi) if p.cfar_smallest_of else (s_lo + s_hi) / np.maximum(n_lo + n_hi, 1)
+        t = np.nan_to_num(t, nan=0.0)
+        return np.asarray(10.0 * np.log10(1.0 + leak + t))
+
+    def angle_sigma(self, snr_db: FloatArray) -> FloatArray:
+        """Standard deviation ``(N,)`` of the measured ``sin(az)`` of points of SNR ``snr_db`` (dB).
+
+        ``hypot(angle_noise_fraction x 2 / N, angle_crb_factor x sqrt(6 / (rho (N^2 - 1))) / pi)`` with
+        ``N`` virtual antennas and ``rho = 10^(snr / 10)``: the Cramer-Rao bound of the spatial frequency
+        ``omega = pi sin(az)`` of one tone over a half-wavelength array of ``N`` elements (Rife and
+        Boorstyn 1974, ``var >= 6 / (SNR N (N^2 - 1))`` per element; here ``rho`` is taken as the
+        SNR after the sum over the ``N`` antennas, ``N`` times the per-element one) plus a floor for what
+        the bound leaves out (antenna calibration, near-field, the grid's interpolation)."""
+        p = self.params
+        n = self.virtual_antennas
+        rho = np.power(10.0, np.asarray(snr_db, dtype=np.float64) / 10.0)
+        crb = np.sqrt(6.0 / (rho * max(n * n - 1, 1))) / math.pi
+        return np.asarray(np.hypot(p.angle_noise_fraction * self.u_bin, p.angle_crb_factor * crb))
+
+    def _demo_cells(
+        self, idx: IntArray, rb: IntArray, dbin: IntArray, u: FloatArray, snr: FloatArray
+    ) -> tuple[IntArray, FloatArray]:
+        """The points the demo reports from the detected candidates ``idx`` (step 9 of the module doc).
+
+        Candidates sharing a range bin ``rb`` and a Doppler bin ``dbin`` are one range-Doppler cell; its
+        point is the strongest (highest ``snr``); with ``multi_obj_beamforming = a > 0`` the second
+        strongest is reported too when its power is at least ``a`` times the first's (``snr_2 >= snr_1 +
+        10 log10 a``; the demo compares the squared magnitudes of the angle spectrum, an assumption)
+        and it lies at least one resolution bin ``2 / N`` away in ``u`` (nearer, the two are one peak),
+        with the cell's SNR, as the capture's point pairs show. With
+        ``peak_grouping``, a cell is dropped when the cell one range bin or one Doppler bin away is
+        stronger. Returns the reported indices and ``snr`` with the second points' SNR replaced."""
+        p = self.params
+        if idx.shape[0] == 0:
+            return idx, snr
+        span = int(rb[idx].max()) + 2
+        key = (dbin[idx] + p.num_loops) * span + rb[idx]
+        order = np.lexsort((-snr[idx], key))
+        ks = key[order]
+        first = np.concatenate(([True], ks[1:] != ks[:-1]))
+        head = np.flatnonzero(first)
+        peaks = idx[order[head]]
+        pk = ks[head]
+        psnr = snr[peaks]
+        if p.peak_grouping and pk.shape[0] > 1:
+            stronger = np.zeros(pk.shape[0], dtype=bool)
+            for step in (1, -1, span, -span):
+                j = np.minimum(np.searchsorted(pk, pk + step), pk.shape[0] - 1)
+                stronger |= (pk[j] == pk + step) & (psnr[j] > psnr)
+            head, peaks, psnr = head[~stronger], peaks[~stronger], psnr[~stronger]
+        out = [peaks]
+        snr = snr.copy()
+        if p.multi_obj_beamforming > 0.0:
+            nxt = head + 1
+            ok = nxt < ks.shape[0]
+            nxt, h, ps = nxt[ok], head[ok], psnr[ok]
+            ok = ks[nxt] == ks[h]
+            sec, first_pt, ps = idx[order[nxt[ok]]], idx[order[h[ok]]], ps[ok]
+            ok = (snr[sec] >= ps + 10.0 * math.log10(p.multi_obj_beamforming)) & (
+                np.abs(u[sec] - u[first_pt]) >= self.u_bin - 1e-12
+            )
+            sec = sec[ok]
+            snr[sec] = ps[ok]
+            out.append(sec)
+        return np.concatenate(out), snr
+
     def frame(
         self,
         robot_pose: FloatArray,
@@ -448,36 +606,41 @@ class RadarModel:
         rng: np.random.Generator,
         frame_number: int = 0,
     ) -> RadarPointCloud:
-        """One frame of detected points in the sensor frame ``"radar"`` (module doc, steps 1-8)."""
+        """One frame of detected points in the sensor frame ``"radar"`` (module doc, steps 1-9)."""
         p = self.params
         c = self.reflectors(robot_pose, robot_twist_world, scene)
         n = c.range_m.shape[0]
-        snr = c.snr_db + rng.logistic(0.0, p.snr_spread_db, n)
+        snr = c.snr_db - self.noise_rise_db(c) + rng.logistic(0.0, p.snr_spread_db, n)
         det = (snr >= p.snr_threshold_db) & (rng.random(n) < c.factor)
         r = c.range_m + rng.normal(0.0, p.range_noise_fraction * self.range_resolution_m, n)
-        u = np.sin(c.azimuth_rad) + rng.normal(0.0, p.angle_noise_fraction * self.u_bin, n)
-        dop = c.doppler_mps + rng.normal(0.0, p.doppler_noise_mps, n)
+        sp = self.sensor_pose(robot_pose)
+        vs = sensor_velocity(np.asarray(robot_pose, dtype=np.float64), robot_twist_world, self._mount[:2])
+        mix = rng.random(n) < p.multipath_doppler_prob
+        path = rng.uniform(-math.pi, math.pi, n)
+        dop = np.where(mix, -(vs[0] * np.cos(path) + vs[1] * np.sin(path)), c.doppler_mps)
+        dop = dop + rng.normal(0.0, p.doppler_noise_mps, n)
         # clutter: uniform in azimuth and range, Doppler of the static world
         k = int(rng.poisson(p.clutter_rate_per_frame))
         caz = rng.uniform(-self.half_fov_rad, self.half_fov_rad, k)
         cr = rng.uniform(p.range_min_m, self.max_range_m, k)
-        sp = self.sensor_pose(robot_pose)
-        vs = sensor_velocity(np.asarray(robot_pose, dtype=np.float64), robot_twist_world, self._mount[:2])
         cv = -(vs[0] * np.cos(caz + sp[2]) + vs[1] * np.sin(caz + sp[2]))
         cdop = cv + rng.normal(0.0, p.clutter_doppler_sigma_mps, k)
         csnr = p.snr_threshold_db + rng.exponential(p.snr_spread_db, k)
-        cu = np.sin(caz) + rng.normal(0.0, p.angle_noise_fraction * self.u_bin, k)
-        r, u = np.concatenate((r[det], cr)), np.concatenate((u[det], cu))
-        dop, snr = np.concatenate((dop[det], cdop)), np.concatenate((snr[det], csnr))
+        r, dop = np.concatenate((r[det], cr)), np.concatenate((dop[det], cdop))
+        snr = np.concatenate((snr[det], csnr))
+        u = np.concatenate((np.sin(c.azimuth_rad[det]), np.sin(caz)))
+        u = u + rng.normal(0.0, 1.0, u.shape[0]) * self.angle_sigma(snr)
         if p.angle_fft_size:
             half = p.angle_fft_size // 2
             u = np.clip(np.rint(u * half), -half, half - 1) / half
+        rb = np.rint(r / self.range_resolution_m).astype(np.int64)
+        r = rb.astype(np.float64) * self.range_resolution_m
         dbin = doppler_bin(dop, self.velocity_resolution_mps, p.num_loops)
         keep = np.abs(u) <= math.sin(self.half_fov_rad) + 1e-12
         keep &= (r >= p.range_min_m) & (r <= self.max_range_m)
         if p.clutter_removal:
             keep &= dbin != 0
-        idx = np.flatnonzero(keep)
+        idx, snr = self._demo_cells(np.flatnonzero(keep), rb, dbin, u, snr)
         if idx.shape[0] > p.max_points:
             idx = idx[np.argsort(-snr[idx], kind="stable")[: p.max_points]]
         idx = idx[np.argsort(r[idx], kind="stable")]
