@@ -382,6 +382,18 @@ def test_a_bad_argument_is_one_line_naming_it(kw: dict[str, Any], message: str) 
     assert str(info.value).startswith(message) and "\n" not in str(info.value)
 
 
+def test_without_gymnasium_the_module_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib
+
+    monkeypatch.setitem(sys.modules, "gymnasium", None)  # makes `import gymnasium` raise ImportError
+    monkeypatch.delitem(sys.modules, "omniant.trials.gym_env")
+    with pytest.raises(
+        ModuleNotFoundError, match=r"needs gymnasium .*: pip install 'omniant\[gym\]'"
+    ) as info:
+        importlib.import_module("omniant.trials.gym_env")
+    assert "\n" not in str(info.value)
+
+
 def test_bad_actions_seeds_and_options_are_refused() -> None:
     env = _env(overrides=SHORT)
     with pytest.raises(ConfigError, match="reset: seed"):
