@@ -52,6 +52,7 @@ import numpy as np
 
 from omniant.core.config import check_fields, check_seed, quote
 from omniant.core.errors import ConfigError
+from omniant.core.sensors import SensorSet
 from omniant.core.types import FloatArray
 from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.params import MotorParams, RobotParams
@@ -137,7 +138,7 @@ class CourseEnv(gym.Env[Observation, FloatArray]):
         self,
         course: Course | str | Path = "course1",
         *,
-        sensors: str = "lidar",
+        sensors: SensorSet | str = "lidar",
         plant: str = "ideal",
         moving: bool = False,
         planner: str | None = None,
