@@ -63,53 +63,65 @@ def test_summary_rates_means_and_spread() -> None:
     assert "| course1 | static | lidar | 2 | 50% | 50% | 50% | 0.200 ± 0.100 (0.100)" in md
 
 
-def test_trials_command_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+SHORT = ["--set", "loop.timeout_s=1.0", "--quiet"]
+"""Trials of 1 s of simulated time: every one ends at its timeout (a known outcome, and fast)."""
+
+
+def test_trials_is_a_preset_campaign_that_exits_0_though_every_trial_failed_and_resumes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "m"
-    code = main(["trials", "--seeds", "1", "--sensors", "lidar", "--jobs", "1", "--out", str(out)])
+    argv = ["trials", "--seeds", "1", "--sensors", "lidar", "--jobs", "1", "--out", str(out), *SHORT]
+    code = main(argv)
     captured = capsys.readouterr()
     assert code == 0, captured.out + captured.err
-    assert "[4/4]" in captured.err  # progress
-    rows = json.loads((out / "results.json").read_text())
-    assert len(rows) == 4 and all(r["plant"] == "prototype" for r in rows)
-    assert all("config" in r and r["config"]["plant"]["random_encoder_phase"] for r in rows)
+    assert "trials thesis-matrix: 4 trials: ran 4 in" in captured.out
+    assert "0 reached the goal, 4 failed (navigation preset thesis)" in captured.out
+    doc = json.loads((out / "results.json").read_text())
+    rows = doc["rows"]
+    assert [r["cell"] for r in rows] == [
+        "course1 static lidar prototype thesis",
+        "course1 moving lidar prototype thesis",
+        "course2 static lidar prototype thesis",
+        "course2 moving lidar prototype thesis",
+    ]
+    assert all(
+        r["plant"] == "prototype" and r["end_reason"] == "timeout" and r["time_s"] == 1.0 for r in rows
+    )
+    config = doc["configs"][rows[0]["config_sha256"]]
+    assert config["plant"]["random_encoder_phase"] and config["navigation"]["planner"] == "thesis"
+    assert config["loop"]["timeout_s"] == 1.0  # --set reached the trials
     with (out / "results.csv").open() as f:
         table = list(csv.DictReader(f))
     assert len(table) == 4 and {"success", "min_distance_m", "nominal_gap_m", "seed"} <= set(table[0])
-    summary = (out / "summary.md").read_text()
-    assert summary.count("| lidar |") == 4
-    page = (out / "index.html").read_text()
-    for cell in ("course1-static-lidar", "course2-moving-lidar"):
-        assert (out / "figures" / f"{cell}.png").stat().st_size > 20_000
-        assert f'src="figures/{cell}.png"' in page
-
-
-def test_trials_rejects_zero_seeds(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    assert main(["trials", "--seeds", "0", "--out", str(tmp_path)]) == 2
-    assert "--seeds" in capsys.readouterr().err
-
-
-# ------------------------------------------------------------------- exit codes and whole outputs
-
-
-def _fake_job(job: Any) -> dict[str, Any]:
-    """A row as ``_run_job`` returns it, without simulating: seed 1 of every cell fails."""
-    row = _row(job.cell.name, job.seed, job.seed != 1, 0.3 if job.seed != 1 else 0.1, 1.0)
-    return {**row, "end_reason": "goal" if job.seed != 1 else "collision", "sensors": job.cell.sensors}
-
-
-def test_a_finished_matrix_exits_0_though_trials_failed(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setattr("omniant.trials.matrix._run_job", _fake_job)
-    out = tmp_path / "m"
-    code = main(["trials", "--seeds", "2", "--sensors", "lidar", "--jobs", "1", "--out", str(out)])
-    captured = capsys.readouterr()
-    assert code == 0, captured.err
-    assert "8 trials (4 cells x 2 seeds)" in captured.out
-    assert "4 reached the waypoint, 4 failed" in captured.out
-    assert "FAIL (collision)" in captured.err  # the progress line of each failed trial
-    assert (out / "summary.md").read_text().count("| 50% |") >= 4  # the failures are in the table
+    assert (out / "summary.md").read_text().count(" lidar prototype thesis |") == 4
+    page = (out / "report.html").read_text()
+    assert "course2 moving lidar prototype thesis" in page and (out / "campaign.sqlite").is_file()
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # no staging folder left
+    assert main(argv) == 0
+    assert "4 trials: ran 0 in" in capsys.readouterr().out  # the same command resumes: nothing to run
+
+
+def test_trials_takes_course_files_and_skips_figures_and_twins(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from omniant.sim.course import load_course
+
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(Path(load_course("course1").source).read_text().replace("name: course1", "name: mine"))
+    out = tmp_path / "m"
+    argv = ["trials", "--course", str(mine), "--sensors", "radar", "--jobs", "1", "--out", str(out), *SHORT]
+    assert main([*argv, "--no-figures", "--no-twin"]) == 0, capsys.readouterr().err
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["cell"] for r in rows] == [
+        "mine static radar prototype thesis",
+        "mine moving radar prototype thesis",
+    ]
+    assert all(r["nominal_gap_m"] is None and r["nominal_success"] is None for r in rows)  # no twin
+    assert not list((out / "report").glob("trial-*.png"))  # no trial figure
+    assert main(argv) == 0  # with the twin: other trials (their keys say so), figures drawn
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    assert all(r["nominal_gap_m"] is not None for r in rows) and list((out / "report").glob("trial-*.png"))
 
 
 def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
@@ -124,12 +136,12 @@ def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
     def die(*args: object, **kwargs: object) -> None:
         os._exit(3)  # a worker killed mid-trial (out of memory, a segfault)
 
-    monkeypatch.setattr("omniant.trials.matrix.run_trial", die)  # inherited by the forked workers
-    code = main(["trials", "--seeds", "1", "--sensors", "lidar", "--jobs", "2", "--out", str(out)])
+    monkeypatch.setattr("omniant.trials.trial.run_trial", die)  # inherited by the forked workers
+    code = main(["trials", "--seeds", "1", "--sensors", "lidar", "--jobs", "2", "--out", str(out), *SHORT])
     err = capsys.readouterr().err
     assert code == 1
     assert "omniant trials: stopped: a worker process died" in err and "Traceback" not in err
-    assert sorted(p.name for p in out.iterdir()) == ["results.json"]
+    assert "the same command goes on from there" in err
     assert (out / "results.json").read_text() == "[]\n"
 
 
@@ -137,23 +149,28 @@ def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
     ("argv", "fragment"),
     [
         (["--seeds", "10001"], "--seeds: expected 1 to 10000 seeds per cell, got 10001"),
+        (["--seeds", "0"], "--seeds: expected 1 to 10000 seeds per cell, got 0"),
         (["--jobs", "0"], "--jobs: expected at least 1, got 0"),
         (["--out", "FILE"], "exists and is not a folder"),
+        (["--course", "course3"], "--course course3: unknown course 'course3'"),
+        (["--course", "course1", "course1"], "--course course1: course 'course1' is already in the list"),
+        (["--set", "loop.timeout=3"], "unknown parameter 'timeout'"),
     ],
 )
 def test_bad_trials_input_is_exit_2_before_any_trial(
     argv: list[str], fragment: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:  # fmt: skip
-    def refuse(job: Any) -> None:
+    def refuse(*args: object, **kwargs: object) -> None:
         raise AssertionError("a trial was started")
 
-    monkeypatch.setattr("omniant.trials.matrix._run_job", refuse)
+    monkeypatch.setattr("omniant.trials.trial.run_trial", refuse)
     (tmp_path / "FILE").write_text("x")
     argv = [str(tmp_path / a) if a == "FILE" else a for a in argv]
     assert main(["trials", "--out", str(tmp_path / "m"), *argv]) == 2
     err = capsys.readouterr().err
     assert fragment in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m").exists()  # nothing written
 
 
 def test_results_are_strict_json_and_csv_with_nothing_to_be_near(tmp_path: Path) -> None:

@@ -15,11 +15,12 @@ from there, nothing exported; 2 bad input; 130 interrupted (the same: a rerun go
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_campaign_parser", "run_campaign_command"]
+__all__ = ["add_campaign_parser", "check_jobs", "execute", "run_campaign_command"]
 
 EXAMPLES = """\
 examples:
@@ -55,6 +56,17 @@ def add_campaign_parser(subparsers: Any) -> None:
         default="local",
         help=f"where the trials run: {'; '.join(f'{k}: {v}' for k, v in EXECUTORS.items())} (default: local)",
     )
+    p.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="draw no trial figures in the report (the spec's figures: false; each costs a re-run)",
+    )
+    p.add_argument(
+        "--no-twin",
+        action="store_true",
+        help="run no nominal model beside each trial (the spec's twin: false; never run on the ideal "
+        "plant, where it is the trial itself): nominal_success and nominal_gap_m are empty",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.add_argument(
         "--open",
@@ -65,33 +77,58 @@ def add_campaign_parser(subparsers: Any) -> None:
 
 def run_campaign_command(args: argparse.Namespace) -> int:
     """Run ``omniant campaign`` (parsed by :func:`add_campaign_parser`); returns the exit code."""
+    from omniant.core.files import check_output_dir
+    from omniant.trials.campaign import plan_campaign
+    from omniant.trials.executors import executor_for
+    from omniant.trials.spec import load_spec
+
+    jobs = check_jobs(args.jobs)
+    spec = load_spec(args.spec)
+    if args.no_figures or args.no_twin:
+        spec = dataclasses.replace(spec, figures=spec.figures and not args.no_figures,
+                                   twin=spec.twin and not args.no_twin)  # fmt: skip
+    plan = plan_campaign(spec)  # every cell resolved and checked before DIR is touched
+    check_output_dir(args.out, "--out")
+    executor = executor_for(args.executor, jobs)  # a cluster: connected now, or bad input
+    return execute(
+        spec, plan, executor, out=args.out, quiet=args.quiet, open_url=args.open, command="campaign"
+    )
+
+
+def check_jobs(jobs: int | None) -> int:
+    """``--jobs``, one per core when not given; below 1 is bad input."""
+    from omniant.core.errors import OmniantError
+    from omniant.trials.matrix import default_jobs
+
+    n = default_jobs() if jobs is None else jobs
+    if n < 1:
+        raise OmniantError(f"--jobs: expected at least 1, got {n}")
+    return n
+
+
+def execute(
+    spec: Any, plan: Any, executor: Any, *, out: Path, quiet: bool, open_url: bool, command: str
+) -> int:
+    """Run a planned campaign into ``out`` with a progress bar (none when ``quiet``), print what
+    happened and what was written (and the report's URL with ``open_url``); the exit code. Shared by
+    ``omniant campaign`` and ``omniant trials`` (``command`` names it in messages); the executor is
+    closed."""
     from concurrent.futures.process import BrokenProcessPool
 
     from tqdm import tqdm
 
     from omniant.core.errors import OmniantError
-    from omniant.core.files import check_output_dir
-    from omniant.trials.campaign import plan_campaign, run_campaign
-    from omniant.trials.executors import executor_for
-    from omniant.trials.matrix import default_jobs
-    from omniant.trials.spec import load_spec
+    from omniant.trials.campaign import run_campaign
     from omniant.trials.store import DB_NAME
 
-    jobs = default_jobs() if args.jobs is None else args.jobs
-    if jobs < 1:
-        raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
-    spec = load_spec(args.spec)
-    plan = plan_campaign(spec)  # every cell resolved and checked before DIR is touched
-    check_output_dir(args.out, "--out")
-    executor = executor_for(args.executor, jobs)  # a cluster: connected now, or bad input
     bar: Any = None
 
     def on_start(planned: int, skipped: int) -> None:
         nonlocal bar
-        if args.quiet:
+        if quiet:
             return
         print(
-            f"campaign {spec.name}: {planned} trials, {skipped} already in {args.out / DB_NAME}; "
+            f"{command} {spec.name}: {planned} trials, {skipped} already in {out / DB_NAME}; "
             f"running {planned - skipped} ({executor.description})",
             file=sys.stderr,
             flush=True,
@@ -103,30 +140,32 @@ def run_campaign_command(args: argparse.Namespace) -> int:
             bar.update(1)
 
     try:
-        run = run_campaign(spec, args.out, executor, plan=plan, on_start=on_start, progress=progress)
+        run = run_campaign(spec, out, executor, plan=plan, on_start=on_start, progress=progress)
     except BrokenProcessPool as e:
         print(
-            f"omniant campaign: stopped: a worker process died ({e}); the trials stored so far stay in "
-            f"{args.out / DB_NAME} and the same command goes on from there",
+            f"omniant {command}: stopped: a worker process died ({e}); the trials stored so far stay in "
+            f"{out / DB_NAME} and the same command goes on from there",
             file=sys.stderr,
         )
         return 1
     except OSError as e:
-        raise OmniantError(f"{args.out}: cannot write the campaign: {e.strerror or e}") from None
+        raise OmniantError(f"{out}: cannot write the {command}: {e.strerror or e}") from None
     finally:
         if bar is not None:
             bar.close()
         executor.close()
     failed = sum(not r["success"] for r in run.rows)
     rate = f" ({run.ran / run.seconds:.2f} trials/s)" if run.ran and run.seconds > 0 else ""
+    planners = ", ".join(sorted({str(r["planner"]) for r in run.rows}))
     print(
-        f"campaign {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
-        f"{run.skipped} already stored; {run.planned - failed} reached the goal, {failed} failed"
+        f"{command} {spec.name}: {run.planned} trials: ran {run.ran} in {run.seconds:.1f} s{rate}, "
+        f"{run.skipped} already stored; {run.planned - failed} reached the goal, {failed} failed "
+        f"(navigation preset {planners})"
     )
     print(
-        f"wrote {args.out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}, {run.paths['summary']}, "
+        f"wrote {out / DB_NAME}, {run.paths['csv']}, {run.paths['json']}, {run.paths['summary']}, "
         f"{run.paths['report']}"
     )
-    if args.open:
+    if open_url:
         print(run.paths["report"].resolve().as_uri())
     return 0  # the campaign ran: a failed trial is a result, not an error

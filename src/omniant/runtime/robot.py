@@ -11,12 +11,13 @@ Every period ``T`` (100 ms, the URG-04LX scan period) on the monotonic clock the
 
 Faults stop the motors at once and the loop keeps running: a sensor the sensor set uses that has
 delivered nothing for more than ``stale_after_s`` (0.3 s, three periods), or an encoder read that
-failed. Motion resumes on the first cycle whose data is fresh again. Any ``OmniantError`` a device
-read raises (bad bytes, timeouts, disconnects) is counted per device and treated as missing data,
-so bad bytes never end the loop. The loop ends at the goal, or when the controller gives the goal
-up as unreachable (it lies inside an obstacle's widened disk, docs/avoidance.md): the robot stops
-as near as was safe and ``run`` reports ``goal_unreachable`` with the goal and that distance. The
-MD25's own 2 s timeout stays enabled as the backstop if this
+failed (``omniant.control.stops.StopRule``: the same rule stops a simulated trial,
+``omniant.trials.runner``). Motion resumes on the first cycle whose data is fresh again. Any
+``OmniantError`` a device read raises (bad bytes, timeouts, disconnects) is counted per device and
+treated as missing data, so bad bytes never end the loop. The loop ends at the goal, or when the
+controller gives the goal up as unreachable (it lies inside an obstacle's widened disk,
+docs/avoidance.md): the robot stops as near as was safe and ``run`` reports ``goal_unreachable``
+with the goal and that distance. The MD25's own 2 s timeout stays enabled as the backstop if this
 process dies. ``KeyboardInterrupt`` (Ctrl-C) stops the motors before ``run`` returns.
 
 On a fault cycle with readable encoders the controller still steps (with no sensor data) so that
@@ -34,6 +35,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from omniant.control.pipeline import Controller, ControlOutput
+from omniant.control.stops import StopDecision, StopRule
 from omniant.core.devices import CloudSource, Motors, ScanSource
 from omniant.core.errors import OmniantError
 from omniant.core.types import LaserScan, RadarPointCloud
@@ -211,8 +213,7 @@ class Runtime:
         self.counters = Counters()
         self.scan: LaserScan | None = None
         self.cloud: RadarPointCloud | None = None
-        self._scan_t = -np.inf
-        self._cloud_t = -np.inf
+        self.stops = StopRule(controller.use_lidar, controller.use_radar, stale_after_s)
         self.faulted = False
         self.fault = ""
         self.last_output: ControlOutput | None = None
@@ -227,7 +228,8 @@ class Runtime:
                 self.counters.read_errors["lidar"] += 1
                 scan = None
             if scan is not None:
-                self.scan, self._scan_t = scan, now
+                self.scan = scan
+                self.stops.received("lidar", now)
         if self.radar is not None and self.controller.use_radar:
             try:
                 cloud = self.radar.poll()
@@ -235,20 +237,12 @@ class Runtime:
                 self.counters.read_errors["radar"] += 1
                 cloud = None
             if cloud is not None:
-                self.cloud, self._cloud_t = cloud, now
+                self.cloud = cloud
+                self.stops.received("radar", now)
 
     def stale(self, now: float) -> list[str]:
-        """The used sensors whose newest data is older than ``stale_after_s``."""
-        out = []
-        if self.controller.use_lidar and now - self._scan_t > self.stale_after_s:
-            out.append("lidar")
-        if self.controller.use_radar and now - self._cloud_t > self.stale_after_s:
-            out.append("radar")
-        return out
-
-    def _had_data(self, sensor: str) -> bool:
-        t = self._scan_t if sensor == "lidar" else self._cloud_t
-        return bool(np.isfinite(t))
+        """The used sensors whose newest data is older than ``stale_after_s`` (or who sent none yet)."""
+        return self.stops.stale(now)
 
     def _stop_motors(self) -> None:
         try:
@@ -257,13 +251,13 @@ class Runtime:
             self.counters.read_errors["motors"] += 1
         self.last_speeds = np.zeros(3)
 
-    def _enter_fault(self, what: str, encoder: bool) -> None:
-        if not self.faulted or self.fault != what:
-            if encoder:
-                self.counters.encoder_stops += 1
-            else:
-                self.counters.stale_stops += 1
-        self.faulted, self.fault = True, what
+    def _apply_stop(self, decision: StopDecision) -> None:
+        """A protective stop (``control.stops``): counted as the rule says, the motors stopped."""
+        if decision.counted == "encoder":
+            self.counters.encoder_stops += 1
+        elif decision.counted == "stale":
+            self.counters.stale_stops += 1
+        self.faulted, self.fault = True, decision.fault
         self.counters.fault_cycles += 1
         self._stop_motors()
 
@@ -278,21 +272,15 @@ class Runtime:
             counts = self.motors.read_counts()
         except OmniantError:
             self.counters.read_errors["motors"] += 1
-            self._enter_fault("encoders", encoder=True)
+            self._apply_stop(self.stops.decide(now, encoders_ok=False))
             return None
-        stale = self.stale(now)
-        scan = self.scan if "lidar" not in stale else None
-        cloud = self.cloud if "radar" not in stale else None
+        decision = self.stops.decide(now)
+        scan = self.scan if decision.use_lidar else None
+        cloud = self.cloud if decision.use_radar else None
         out = self.controller.step(counts, scan, cloud)
         self.last_output = out
-        if stale:
-            waiting = [s for s in stale if not self._had_data(s)]
-            if waiting:  # start-up: no data yet, not counted as a stale stop
-                self.faulted, self.fault = True, "waiting for " + "+".join(waiting)
-                self.counters.fault_cycles += 1
-                self._stop_motors()
-            else:
-                self._enter_fault("stale " + "+".join(stale), encoder=False)
+        if decision.stop:
+            self._apply_stop(decision)
         elif out.done or out.goal_unreachable:
             self.faulted, self.fault = False, ""
             self._stop_motors()

@@ -20,12 +20,19 @@ Encoders: the MD25 counts whole counts of the true wheel rotation (``encoder_cou
 ``random_encoder_phase`` (the prototype), at a phase drawn from the plant's generator at construction:
 a real MD25 resets its counters wherever the shaft happens to be. Each counted edge is missed with
 probability ``encoder_miss_prob`` (binomial thinning of each ``advance``'s increments).
+
+Faults (``set_wheel_faults``, from the next ``command`` on; ``omniant.trials.faults`` schedules them):
+a **stalled** wheel's shaft turns no more: it drives nothing (``slip_i = 1``) and its encoder counts
+nothing (the motor model is not loaded by it: the current a locked EMG30 draws is not modelled); a
+wheel with a **fault slip** ``s`` has ground speed ``(1 - s)(1 - slip_i)`` of its rim speed, its
+encoder counting the rim; a **frozen** encoder counts nothing while its wheel turns on (the counts
+it missed are lost, as when an MD25 loses an encoder channel).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -181,6 +188,10 @@ class Plant:
         self._counts = [0, 0, 0]
         self._x, self._y, self._theta = float(p0[0]), float(p0[1]), float(p0[2])
         self._steps = 0
+        self._stalled = [False, False, False]
+        self._frozen = [False, False, False]
+        self._fault_slip = [0.0, 0.0, 0.0]
+        self._faulted = False  # a fault is set, or was at the last command (its K^T to be restored)
         # per substep count n: (bound on |increment| per motor input row (3,), arange(1, n + 1))
         self._per_n: dict[int, tuple[list[float], FloatArray]] = {}
 
@@ -208,9 +219,31 @@ class Plant:
                 raise ValueError(f"Plant.command: omega_cmd must have shape (3,), got {arr.shape}")
             w = arr.tolist()
         self._motors.set_command_3(w[0], w[1], w[2])
+        base = [0.0, 0.0, 0.0]
         if self._slip_std > 0.0:
             d: list[float] = self._rng.normal(0.0, self._slip_std, 3).tolist()
-            self._kt = self._k_transposed([min(abs(d[0]), 0.99), min(abs(d[1]), 0.99), min(abs(d[2]), 0.99)])
+            base = [min(abs(d[0]), 0.99), min(abs(d[1]), 0.99), min(abs(d[2]), 0.99)]
+        faulted = any(self._stalled) or any(self._fault_slip)
+        if faulted:
+            fs, st = self._fault_slip, self._stalled
+            self._kt = self._k_transposed(
+                [1.0 if st[i] else 1.0 - (1.0 - base[i]) * (1.0 - fs[i]) for i in range(3)]
+            )
+        elif self._slip_std > 0.0 or self._faulted:  # a fault just ended: the plain K^T again
+            self._kt = self._k_transposed(base)
+        self._faulted = faulted
+
+    def set_wheel_faults(
+        self, stalled: Sequence[bool], frozen: Sequence[bool], slip: Sequence[float]
+    ) -> None:
+        """Wheel faults (module docstring) from the next :meth:`command` on; all False / 0 clears them.
+        ``slip``: each wheel's fault slip in ``[0, 1]``."""
+        if not (len(stalled) == len(frozen) == len(slip) == 3) or not all(0.0 <= x <= 1.0 for x in slip):
+            raise ValueError(f"Plant.set_wheel_faults: 3 flags, 3 flags and 3 slips in [0, 1], got "
+                             f"{stalled!r}, {frozen!r}, {slip!r}")  # fmt: skip
+        self._stalled = [bool(x) for x in stalled]
+        self._frozen = [bool(x) for x in frozen]
+        self._fault_slip = [float(x) for x in slip]
 
     # -- integration -----------------------------------------------------------------------------
     def _constants(self, n: int) -> tuple[list[float], FloatArray]:
@@ -286,7 +319,10 @@ class Plant:
         p = self._miss_prob
         per_rad = self._counts_per_rad
         wa, tc, cnt = self._wheel_angle, self._true_counts, self._counts
+        stalled, frozen = self._stalled, self._frozen
         for i in range(3):
+            if stalled[i]:
+                continue  # the shaft does not turn: nothing crossed, nothing counted
             a = wa[i] + turned[i]
             wa[i] = a
             true = math.floor(a * per_rad)
@@ -295,7 +331,8 @@ class Plant:
             if inc and p > 0.0:
                 missed = int(self._rng.binomial(abs(inc), p))
                 inc = inc - missed if inc > 0 else inc + missed
-            cnt[i] += inc
+            if not frozen[i]:
+                cnt[i] += inc
 
     # -- state -----------------------------------------------------------------------------------
     @property

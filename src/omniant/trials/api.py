@@ -102,7 +102,8 @@ def run_trial(
         course, sensors=sensor_set.value, moving=moving, seed=seed, plant_preset=plant, overrides=layers
     )
     _freeze(result.trace)
-    _freeze(result.nominal)
+    if result.nominal is not None:
+        _freeze(result.nominal)
     return result
 
 

@@ -45,8 +45,10 @@ from omniant.core.config import to_dict
 from omniant.core.errors import ConfigError
 from omniant.core.files import check_output_dir, finite_or_none, staged_outputs, strict_json
 from omniant.sim.course import Course
+from omniant.sim.params import PlantParams
 from omniant.trials.config import merge_overrides, resolve_config, split_set_key
 from omniant.trials.executors import Executor
+from omniant.trials.faults import Fault
 from omniant.trials.spec import CampaignSpec
 from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore
 
@@ -121,11 +123,13 @@ def config_digest(config: Mapping[str, Any]) -> str:
 
 def trial_key(
     course_sha256: str, config_sha256: str, *, moving: bool, sensors: str, plant: str, seed: int,
-    version: str = __version__,
+    version: str = __version__, fault: Fault | None = None, twin: bool = True,
 ) -> str:  # fmt: skip
     """The trial's content hash: sha256 of the canonical JSON of what decides its result, the course
     and the configuration by their own digests (:func:`course_digest`, :func:`config_digest`: made
-    once per course and cell, not per trial)."""
+    once per course and cell, not per trial). ``fault`` (its every field) and ``twin`` (False: the
+    nominal model not run, on a plant other than the ideal one, where it would be) enter only when
+    they change something, so the keys of trials without them are those of before they existed."""
     doc = {
         "key_format": KEY_FORMAT,
         "course_sha256": course_sha256,
@@ -136,6 +140,10 @@ def trial_key(
         "seed": seed,
         "omniant_version": version,
     }
+    if fault is not None:
+        doc["fault"] = _canonical(fault)
+    if not twin:
+        doc["twin"] = False
     return hashlib.sha256(canonical_json(doc).encode()).hexdigest()
 
 
@@ -143,7 +151,8 @@ def trial_key(
 class PlannedTrial:
     """One trial of a campaign. ``params``: its grid point (``{"avoidance.safety_margin_m": 0.08}``);
     ``overrides``: every layer it runs with (planner, ``set:``, grid point); ``planner``: the
-    resolved ``navigation.planner``."""
+    resolved ``navigation.planner``; ``fault``: what fails mid-trial (``trials.faults``); ``twin``:
+    run the nominal model beside it."""
 
     key: str
     cell: str
@@ -156,16 +165,21 @@ class PlannedTrial:
     seed: int
     overrides: dict[str, dict[str, Any]]
     config_sha256: str
+    fault: Fault | None = None
+    twin: bool = True
 
 
 def cell_name(
-    course: str, moving: bool, sensors: str | None, plant: str, planner: str, params: Mapping[str, Any]
-) -> str:
+    course: str, moving: bool, sensors: str | None, plant: str, planner: str, params: Mapping[str, Any],
+    fault: str | None = None,
+) -> str:  # fmt: skip
     """``course1 moving radar prototype thesis avoidance.safety_margin_m=0.08``: a cell's name; without
-    the sensor set (``sensors`` None), its condition's (what ``trials.stats`` compares sensor sets in)."""
+    the sensor set (``sensors`` None), its condition's (what ``trials.stats`` compares sensor sets in);
+    a fault's label last: ``... fault: lidar silent 1 s at 2-8 s``."""
     point = "".join(f" {k}={json.dumps(v)}" for k, v in params.items())
     what = f" {sensors}" if sensors is not None else ""
-    return f"{course} {'moving' if moving else 'static'}{what} {plant} {planner}{point}"
+    failing = f" fault: {fault}" if fault else ""
+    return f"{course} {'moving' if moving else 'static'}{what} {plant} {planner}{point}{failing}"
 
 
 def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
@@ -195,27 +209,20 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
                 raise ConfigError(f"{spec.source}: {at}: {field}", e.message) from None
             resolved = config_digest(to_dict(config))
             chosen = config.navigation.planner
-            for sensors in spec.sensors:
-                cell = cell_name(course.name, moving, sensors.value, plant, chosen, point)
+            twin = spec.twin or config.plant == PlantParams()  # the ideal plant's twin is the trial itself
+            for fault, sensors in itertools.product(spec.faults, spec.sensors):
+                used = sensors.uses_lidar if fault is None or fault.sensor != "radar" else sensors.uses_radar
+                if fault is not None and fault.sensor is not None and not used:
+                    continue  # a fault of a sensor this set does not use: crossed with the sets that do
+                label = fault.label if fault is not None else None
+                cell = cell_name(course.name, moving, sensors.value, plant, chosen, point, label)
                 for seed in spec.seeds:
                     key = trial_key(
-                        digest, resolved, moving=moving, sensors=sensors.value, plant=plant, seed=seed
-                    )
-                    out.append(
-                        PlannedTrial(
-                            key,
-                            cell,
-                            course,
-                            moving,
-                            sensors.value,
-                            plant,
-                            chosen,
-                            point,
-                            seed,
-                            layers,
-                            resolved,
-                        )
-                    )
+                        digest, resolved, moving=moving, sensors=sensors.value, plant=plant, seed=seed,
+                        fault=fault, twin=twin,
+                    )  # fmt: skip
+                    what = (course, moving, sensors.value, plant, chosen, point, seed, layers, resolved)
+                    out.append(PlannedTrial(key, cell, *what, fault, twin))
     _check_distinct(spec, out)
     return out
 
@@ -249,7 +256,7 @@ def simulate_planned_trial(trial: PlannedTrial) -> TrialResult:
 
     result = run_trial(
         trial.course, sensors=trial.sensors, moving=trial.moving, seed=trial.seed, plant_preset=trial.plant,
-        overrides=trial.overrides,
+        overrides=trial.overrides, fault=trial.fault, twin=trial.twin,
     )  # fmt: skip
     if config_digest(to_dict(result.config)) != trial.config_sha256:  # resolution is deterministic
         raise RuntimeError(f"trial {trial.key}: the configuration run is not the one planned")
@@ -377,7 +384,7 @@ def export_rows(
                 values = [*(row[k] for k in CSV_FIXED), *(_cell(params.get(k)) for k in grid_keys),
                           *(row[k] for k in METRICS), row["config_sha256"]]  # fmt: skip
                 writer.writerow(["" if v is None else v for v in finite_or_none(values)])
-        by_key = {t.key: t for t in plan}
+        by_key = {t.key: t for t in plan} if spec.figures else {}  # figures: false draws none
         report = write_report(
             stage, out_dir, name=spec.name, spec=spec.source, rows=rows, statistics=statistics, plan=by_key,
             executor=executor,

@@ -85,8 +85,14 @@ METRIC_NOTES: tuple[tuple[str, str], ...] = (
     ("end reasons", "goal: reached; goal_unreachable: the goal lay too close to an obstacle and was given "
                     "up; collision; timeout: loop.timeout_s of simulated time ran out; stalled: no "
                     "feasible motion for loop.stuck_timeout_s"),
-    ("protective stops", "the runtime's protective stops do not run in campaign trials yet (issue 12, "
-                         "item 8): none is counted"),
+    ("protective stops", "the robot's protective stops (omniant.control.stops, the rule the real-time loop "
+                         "uses) run in every trial: a used sensor silent for more than three of its periods "
+                         "(0.3 s at 10 Hz) holds the motors at zero until fresh data comes; without a fault "
+                         "none ever comes"),
+    ("faults", "what fails mid-trial on a schedule drawn from the seed (omniant.trials.faults): a sensor "
+               "silent, gone, dropping or delaying frames; an encoder that stops counting; a wheel that "
+               "slips or stalls. Time to stop: from the fault's onset to the first cycle a protective stop "
+               "held the motors; recovered: the trial reached the goal after the fault began"),
 )  # fmt: skip
 
 
@@ -123,7 +129,8 @@ def draw_trial(trial: PlannedTrial) -> dict[str, Any]:
 
 
 def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+    """Equal, a stored empty float (nan) being the None a run gives."""
+    if all(v is None or (isinstance(v, float) and math.isnan(v)) for v in (a, b)):
         return True
     return bool(a == b)
 
@@ -202,6 +209,8 @@ def prune_figures(out_dir: Path) -> None:
 
 
 def _rate(r: Mapping[str, Any]) -> str:
+    if not r["n"]:
+        return "0/0"
     low, high = r["ci95"]
     return f"{r['count']}/{r['n']} ({percent(r['rate'])} %; {percent(low)}–{percent(high)} %)"
 
@@ -233,6 +242,13 @@ def _cell_row(c: Mapping[str, Any], reasons: Sequence[str]) -> dict[str, Any]:
         "gap": _stat(c["nominal_gap_m"], "mean"),
         "reasons": [(e, c["end_reasons"].get(e, 0)) for e in reasons],
     }
+
+
+def _fault_row(i: int, c: Mapping[str, Any]) -> dict[str, Any]:
+    return {"index": i, "cell": c["cell"], "fault": c["fault"], "sensors": sensor_label(c["sensors"]),
+            "trials": c["trials"], "collided": _rate(c["collided"]), "collisions": c["collided"]["count"],
+            "stopped": _rate(c["stopped"]), "time_to_stop": _stat(c["time_to_stop_s"], "median"),
+            "recovered": _rate(c["recovered"])}  # fmt: skip
 
 
 def _comparison_row(t: Mapping[str, Any]) -> dict[str, Any]:
@@ -294,6 +310,7 @@ def render_report(
         n_cells=len(statistics["cells"]), comparisons=statistics["comparisons"]["count"],
         conditions=conditions, tallies=tallies(answers) if len(conditions) > 1 else [],
         cells=[_cell_row(c, reasons) for c in statistics["cells"]], reasons=reasons,
+        faults=[_fault_row(i, c) for i, c in enumerate(statistics["cells"]) if c.get("fault")],
         tests=[_comparison_row(t) for t in statistics["comparisons"]["tests"]], sections=sections,
         notes=METRIC_NOTES, assets=ASSETS, safe_m=SAFE_DISTANCE_M,
     )  # fmt: skip

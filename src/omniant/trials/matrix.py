@@ -1,6 +1,8 @@
 """The thesis' trial matrix: courses × obstacle sets × sensor sets × seeds, on the prototype plant.
 
-``run_matrix`` runs every cell for seeds ``0..K-1`` (each trial beside the nominal model on the same
+:func:`thesis_spec` is the matrix as a campaign spec (``trials.spec.CampaignSpec``), what
+``omniant trials`` runs through the campaign engine (stored, resumable, with statistics and the
+report). ``run_matrix`` runs every cell for seeds ``0..K-1`` (each trial beside the nominal model on the same
 course), in worker processes when asked, and returns one row per trial. Rows are identical for any
 number of workers: each trial depends only on its own cell and seed.
 
@@ -22,6 +24,7 @@ from typing import Any, TypeVar
 from omniant.sim.course import load_course
 from omniant.trials.config import merge_overrides
 from omniant.trials.executors import LocalExecutor
+from omniant.trials.spec import CampaignSpec
 from omniant.trials.trial import run_trial
 
 J = TypeVar("J")
@@ -72,6 +75,36 @@ class Job:
 def matrix_overrides(overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
     """The overrides of every trial of the matrix: ``THESIS_PIN`` under the caller's ``overrides``."""
     return merge_overrides(THESIS_PIN, overrides or {})
+
+
+def thesis_spec(
+    courses: Sequence[str], sensors: Sequence[str], plant: str, seeds: int,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None, *, figures: bool = True, twin: bool = True,
+) -> CampaignSpec:  # fmt: skip
+    """The matrix as a campaign spec: ``courses`` (shipped names or course files, each once) × static
+    and static+moving × ``sensors`` × ``plant`` × seeds ``0..seeds-1``, every trial with
+    :func:`matrix_overrides` of ``overrides`` (``THESIS_PIN`` under them). ``ConfigError`` for a course
+    that does not load or is given twice (``--course``), a sensor set or plant that does not exist."""
+    from omniant.core.errors import ConfigError
+    from omniant.core.sensors import SensorSet
+    from omniant.sim.plant import plant_params
+
+    loaded = []
+    for name in courses:
+        try:
+            course = load_course(name)
+        except ConfigError as e:
+            raise ConfigError(f"--course {name}" + (f": {e.where}" if e.where else ""), e.message) from None
+        if any(c.name == course.name for c in loaded):
+            raise ConfigError(f"--course {name}", f"course {course.name!r} is already in the list")
+        loaded.append(course)
+    plant_params(plant, None, "--plant")
+    return CampaignSpec(
+        source="omniant trials", name="thesis-matrix", courses=tuple(loaded), moving=OBSTACLE_SETS,
+        sensors=tuple(SensorSet.parse(s, "--sensors") for s in dict.fromkeys(sensors)), plants=(plant,),
+        planners=(None,), grid=(), fixed=matrix_overrides(overrides), seeds=tuple(range(seeds)),
+        figures=figures, twin=twin,
+    )  # fmt: skip
 
 
 def _run_job(job: Job) -> dict[str, Any]:

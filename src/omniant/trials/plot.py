@@ -66,13 +66,14 @@ def plot_trial(result: TrialResult, path: Path | None = None) -> Figure:
         for shape in world.moving_shapes_at(float(trace.phys_t[k])):
             _draw_shape(ax, shape, facecolor=MOVING_COLOR, edgecolor="#a0307e", alpha=0.8)
 
-    ax.plot(
-        nominal.phys_pose[:, 0],
-        nominal.phys_pose[:, 1],
-        color="tab:green",
-        lw=1.4,
-        label="simulated (nominal model)",
-    )
+    if nominal is not None:  # None: the trial ran without its nominal twin
+        ax.plot(
+            nominal.phys_pose[:, 0],
+            nominal.phys_pose[:, 1],
+            color="tab:green",
+            lw=1.4,
+            label="simulated (nominal model)",
+        )
     ax.plot(trace.phys_pose[:, 0], trace.phys_pose[:, 1], color="tab:blue", lw=1.8, label="ground truth")
     ax.plot(trace.pose_est[:, 0], trace.pose_est[:, 1], color="tab:red", lw=1.2, ls="--", label="odometry")
     wps = np.asarray(result.course.waypoints, dtype=np.float64).reshape(-1, 2)
@@ -94,7 +95,10 @@ def plot_trial(result: TrialResult, path: Path | None = None) -> Figure:
     ax.grid(alpha=0.3)
 
     ax_d.plot(trace.phys_t, trace.phys_distance, color="tab:blue", lw=1.2, label="ground truth")
-    ax_d.plot(nominal.phys_t, nominal.phys_distance, color="tab:green", lw=1.0, alpha=0.8, label="nominal")
+    if nominal is not None:
+        ax_d.plot(
+            nominal.phys_t, nominal.phys_distance, color="tab:green", lw=1.0, alpha=0.8, label="nominal"
+        )
     ax_d.axhline(SAFE_DISTANCE_M, color="tab:red", ls="--", lw=1.0, label=f"{SAFE_DISTANCE_M} m")
     ax_d.set_ylim(0.0, min(1.5, float(np.max(trace.phys_distance)) * 1.05 + 0.05))
     ax_d.set_xlabel("time [s]")

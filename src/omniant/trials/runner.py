@@ -15,6 +15,13 @@ The loop (per control period ``T = 1 / lidar.rate_hz``, 100 ms for the URG-04LX)
 Ground truth is checked at every physics step against the world: a centre-to-surface distance below
 the body radius is a collision and ends the trial.
 
+The robot's protective stops run as on the robot (``omniant.control.stops.StopRule``, the rule
+``runtime.robot.Runtime`` uses): a used sensor that delivered nothing for three of its periods (at
+least 0.3 s) holds the motors at zero and its data is withheld from the controller, until fresh data
+comes. Without a fault every frame arrives when it is taken and no stop ever comes. A ``fault``
+(``omniant.trials.faults``) loses or delays frames and makes wheels slip, stall or stop counting on
+a schedule drawn from the trial's seed.
+
 ``TrialRun`` is that loop a control cycle at a time; ``simulate`` steps it to its end, and
 ``omniant.trials.redirect`` steps it by hand to change the goal on the way.
 """
@@ -24,13 +31,14 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from omniant.control.factory import build_controller
 from omniant.control.pipeline import Controller, ControlOutput
+from omniant.control.stops import StopRule
 from omniant.core.sensors import SensorSet
 from omniant.core.types import FloatArray, LaserScan, RadarPointCloud
 from omniant.sim.course import Course
@@ -38,6 +46,7 @@ from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
 from omniant.sim.radar import RadarModel
 from omniant.trials.config import TrialConfig, control_config
+from omniant.trials.faults import Fault
 
 __all__ = [
     "CycleRecord",
@@ -61,7 +70,9 @@ class TrialTrace:
     Control-rate arrays (``K`` control cycles): ``t`` (K,), ``pose_true`` (K,3), ``pose_est`` (K,3),
     ``cmd_velocity`` (K,2) robot frame, ``mode`` (K,) str, ``feasible`` (K,), ``cycle_time_s`` (K,),
     ``n_clusters`` (K,). Physics-rate arrays (``P`` steps): ``phys_t`` (P,), ``phys_pose`` (P,3),
-    ``phys_distance`` (P,) centre-to-nearest-surface distance at each step.
+    ``phys_distance`` (P,) centre-to-nearest-surface distance at each step. ``stop_t``: the times of
+    the cycles a protective stop held the motors; ``protective_stops``: the stop episodes counted
+    (``control.stops``); ``fault_onset_s``: when the fault began (None without one).
     """
 
     t: FloatArray
@@ -79,6 +90,9 @@ class TrialTrace:
     end_time_s: float
     reverse_manoeuvres: int
     waypoints_reached: int
+    stop_t: FloatArray = field(default_factory=lambda: np.zeros(0))
+    protective_stops: int = 0
+    fault_onset_s: float | None = None
 
 
 def _seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
@@ -145,6 +159,7 @@ class TrialRun:
         sensors: SensorSet | str = "lidar",
         observer: Observer | None = None,
         drive: Drive | None = None,
+        fault: Fault | None = None,
     ) -> None:
         self.sensors = SensorSet.parse(sensors, "--sensors")
         self.course, self.config, self.observer = course, config, observer
@@ -179,6 +194,17 @@ class TrialRun:
         self._scan: LaserScan | None = None
         self._cloud: RadarPointCloud | None = None
         self._infeasible_since: float | None = None
+        self.fault = fault.start(seed) if fault is not None else None
+        self.stops = StopRule(
+            self.sensors.uses_lidar,
+            self.sensors.uses_radar,
+            lidar_period_s=self.period_s,
+            radar_period_s=self.radar.frame_period_s,
+        )
+        self._due: list[tuple[float, str, Any]] = []  # late frames: (arrival, sensor, data), in order
+        self._stop = False  # this cycle's protective stop holds the motors
+        self._stop_t: list[float] = []
+        self.protective_stops = 0
         # the trace, per control cycle and per physics step
         self._ts: list[float] = []
         self._p_true: list[FloatArray] = []
@@ -221,22 +247,41 @@ class TrialRun:
         plant, t, sensors = self.plant, self.t, self.sensors
         true_pose = plant.pose
         scene = self.world.scene_at(t)
+        if self._due:
+            self._arrivals(t)
         if sensors.uses_lidar:
-            self._scan = self.lidar.scan(true_pose, scene, t, self._lidar_rng)
+            scan = self.lidar.scan(true_pose, scene, t, self._lidar_rng)
+            if self.fault is None:
+                self._scan = scan
+                self.stops.received("lidar", t)
+            else:
+                self._deliver("lidar", scan, t)
         # A RADAR frame whenever its period has come round (every cycle at the default 10 Hz).
         if sensors.uses_radar and t >= self._next_radar_t - 1e-9:
-            self._cloud = self.radar.frame(
+            cloud = self.radar.frame(
                 true_pose, plant.twist_world, scene, t, self._radar_rng, frame_number=self.k
             )
             self._next_radar_t += self.radar.frame_period_s
+            if self.fault is None:
+                self._cloud = cloud
+                self.stops.received("radar", t)
+            else:
+                self._deliver("radar", cloud, t)
+        stop = self.stops.decide(t)
+        self._stop = stop.stop
+        if stop.stop:
+            self._stop_t.append(t)
+            self.protective_stops += stop.counted != ""
+        scan_in = self._scan if stop.use_lidar else None
+        cloud_in = self._cloud if stop.use_radar else None
         c0 = time.perf_counter()
-        out: ControlOutput = self.controller.step(plant.encoder_counts(), self._scan, self._cloud)
+        out: ControlOutput = self.controller.step(plant.encoder_counts(), scan_in, cloud_in)
         self._cycle.append(time.perf_counter() - c0)
         self.last = out
         self.k += 1
         decision = out.decision
         if self.observer is not None:
-            seen = (self._scan if sensors.uses_lidar else None, self._cloud if sensors.uses_radar else None)
+            seen = (scan_in if sensors.uses_lidar else None, cloud_in if sensors.uses_radar else None)
             self.observer(CycleRecord(t, *seen, out, true_pose.copy()))
         self._ts.append(t)
         self._p_true.append(true_pose.copy())
@@ -266,7 +311,10 @@ class TrialRun:
         for one control period at the physics step, each step checked against the world (a
         collision ends the run); returns ``end``."""
         plant = self.plant
-        plant.command(wheel_speeds)
+        if self.fault is not None:
+            w = self.fault.wheels(self.t)
+            plant.set_wheel_faults(w.stalled, w.frozen, w.slip)
+        plant.command(np.zeros(3) if self._stop else wheel_speeds)
         trace = plant.advance(self.period_s)
         d = self.world.distance(trace.poses[:, :2], trace.times)
         self._phys_t.append(trace.times)
@@ -278,6 +326,25 @@ class TrialRun:
         if d_min < self.config.robot.body_radius_m:
             self.end = "collision"
         return self.end
+
+    def _deliver(self, sensor: str, data: Any, t: float) -> None:
+        """A frame taken at ``t`` under a fault: lost, delivered now, or queued until it arrives."""
+        assert self.fault is not None
+        due = self.fault.fate(sensor, t)
+        if due is None:
+            return
+        self._due.append((due, sensor, data))
+        self._arrivals(t)
+
+    def _arrivals(self, t: float) -> None:
+        """The queued frames that have arrived by ``t``, in order: each the newest of its sensor."""
+        while self._due and self._due[0][0] <= t + 1e-9:
+            _, sensor, data = self._due.pop(0)
+            if sensor == "lidar":
+                self._scan = data
+            else:
+                self._cloud = data
+            self.stops.received("lidar" if sensor == "lidar" else "radar", t)
 
     @property
     def path_m(self) -> float:
@@ -323,6 +390,9 @@ class TrialRun:
             end_time_s=self.t,
             reverse_manoeuvres=ctl.avoidance.reverse_count,
             waypoints_reached=len(ctl.follower.waypoints) if ctl.done else ctl.follower.active_index,
+            stop_t=np.asarray(self._stop_t, dtype=np.float64),
+            protective_stops=self.protective_stops,
+            fault_onset_s=self.fault.onset_s if self.fault is not None else None,
         )
 
 
@@ -335,6 +405,7 @@ def simulate(
     sensors: SensorSet | str = "lidar",
     observer: Observer | None = None,
     drive: Drive | None = None,
+    fault: Fault | None = None,
 ) -> TrialTrace:
     """Run one trial and return its trace. Deterministic for a given seed (timings aside).
 
@@ -342,6 +413,9 @@ def simulate(
     decision, outside the timed part of the cycle). ``drive``, if given, is called once as
     ``drive(build, period_s)`` with the factory of this trial's controller and returns what steps
     the plant instead of the controller (``omniant.nodes.graph.graph_drive``: the node graph over
-    the in-process transport, the plant moving by the wheel speeds its base node applied)."""
-    run = TrialRun(course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive)
+    the in-process transport, the plant moving by the wheel speeds its base node applied). ``fault``:
+    what fails mid-trial (``trials.faults``), None for nothing."""
+    run = TrialRun(
+        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive, fault=fault
+    )
     return run.run()

@@ -16,6 +16,11 @@
       avoidance.safety_margin_m: [0.08, 0.10]
     set:                            # optional: --set overrides of every trial
       loop.timeout_s: 60
+    faults:                         # optional; default [none]: trials.faults, crossed with the sensor sets
+      - none
+      - {kind: silent, sensor: lidar, at_s: [2, 8], for_s: 1.0}
+    figures: true                   # optional: the report's trial figures (re-runs of two trials a cell)
+    twin: true                      # optional: each trial's nominal model (never run on the ideal plant)
     seeds: 20                       # 0..19; or a list: [0, 5, 9]
 
 :func:`load_spec` reads and checks it all before anything runs or is written: every bad field is one
@@ -42,6 +47,7 @@ from omniant.navigation.params import PLANNERS
 from omniant.sim.course import Course, load_course
 from omniant.sim.plant import PLANT_PRESETS
 from omniant.trials.config import TrialConfig, split_set_key
+from omniant.trials.faults import Fault, parse_fault
 
 __all__ = [
     "MAX_SEEDS",
@@ -55,7 +61,10 @@ __all__ = [
 
 SPEC_FORMAT = 1
 """The spec format this module reads (the file's ``format:`` key)."""
-TOP_KEYS = ("format", "name", "courses", "obstacles", "sensors", "plants", "planners", "grid", "set", "seeds")
+TOP_KEYS = (
+    "format", "name", "courses", "obstacles", "sensors", "plants", "planners", "grid", "set", "faults",
+    "figures", "twin", "seeds",
+)  # fmt: skip
 REQUIRED = ("format", "courses", "sensors", "plants", "seeds")
 OBSTACLE_SETS: dict[str, bool] = {"static": False, "moving": True}
 """``obstacles:`` names: the course's static obstacles, or those and its moving ones."""
@@ -70,7 +79,9 @@ GENERATORS = ("cluttered",)
 class CampaignSpec:
     """A checked spec. ``grid``: ``(SECTION.FIELD, values)`` in the file's order; ``fixed``: the
     ``set:`` overrides as ``{section: {field: value}}``; ``planners``: ``(None,)`` when the spec
-    names none (each course's own preset); ``moving``: the ``obstacles:`` as flags."""
+    names none (each course's own preset); ``moving``: the ``obstacles:`` as flags; ``faults``:
+    ``(None,)`` (no fault) when the spec names none; ``figures``: draw the report's trial figures;
+    ``twin``: run each trial's nominal model (``trials.trial.run_trial``)."""
 
     source: str
     name: str
@@ -82,6 +93,9 @@ class CampaignSpec:
     grid: tuple[tuple[str, tuple[Any, ...]], ...]
     fixed: dict[str, dict[str, Any]]
     seeds: tuple[int, ...]
+    faults: tuple[Fault | None, ...] = (None,)
+    figures: bool = True
+    twin: bool = True
 
 
 class _Reader:
@@ -198,7 +212,20 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
     if both:
         raise r.error(f"set.{both[0]}", "is also a grid: key; give each parameter in one of them")
     seeds = _seeds(r, data["seeds"])
-    n = len(courses) * len(obstacles) * len(sensors) * len(plants) * len(planners) * len(seeds)
+    faults: list[Fault | None] = []
+    entries = r.items(data, "faults", default=["none"])
+    for i, entry in enumerate(entries):
+        try:
+            faults.append(parse_fault(entry, f"faults[{i}]"))
+        except ConfigError as e:
+            raise r.error(e.where, e.message) from None
+    r.distinct("faults", entries, [repr(f) for f in faults])
+    flags = {}
+    for key in ("figures", "twin"):
+        flags[key] = data.get(key, True)
+        if not isinstance(flags[key], bool):
+            raise r.error(key, f"expected true or false, got {quote(flags[key])}")
+    n = len(courses) * len(obstacles) * len(sensors) * len(plants) * len(planners) * len(seeds) * len(faults)
     for _, values in grid:
         n *= len(values)
     if n > MAX_TRIALS:
@@ -214,6 +241,9 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
         grid=grid,
         fixed=fixed,
         seeds=seeds,
+        faults=tuple(faults),
+        figures=flags["figures"],
+        twin=flags["twin"],
     )
 
 

@@ -62,6 +62,7 @@ CONTINUOUS: tuple[tuple[str, str], ...] = (
     ("safe_distance_violations", "violations (< 0.2 m)"),
     ("final_odometry_error_m", "final odometry error m"),
     ("nominal_gap_m", "gap to the nominal model m"),
+    ("time_to_stop_s", "time to stop s"),
 )
 """The metrics described per cell, and what to call them. ``nominal_gap_m`` is the mean distance
 from the imperfect plant's true path to the nominal model's on the same course (two simulations)."""
@@ -187,10 +188,16 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     return out
 
 
+def _float(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
 def _condition(row: Mapping[str, Any]) -> str:
     from omniant.trials.campaign import cell_name
 
-    return cell_name(row["course"], row["moving"], None, row["plant"], row["planner"], row["params"])
+    return cell_name(
+        row["course"], row["moving"], None, row["plant"], row["planner"], row["params"], row.get("fault")
+    )
 
 
 def campaign_statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -212,11 +219,16 @@ def campaign_statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         }
         for key, _ in RATES:
             summary[key] = _rate(counts[key], n)
+        stopped = sum(bool(r.get("protective_stops")) for r in rs)  # None (a schema 1 row): no stop
+        began = [r for r in rs if r.get("recovered") is not None]
+        summary["fault"] = rs[0].get("fault")
+        summary["stopped"] = _rate(stopped, n)
+        summary["recovered"] = _rate(sum(bool(r["recovered"]) for r in began), len(began))
         summary["end_reasons"] = {
             e: sum(r["end_reason"] == e for r in rs) for e in sorted({r["end_reason"] for r in rs})
         }
         for key, _ in CONTINUOUS:
-            summary[key] = describe([float(r[key]) for r in rs], f"{cell}|{key}")
+            summary[key] = describe([_float(r.get(key)) for r in rs], f"{cell}|{key}")
         cells.append(summary)
 
     by_condition: dict[str, dict[str, list[Mapping[str, Any]]]] = {}
@@ -243,6 +255,8 @@ def campaign_statistics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def _pct(r: Mapping[str, Any]) -> str:
+    if not r["n"]:
+        return "0/0"
     low, high = r["ci95"]
     return f"{r['count']}/{r['n']} ({100 * r['rate']:.1f} %; {100 * low:.1f}–{100 * high:.1f} %)"
 
@@ -284,6 +298,19 @@ def summary_markdown(name: str, stats: Mapping[str, Any]) -> str:
             f"| {_pct(c['safe'])} | {_stat(d, 'mean')} | {_stat(d, 'median')} | {_num(d['std'])} "
             f"| {_stat(c['time_s'], 'median')} | {_stat(c['nominal_gap_m'], 'mean')} |"
         )
+    faulted = [c for c in stats["cells"] if c.get("fault")]
+    if faulted:
+        lines += ["", "## Faults", "",
+                  "Protective stop: trials in which a protective stop held the motors (control.stops); time "
+                  "to stop: from the fault's onset to the first such cycle; recovered: trials that reached "
+                  "the goal after the fault began, of those it began in.", "",
+                  "| cell | fault | trials | collision | protective stop | time to stop s: median [95 %] "
+                  "| recovered |", "|---|---|--:|--:|--:|--:|--:|"]  # fmt: skip
+        for c in faulted:
+            lines.append(
+                f"| {c['cell']} | {c['fault']} | {c['trials']} | {_pct(c['collided'])} "
+                f"| {_pct(c['stopped'])} | {_stat(c['time_to_stop_s'], 'median')} | {_pct(c['recovered'])} |"
+            )
     comp = stats["comparisons"]
     lines += ["", "## Sensor sets compared", ""]
     if not comp["count"]:

@@ -27,7 +27,9 @@ from omniant.core.errors import ConfigError
 __all__ = ["DB_NAME", "IDENTITY", "METRICS", "SCHEMA_VERSION", "CampaignStore", "DuplicateTrialError"]
 
 DB_NAME = "campaign.sqlite"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2: the ``fault`` column and the protective-stop and fault metrics; a schema 1 database gains
+them when opened (its rows read None there: they ran without faults, and no stop could come)."""
 
 Kind = Literal["bool", "int", "float", "text"]
 _SQL: dict[Kind, str] = {"bool": "INTEGER", "int": "INTEGER", "float": "REAL", "text": "TEXT"}
@@ -42,6 +44,7 @@ IDENTITY: dict[str, Kind] = {
     "planner": "text",
     "seed": "int",
     "omniant_version": "text",
+    "fault": "text",
 }
 """What was run: one column each (``params``, the grid point, is a JSON column beside them)."""
 
@@ -64,6 +67,11 @@ METRICS: dict[str, Kind] = {
     "cycle_time_ms_median": "float",
     "nominal_success": "bool",
     "nominal_gap_m": "float",
+    "protective_stops": "int",
+    "stop_cycles": "int",
+    "fault_start_s": "float",
+    "time_to_stop_s": "float",
+    "recovered": "bool",
 }
 """Every metric of a trial (``trials.metrics.compute_metrics`` and the nominal run's two), one column
 each; a row with a metric not listed here is refused (tests/trials/test_campaign.py runs a trial and
@@ -123,6 +131,16 @@ class CampaignStore:
                 "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
             )
         (version,) = self._db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        if version == "1":  # the columns schema 2 added
+            have = {row[1] for row in self._db.execute("PRAGMA table_info(trials)")}
+            with self._db:
+                for name, kind in (*IDENTITY.items(), *METRICS.items()):
+                    if name not in have:
+                        self._db.execute(f"ALTER TABLE trials ADD COLUMN {name} {_SQL[kind]}")
+                self._db.execute(
+                    "UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),)
+                )
+            version = str(SCHEMA_VERSION)
         if version != str(SCHEMA_VERSION):
             raise ConfigError(
                 str(self.path),

@@ -2,8 +2,11 @@
 
 ``run_trial`` simulates the requested plant (``ideal`` or ``prototype``) and, alongside, the
 nominal model (the ``ideal`` plant: exactly the model the controller knows) on the same course with
-the same seed. The thesis' three trajectories map to: ground truth of the plant (its "tracked"
-trajectory), the robot's odometry, and the nominal simulation.
+the same seed (and the same fault, if any). On the ideal plant the nominal run is the trial itself
+(the same configuration and seed: the same simulation, bit for bit), so it is not run again; with
+``twin=False`` it is not run at all (``nominal`` None, its two metrics None). The thesis' three
+trajectories map to: ground truth of the plant (its "tracked" trajectory), the robot's odometry, and
+the nominal simulation.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from omniant.core.files import staged_outputs, strict_json
 from omniant.sim.course import Course
 from omniant.sim.params import PlantParams
 from omniant.trials.config import TrialConfig, resolve_config
+from omniant.trials.faults import Fault, fault_metrics
 from omniant.trials.metrics import compute_metrics
 from omniant.trials.runner import Drive, Observer, TrialTrace, simulate
 
@@ -37,12 +41,13 @@ class TrialResult:
     config: TrialConfig
     metrics: dict[str, Any]
     trace: TrialTrace
-    nominal: TrialTrace
+    nominal: TrialTrace | None
+    fault: Fault | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``result.json`` document (as numbers: ``min_distance_m`` is ``inf`` when the course has
         nothing to be near; :func:`write_result` writes such a value as ``null``)."""
-        nominal_gap = trajectory_gap(self.trace, self.nominal)
+        nominal = self.nominal
         return {
             "omniant_version": __version__,
             "course": self.course.name,
@@ -52,8 +57,9 @@ class TrialResult:
             "plant": self.plant_preset,
             "seed": self.seed,
             **self.metrics,
-            "nominal_success": self.nominal.end_reason == "goal",
-            "nominal_gap_m": nominal_gap,
+            "fault": self.fault.label if self.fault is not None else None,
+            "nominal_success": nominal.end_reason == "goal" if nominal is not None else None,
+            "nominal_gap_m": trajectory_gap(self.trace, nominal) if nominal is not None else None,
             "config": to_dict(self.config),
         }
 
@@ -77,21 +83,31 @@ def run_trial(
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     observer: Observer | None = None,
     drive: Drive | None = None,
+    fault: Fault | None = None,
+    twin: bool = True,
 ) -> TrialResult:
-    """Simulate ``course`` with the given plant and, beside it, the nominal model.
+    """Simulate ``course`` with the given plant and, beside it, the nominal model (module docstring).
 
     ``observer`` sees every control cycle of the plant's run (not the nominal one); ``drive`` steps
-    the plant in place of its controller (``simulate``; e.g. the node graph)."""
+    the plant in place of its controller (``simulate``; e.g. the node graph); ``fault``: what fails
+    mid-trial (``trials.faults``); ``twin``: run the nominal model (on a non-ideal plant)."""
     seed = check_seed(seed, "seed")
     config = resolve_config(course, plant_preset, overrides)
     trace = simulate(
-        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive
+        course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive, fault=fault
     )
-    nominal_config = replace(config, plant=PlantParams())
-    nominal = simulate(course, nominal_config, moving=moving, seed=seed, sensors=sensors)
+    nominal: TrialTrace | None = None
+    if config.plant == PlantParams() and drive is None:
+        nominal = trace  # the same configuration and seed: the same run
+    elif twin:
+        nominal_config = replace(config, plant=PlantParams())
+        nominal = simulate(course, nominal_config, moving=moving, seed=seed, sensors=sensors, fault=fault)
     goal = np.asarray(course.waypoints, dtype=np.float64)[-1]
     metrics = compute_metrics(trace, config.robot.body_radius_m, goal)
-    return TrialResult(course, moving, sensors, plant_preset, seed, config, metrics, trace, nominal)
+    metrics.update(protective_stops=trace.protective_stops, stop_cycles=int(trace.stop_t.size))
+    reached = bool(metrics["success"])
+    metrics.update(fault_metrics(trace.fault_onset_s, trace.stop_t, trace.end_time_s, reached))
+    return TrialResult(course, moving, sensors, plant_preset, seed, config, metrics, trace, nominal, fault)
 
 
 def summary_line(result: TrialResult) -> str:
