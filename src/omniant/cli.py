@@ -47,7 +47,7 @@ examples:
 EXIT_CODES: dict[str, str] = {
     "run": "0 the robot reached its last waypoint without a collision; 1 the trial ran and failed "
     "(collision, timeout, stall, a goal given up as unreachable); 2 bad input (course, parameters, seed, "
-    "--out, --record), reported before anything is written",
+    "--out, --record, --animate), reported before anything is written",
     "trials": "0 the experiment ran to the end (failed trials are results, counted in the table); "
     "1 it stopped (a worker process died), nothing written; 2 bad input, before any trial runs",
     "campaign": "0 the campaign ran to the end (failed trials are results); 1 it stopped (a worker process "
