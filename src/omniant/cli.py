@@ -7,7 +7,7 @@ value), reported on one line without a traceback and before any output is opened
 
 Over 400 lines because it is where every command meets: the parser with each subcommand's options, the
 exit-code table every ``--help`` prints, the dispatcher that turns errors into those codes, and the
-handlers of the commands small enough to need no module of their own (run, trials, replay, echo,
+handlers of the commands small enough to need no module of their own (run, replay, echo,
 send-waypoint). Larger commands already live in ``omniant.commands`` and ``omniant.nodes``.
 """
 
@@ -19,7 +19,7 @@ import sys
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 from omniant import __version__
 from omniant.core.errors import OmniantError
@@ -49,7 +49,8 @@ EXIT_CODES: dict[str, str] = {
     "(collision, timeout, stall, a goal given up as unreachable); 2 bad input (course, parameters, seed, "
     "--out, --record, --animate), reported before anything is written",
     "trials": "0 the experiment ran to the end (failed trials are results, counted in the table); "
-    "1 it stopped (a worker process died), nothing written; 2 bad input, before any trial runs",
+    "1 it stopped (a worker process died): stored trials stay and the same command goes on from there; "
+    "2 bad input, before anything is written; 130 interrupted (a rerun goes on)",
     "campaign": "0 the campaign ran to the end (failed trials are results); 1 it stopped (a worker process "
     "died): stored trials stay and the same command goes on from there; 2 bad input (spec, --out, --jobs, "
     "--executor), "
@@ -164,34 +165,9 @@ def _parser() -> argparse.ArgumentParser:
     add_transport_args(run, with_transport=False)
     add_parameter_args(run, on="the course's parameters")
 
-    trials = sub.add_parser(
-        "trials",
-        help="run the thesis' trial matrix and write results, a summary, figures and index.html",
-        epilog="example:\n  omniant trials --seeds 5 --out out/matrix",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    trials.add_argument("--seeds", type=int, default=1, help="seeds 0..K-1 per cell (default: 1)")
-    trials.add_argument(
-        "--out", type=Path, default=Path("out/trials"), help="output folder (default: out/trials)"
-    )
-    trials.add_argument(
-        "--sensors",
-        nargs="+",
-        choices=SENSOR_SETS,
-        default=list(SENSOR_SETS),
-        help=f"sensor sets (default: all: {' '.join(SENSOR_SETS)})",
-    )
-    trials.add_argument(
-        "--plant", choices=("ideal", "prototype"), default="prototype", help="plant (default: prototype)"
-    )
-    trials.add_argument(
-        "--jobs",
-        type=int,
-        default=None,
-        help="worker processes (default: one per core); results do not depend on it",
-    )
-    trials.add_argument("--no-figures", action="store_true", help="skip the per-cell figures")
-    add_parameter_args(trials, on="every trial's, and over the matrix's navigation.planner=thesis")
+    from omniant.commands.trials import add_trials_parser
+
+    add_trials_parser(sub)
 
     replay = sub.add_parser(
         "replay",
@@ -456,75 +432,6 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_trials(args: argparse.Namespace) -> int:
-    import time
-    from concurrent.futures.process import BrokenProcessPool
-
-    from omniant.commands.params import parameter_overrides
-    from omniant.core.files import check_output_dir, staged_outputs
-    from omniant.sim.course import load_course
-    from omniant.trials.config import resolve_config
-    from omniant.trials.matrix import MAX_SEEDS, cells, default_jobs, matrix_overrides, run_matrix
-    from omniant.trials.report import write_reports
-
-    if not 1 <= args.seeds <= MAX_SEEDS:
-        raise OmniantError(f"--seeds: expected 1 to {MAX_SEEDS} seeds per cell, got {args.seeds}")
-    jobs = default_jobs() if args.jobs is None else args.jobs
-    if jobs < 1:
-        raise OmniantError(f"--jobs: expected at least 1, got {jobs}")
-    overrides = parameter_overrides(args)
-    cell_list = cells(args.sensors)
-    layers = matrix_overrides(overrides)  # checked on every course of the matrix before any trial
-    courses = {c.course for c in cell_list}
-    configs = [resolve_config(load_course(name), args.plant, layers) for name in courses]
-    planners = sorted({config.navigation.planner for config in configs})
-    check_output_dir(args.out, "--out")  # before hours of trials, not after
-    t0 = time.perf_counter()
-
-    def progress(done: int, total: int, row: dict[str, Any]) -> None:
-        verdict = "ok" if row["success"] else f"FAIL ({row['end_reason']})"
-        print(
-            f"[{done:>{len(str(total))}}/{total}] {row['cell']} seed {row['seed']}: {verdict}, "
-            f"min distance {float(row['min_distance_m']):.3f} m  ({time.perf_counter() - t0:.1f} s)",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    def experiment() -> dict[str, Path]:
-        # figures and reports go to a staging folder and move into --out once all are written, so
-        # an experiment stopped midway leaves the previous one's files as they were
-        with staged_outputs(args.out) as stage:
-            figures = None if args.no_figures else stage / "figures"
-            rows.extend(
-                run_matrix(
-                    cell_list,
-                    args.seeds,
-                    plant=args.plant,
-                    figures_dir=figures,
-                    jobs=jobs,
-                    progress=progress,
-                    overrides=overrides,
-                )
-            )
-            staged = write_reports(rows, stage, args.plant)
-        return {k: args.out / p.relative_to(stage) for k, p in staged.items()}
-
-    rows: list[dict[str, Any]] = []
-    try:
-        paths = _written(experiment, args.out)
-    except BrokenProcessPool as e:
-        print(f"omniant trials: stopped: a worker process died ({e}); nothing written", file=sys.stderr)
-        return 1
-    failed = sum(not r["success"] for r in rows)
-    print(
-        f"{len(rows)} trials ({len(cell_list)} cells x {args.seeds} seeds) with navigation preset "
-        f"{', '.join(planners)} in "
-        f"{time.perf_counter() - t0:.1f} s: {len(rows) - failed} reached the waypoint, {failed} failed"
-    )
-    print(f"wrote {paths['summary']}, {paths['csv']}, {paths['json']}, {paths['html']}")
-    return 0  # the experiment ran: a failed trial is a result (in the table), not an error
-
-
 def _written(write: Callable[[], T], out: Path) -> T:
     """``write()``, with an OS error writing the outputs as one line naming ``out`` (exit 2)."""
     try:
@@ -574,7 +481,9 @@ def _dispatch(args: argparse.Namespace) -> int:
 
             return run_courses(args)
         if args.command == "trials":
-            return _cmd_trials(args)
+            from omniant.commands.trials import run_trials_command
+
+            return run_trials_command(args)
         if args.command == "echo":
             return _cmd_echo(args)
         if args.command == "send-waypoint":
