@@ -17,13 +17,21 @@ The names of ``__all__`` live in ``omniant.trials.api`` and are imported on firs
 Everything else stays importable from its module but is not this API.
 
 With Gymnasium installed (the ``gym`` extra), ``gymnasium.make("omniant/Course-v0", ...)`` works after
-``import omniant`` (docs/gym.md); the id is registered when Gymnasium is imported, so ``import omniant``
-does not import it (``omniant.trials.gym_registration``).
+``import omniant`` (docs/gym.md). Gymnasium 1.x has no plugin entry points (0.x's ``gymnasium.envs``
+group is gone), so the id is registered by code that runs after Gymnasium is imported:
+:func:`_register_gym_env` at once when it already is, otherwise :class:`_GymRegistrar`, a finder put
+first on ``sys.meta_path`` that, the first time ``gymnasium`` itself is imported, finds it through the
+other finders as usual, registers the id right after the package's own code ran and takes itself off.
+The entry point is a string (``omniant.trials.gym_env:CourseEnv``, imported by ``gymnasium.make``), so
+``import omniant`` imports neither Gymnasium nor numpy. It lives here rather than in a module of its
+own because a second module costs ``import omniant`` more than the rest of it (``-X importtime``:
+2.4 ms without the hook or with it here, 7.9 ms with it in ``omniant.trials``; medians of 20 on a
+loaded two-core machine).
 """
 
 from __future__ import annotations
 
-from omniant.trials import gym_registration as _gym_registration
+import sys
 
 TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (about 20 ms), as mypy reads it
 
@@ -55,7 +63,53 @@ if TYPE_CHECKING:
     )
 
 
-_gym_registration.install()
+_GYM_ENV_ID = "omniant/Course-v0"
+"""The Gymnasium id of :class:`omniant.trials.gym_env.CourseEnv`."""
+
+
+def _register_gym_env() -> None:
+    """Register :data:`_GYM_ENV_ID` with Gymnasium's registry (once; Gymnasium must be imported)."""
+    from gymnasium.envs.registration import register, registry
+
+    if _GYM_ENV_ID not in registry:
+        register(id=_GYM_ENV_ID, entry_point="omniant.trials.gym_env:CourseEnv")
+
+
+class _GymRegistrar:
+    """A ``sys.meta_path`` finder for ``gymnasium`` alone: the real spec, its loader's
+    ``exec_module`` followed by :func:`_register_gym_env` (for that one import, then put back)."""
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
+        if name != "gymnasium":
+            return None
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = None
+        for finder in list(sys.meta_path):
+            find = getattr(finder, "find_spec", None)
+            if find is not None and (spec := find(name, path, target)) is not None:
+                break
+        loader = getattr(spec, "loader", None)
+        if loader is None or not hasattr(loader, "exec_module"):
+            return spec
+        run = loader.exec_module
+
+        def exec_module(module: Any) -> None:
+            try:
+                run(module)
+            finally:
+                del loader.exec_module  # the loader's own method again
+            _register_gym_env()
+
+        loader.exec_module = exec_module
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    if hasattr(sys.modules["gymnasium"], "make"):  # not while Gymnasium's own import runs
+        _register_gym_env()
+elif not any(isinstance(f, _GymRegistrar) for f in sys.meta_path):
+    sys.meta_path.insert(0, _GymRegistrar())
 
 
 def __getattr__(name: str) -> Any:

@@ -1,7 +1,7 @@
 """A Gymnasium environment: the simulated Omni-ANT on a course, driven by an agent's velocity.
 
 ``gymnasium.make("omniant/Course-v0", course="course1", sensors="lidar")`` after ``import omniant``
-(``omniant.trials.gym_registration`` registers the id when Gymnasium is imported; docs/gym.md). Needs
+(``omniant/__init__`` registers the id when Gymnasium is imported; docs/gym.md). Needs
 the optional extra ``gym`` (``pip install 'omniant[gym]'``).
 
 The simulation is the trials' own: a :class:`omniant.trials.runner.TrialRun` (the loop ``omniant run``
@@ -50,6 +50,7 @@ from typing import Any, SupportsFloat, cast
 
 import numpy as np
 
+from omniant import _GYM_ENV_ID as ENV_ID
 from omniant.core.config import check_fields, check_seed, quote
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SensorSet
@@ -73,7 +74,6 @@ except ModuleNotFoundError as e:
 
 __all__ = ["ENV_ID", "CourseEnv", "RewardParams", "action_limits"]
 
-ENV_ID = "omniant/Course-v0"
 
 Observation = dict[str, FloatArray]
 
