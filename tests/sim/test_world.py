@@ -564,3 +564,25 @@ def test_scenes_own_their_arrays() -> None:
     np.testing.assert_allclose(b.circles, [[0.5, 0.0, 0.1]])
     np.testing.assert_allclose(b.circle_velocity, [[0.5, 0.0]])
     assert b.segment_obstacle.tolist() == [-1, 0, 0, 0, 0]
+
+
+def test_the_distance_kernel_breaking_is_seen(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default query is the compiled kernel (``sim.world_kernels``), ``cull=False`` its numpy
+    twin: a kernel off by a hair (the points moved by 1e-12 m) no longer gives the twin's bytes."""
+    from omniant.sim import world_kernels
+
+    rng = np.random.default_rng(1000)
+    w = random_world(rng)
+    clusters = [random_cluster(rng, w) for _ in range(40)]
+    for pts, times in clusters:  # the real kernel: the twin's bytes
+        assert w.distance(pts, times).tobytes() == w.distance(pts, times, cull=False).tobytes()
+    real = world_kernels.distance
+
+    def shifted(px: np.ndarray, *args: object) -> None:
+        real(px + 1e-12, *args)
+
+    monkeypatch.setattr(world_kernels, "distance", shifted)
+    assert any(
+        w.distance(pts, times).tobytes() != w.distance(pts, times, cull=False).tobytes()
+        for pts, times in clusters
+    )

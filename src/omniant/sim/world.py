@@ -9,13 +9,12 @@ Obstacle numbering (``Scene.*_obstacle`` and the ``owner`` of every primitive): 
 
 The two queries the trial loop makes every control period are built for small calls:
 :meth:`World.scene_at` copies precomputed static arrays and writes only the moving rows, from
-scalar motion states; :meth:`World.distance` culls the static primitives with the points' bounding
-circle before it broadcasts (exact, see :meth:`World.distance`).
+scalar motion states; :meth:`World.distance` is a compiled kernel that culls the static primitives with the points'
+bounding circle (exact, see :meth:`World.distance`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -33,6 +32,7 @@ from omniant.sim.motion import (
     TrajectoryMotion,
 )
 from omniant.sim.shapes import (
+    TABLE_ROWS,
     Circle,
     Polygon,
     Shape,
@@ -83,18 +83,21 @@ class _Surfaces:
     n_edges: int
     n_segments: int
     starts: IntArray
+    table: FloatArray
 
     @staticmethod
     def build(edges: Sequence[FloatArray], walls: FloatArray, circles: FloatArray) -> _Surfaces:
-        cols = primitive_table(edges, walls, circles)[:, :, None]
+        table = np.ascontiguousarray(primitive_table(edges, walls, circles))
+        cols = table[:, :, None]
         n_edges = sum(len(e) for e in edges)
         return _Surfaces(
             cols=cols,
-            flat=tuple(cols[:, :, 0]),
+            flat=tuple(table),
             rows=tuple(cols),
             n_edges=n_edges,
             n_segments=n_edges + len(walls),
             starts=polygon_starts(edges),
+            table=table,
         )
 
     @property
@@ -123,15 +126,6 @@ class _MovingGroup:
         return _MovingGroup(surfaces, None if identity else own, MotionBatch(tuple(m.motion for m in moving)))
 
 
-def _bounding_circle(shape: Shape) -> tuple[float, float, float]:
-    """``(x, y, r)`` of a disk holding ``shape``: the circle itself, or around a polygon's box centre."""
-    if isinstance(shape, Circle):
-        return (float(shape.center[0]), float(shape.center[1]), shape.radius)
-    x0, y0, x1, y1 = shape.bounds()
-    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    return (cx, cy, float(np.hypot(shape.vertices[:, 0] - cx, shape.vertices[:, 1] - cy).max()))
-
-
 class World:
     """Walls ``(M, 4)`` plus static and moving obstacles; see the module docstring for numbering.
 
@@ -140,9 +134,8 @@ class World:
     the exact distance; inside overlapping obstacles it may be smaller in magnitude than the true
     depth (any negative value is a collision either way).
 
-    Everything a query needs is packed once here. The only state that changes afterwards is a memo
-    of the primitive tables for the subsets of moving obstacles that :meth:`distance` has had to
-    evaluate (at most ``2^K``); it holds no results, so queries stay pure functions of their input.
+    Everything a query needs is packed once here; nothing changes afterwards, so queries are pure
+    functions of their input (and a world may be shared between threads).
     """
 
     def __init__(
@@ -156,10 +149,13 @@ class World:
         m_pidx, m_edges, m_cidx, m_circles = _split([m.shape for m in self.moving])
         # distance: static surfaces in world coordinates, moving ones relative to their origins
         self._static = _Surfaces.build(s_edges, self.walls, s_circles)
-        self._polygon_boxes = [s.bounds() for s in self.static_shapes if isinstance(s, Polygon)]
         self._moving_all = _MovingGroup.build(self.moving)
-        self._moving_groups: dict[tuple[bool, ...], _MovingGroup] = {(True,) * n_moving: self._moving_all}
-        self._moving_bounds = [(*_bounding_circle(m.shape), m.motion.max_speed_mps) for m in self.moving]
+        own = self._moving_all.owner
+        self._owner = np.arange(n_moving, dtype=np.int64) if own is None else np.ascontiguousarray(own)
+        # the kernel's empty arguments (a world without movers, distance_static)
+        self._no_rows = np.zeros((TABLE_ROWS, 0))
+        self._no_starts = np.zeros(0, dtype=np.int64)
+        self._no_origins = np.zeros((0, 0))
         # scene: static rows first, then the moving templates, which scene_at shifts in copies
         self._motions: tuple[Motion, ...] = tuple(m.motion for m in self.moving)
         self._scene_segments = np.vstack([self.walls, *s_edges, *m_edges])
@@ -230,8 +226,9 @@ class World:
         (``times`` ``(n,)`` or a scalar). A moving obstacle is queried in its own frame: the point
         minus the obstacle's origin at that time.
 
-        ``cull=False`` evaluates every primitive for every point, ``O(P n)``; the default culls
-        first and gives the same result. Let ``c`` be the centre of the points' bounding box and
+        ``cull=False`` evaluates every primitive for every point, ``O(P n)``, in numpy; the
+        default is a compiled kernel (``sim.world_kernels``) that culls the static primitives
+        first and gives the same result, bit for bit (tested against the numpy twin). Let ``c`` be the centre of the points' bounding box and
         ``R`` its half-diagonal (``|p - c| <= R`` for every point), ``m`` the distance from ``c``
         to the nearest static surface. Distances are 1-Lipschitz in the point, so:
 
@@ -239,14 +236,13 @@ class World:
           the nearest one: only the others are evaluated per point;
         - when ``m > R``, no point lies on a static boundary, so each lies inside the static
           solids ``c`` lies in: insideness is ``c``'s;
-        - a moving obstacle whose origin moves at most ``v`` (m/s) and whose shape fits in a disk
-          of radius ``b`` is, over the times ``[t0, t1]``, at least ``|c - centre(t_mid)| - b - R
-          - v (t1 - t0) / 2`` from every point; when that exceeds ``m + R`` (which every point's
-          static distance is within) it is neither nearest nor around a point, and is skipped.
+        - moving obstacles (a few primitives each) are evaluated for every point, in the frame of
+          their origin at the point's time.
 
-        When some static surface is within ``R`` of ``c`` (a point touching it) everything is
-        evaluated. Cost ``O(P + k n)`` with ``k`` surviving primitives; for the trial loop's
-        substeps of one period, a few centimetres apart, ``k`` is 1 to 3.
+        When some static surface is within ``R`` of ``c`` (a point touching it) every static
+        primitive is evaluated for every point. Cost ``O(P + k n + Q n)`` with ``k`` surviving
+        static primitives and ``Q`` moving ones; for the trial loop's substeps of one period, a
+        few centimetres apart, ``k`` is 1 to 3.
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         t = None
@@ -297,82 +293,31 @@ class World:
         return surface_g(s.rows, px - ox, py - oy, n_cross, s.starts, s.n_segments == 0)
 
     def _culled(self, p: FloatArray, t: FloatArray | None) -> FloatArray:
-        """:meth:`_unculled`'s result by the culling of :meth:`distance`."""
+        """:meth:`_unculled`'s result by the compiled kernel (``world_kernels.distance``, loaded on
+        first use), which culls the static primitives as :meth:`distance` says."""
+        from omniant.sim import world_kernels  # first use: compiles or loads numba's cache
+
         n = p.shape[0]
-        st = self._static
-        if n == 0 or not st.size:
-            return self._unculled(p, t)
-        (x0, y0), (x1, y1) = np.minimum.reduce(p, axis=0).tolist(), np.maximum.reduce(p, axis=0).tolist()
-        cx, cy, radius = 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * math.hypot(x1 - x0, y1 - y0)
-        g, _ = surface_g(st.flat, cx, cy)
-        a = np.abs(g)
-        m = float(np.minimum.reduce(a))
-        if m <= radius + CULL_EPS_M:
-            return self._unculled(p, t)
-        # every point is inside the circles and polygons c is inside, and no other static solid;
-        # if c is in no circle, every kept g is > R at c, so > 0 at every point: no abs needed
-        in_circle = float(np.minimum.reduce(g)) < 0.0
-        inside_all = in_circle or self._in_static_polygon(cx, cy)
-        cols = np.flatnonzero(a <= m + 2.0 * radius + CULL_EPS_M)
-        px, py = p[None, :, 0], p[None, :, 1]
-        g, _ = surface_g(st.cols.take(cols, axis=1), px, py, 0, None, cols[0] >= st.n_segments)
-        if in_circle:
-            np.abs(g, out=g)
-        d: FloatArray = g[0] if g.shape[0] == 1 else np.minimum.reduce(g, axis=0)
-        if t is not None:
-            near = self._near_moving(cx, cy, radius, t, m + radius)
-            if near is not None:
-                group, may_contain = near
-                g, parity = self._moving_g(group, px, py, t, may_contain and not inside_all)
-                if may_contain:
-                    inside = np.minimum.reduce(g, axis=0) < 0.0
-                    np.minimum(d, np.minimum.reduce(np.abs(g, out=g), axis=0), out=d)
-                    if not inside_all:
-                        if parity is not None:
-                            inside |= np.logical_or.reduce(parity, axis=0)
-                        return np.asarray(np.where(inside, -d, d))
-                else:  # no point in any moving obstacle's bounding disk: every g > 0
-                    np.minimum(d, g[0] if g.shape[0] == 1 else np.minimum.reduce(g, axis=0), out=d)
-        if inside_all:
-            np.negative(d, out=d)
-        return d
-
-    def _in_static_polygon(self, x: float, y: float) -> bool:
-        """Whether the point ``(x, y)``, far from every static boundary, lies in a static polygon."""
-        if not any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in self._polygon_boxes):
-            return False
-        st = self._static
-        _, parity = surface_g(st.flat, x, y, st.n_edges, st.starts)
-        return parity is not None and bool(parity.any())
-
-    def _near_moving(
-        self, cx: float, cy: float, radius: float, t: FloatArray, static_bound: float
-    ) -> tuple[_MovingGroup, bool] | None:
-        """The moving obstacles that may be nearest to, or around, some point within ``radius`` of
-        ``(cx, cy)`` at some of the times ``t`` (see :meth:`distance`), given that every point's
-        static distance is at most ``static_bound``, and whether any of them may hold a point;
-        ``None`` if there are none."""
-        t0, t1 = float(np.minimum.reduce(t)), float(np.maximum.reduce(t))
-        tm, half = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
-        kept_list = []
-        may_contain = False
-        for motion, (bx, by, b, v) in zip(self._motions, self._moving_bounds, strict=True):
-            x, y, _, _ = motion.state(tm)
-            if isinstance(motion, Lifetime) and motion.jumps(t0, t1):  # no speed bound across a jump
-                kept_list.append(True)
-                may_contain = True
-                continue
-            lower = math.hypot(cx - x - bx, cy - y - by) - b - v * half - radius  # over all points
-            kept_list.append(lower <= static_bound + CULL_EPS_M)
-            may_contain = may_contain or lower <= CULL_EPS_M
-        if not any(kept_list):
-            return None
-        kept = tuple(kept_list)
-        group = self._moving_groups.get(kept)
-        if group is None:
-            group = _MovingGroup.build([m for m, k in zip(self.moving, kept, strict=True) if k])
-            self._moving_groups[kept] = group
-        return group, may_contain
+        px, py = np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1])
+        st, mv = self._static, self._moving_all
+        if t is not None and mv.surfaces.size:
+            ox, oy = mv.motions.positions_xy(t)
+            mrows, m_edges, m_starts, owner = (
+                mv.surfaces.table,
+                mv.surfaces.n_edges,
+                mv.surfaces.starts,
+                self._owner,
+            )
+        else:
+            ox = oy = self._no_origins
+            mrows, m_edges, m_starts, owner = self._no_rows, 0, self._no_starts, self._no_starts
+        out = np.empty(n)
+        gc, keep = np.empty(st.size), np.empty(st.size, dtype=np.int64)  # the kernel's scratch
+        world_kernels.distance(
+            px, py, st.table, st.n_edges, st.starts, mrows, m_edges, m_starts, owner,
+            np.ascontiguousarray(ox), np.ascontiguousarray(oy), CULL_EPS_M, gc, keep, out,
+        )  # fmt: skip
+        return out
 
     # -- plotting helpers --------------------------------------------------------------------------
     @property
