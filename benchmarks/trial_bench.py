@@ -1,8 +1,11 @@
 """Where a whole trial's time goes, per stage, and whole trials against IR-SIM's own ``env.step``.
 
 Run: ``python benchmarks/trial_bench.py`` (per-stage table of a course-1 LIDAR trial on the
-prototype plant and of course 2 with its movers), or ``python benchmarks/trial_bench.py --cprofile``
-(the same trials under cProfile, the 25 functions with the most own time).
+prototype plant and of course 2 with its movers; whole trials in simulated seconds per wall
+second, and against IR-SIM's own ``env.step`` on a scene of the same size, same obstacles and
+the same 682 LIDAR beams, built from a world YAML written here, when IR-SIM is installed), or
+``python benchmarks/trial_bench.py --cprofile`` (the same trials under cProfile, the 25 functions
+with the most own time).
 
 The per-stage timer wraps the bound methods of one :class:`~omniant.trials.runner.TrialRun`'s
 parts (instance attributes shadowing the class's methods; nothing in the package changes) and
@@ -26,14 +29,23 @@ trial that is that much slower than an untimed one.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import io
+import math
 import pstats
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-from omniant.sim.course import load_course
+import numpy as np
+import yaml
+
+from omniant.sim.course import Course, load_course
+from omniant.sim.lidar import LidarModel
+from omniant.sim.shapes import Circle
 from omniant.trials.config import resolve_config
 from omniant.trials.runner import TrialRun, simulate
 
@@ -144,6 +156,131 @@ def cprofile_report(top: int = 25) -> str:
     return out.getvalue()
 
 
+def whole_trials(repeat: int = 3) -> list[Row]:
+    """Simulated seconds per wall second of whole LIDAR trials on the prototype plant (the median of
+    ``repeat`` seeds after a warm-up run), untimed inside."""
+    rows: list[Row] = []
+    for name, moving in TRIALS:
+        course = load_course(name)
+        config = resolve_config(course, "prototype")
+        simulate(course, config, moving=moving, seed=0)  # warm caches
+        ratios = []
+        for seed in range(repeat):
+            t0 = time.perf_counter()
+            trace = simulate(course, config, moving=moving, seed=seed)
+            ratios.append(trace.end_time_s / (time.perf_counter() - t0))
+        label = f"whole trial {name}{' +moving' if moving else ''} (prototype, lidar)"
+        rows.append((label, float(np.median(ratios)), "x real time"))
+    return rows
+
+
+def irsim_world(course: Course, moving: bool, lidar: LidarModel, step_time: float) -> dict[str, Any]:
+    """An IR-SIM world of the course's size: the same walls, static obstacles and (``moving``)
+    movers, one omnidirectional robot of the body radius at the start with a 2D LIDAR of the same
+    beams and usable range, driving to the course's first waypoint by IR-SIM's own ``dash``
+    behaviour. Movers get IR-SIM's ``dash`` to the far end of their path at their speed bound
+    (IR-SIM has no path-following motion; the cost of moving an obstacle is what counts here)."""
+    p = lidar.params
+    inc = lidar.angle_increment
+    n = lidar.beam_count
+    yaw = (p.first_step + p.last_step - 2 * p.front_step) / 2 * inc + p.mount_yaw_rad
+    world = course.world(moving)
+    x0, y0, x1, y1 = world.arena_bounds
+
+    def shape(s: Any) -> dict[str, Any]:
+        if isinstance(s, Circle):
+            return {"name": "circle", "radius": float(s.radius)}
+        return {"name": "polygon", "vertices": s.vertices.tolist()}
+
+    obstacles: list[dict[str, Any]] = []
+    for s in world.static_shapes:
+        state = [float(s.center[0]), float(s.center[1]), 0.0] if isinstance(s, Circle) else [0.0, 0.0, 0.0]
+        obstacles.append({"shape": shape(s), "state": state})
+    for w in world.walls.tolist():
+        obstacles.append(
+            {"shape": {"name": "linestring", "vertices": [w[:2], w[2:]]}, "state": [0.0, 0.0, 0.0]}
+        )
+    for m in world.moving:
+        pts = np.asarray(m.motion.points)
+        v = float(m.motion.max_speed_mps)
+        obstacles.append({
+            "kinematics": {"name": "omni"},
+            "shape": shape(m.shape) if isinstance(m.shape, Circle) else {"name": "circle", "radius": 0.14},
+            "state": [float(pts[0, 0]), float(pts[0, 1]), 0.0],
+            "goal": [float(pts[-1, 0]), float(pts[-1, 1]), 0.0],
+            "behavior": {"name": "dash"},
+            "vel_max": [v, v],
+        })  # fmt: skip
+    goal = np.asarray(course.waypoints)[0]
+    start = np.asarray(course.start_pose, dtype=np.float64)
+    sensor = {
+        "type": "lidar2d",
+        "range_min": 0.0,
+        "range_max": p.usable_range_m,
+        "angle_range": (n - 1) * inc,
+        "number": n,
+        "noise": False,
+        "offset": [p.mount_x_m, p.mount_y_m, yaw],
+    }
+    robot = {
+        "kinematics": {"name": "omni"},
+        "shape": {"name": "circle", "radius": 0.15},
+        "state": start.tolist(),
+        "goal": [float(goal[0]), float(goal[1]), 0.0],
+        "behavior": {"name": "dash"},
+        "vel_max": [0.2, 0.2],
+        "sensors": [sensor],
+    }
+    size = {"height": y1 - y0, "width": x1 - x0, "offset": [x0, y0]}
+    return {
+        "world": {**size, "step_time": step_time, "collision_mode": "unobstructed"},
+        "robot": [robot],
+        "obstacle": obstacles,
+    }
+
+
+def irsim_steps(course: Course, moving: bool, steps: int = 150) -> float | None:
+    """IR-SIM's simulated seconds per wall second: ``env.step()`` of :func:`irsim_world`, headless,
+    ``steps`` steps of the LIDAR's period after 10 untimed ones; None without IR-SIM."""
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # it reports its matplotlib backend search
+            import irsim
+    except ImportError:
+        return None
+    config = resolve_config(course, "prototype")
+    lidar = LidarModel(config.lidar)
+    period = 1.0 / config.lidar.rate_hz
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "omniant_trial_bench.yaml"
+        path.write_text(yaml.safe_dump(irsim_world(course, moving, lidar, period)))
+        env = irsim.make(str(path), display=False, headless=True, log_level="ERROR")
+    for _ in range(10):
+        env.step()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step()
+    wall = time.perf_counter() - t0
+    beams = int(np.asarray(env.robot.lidar.range_data).shape[0])
+    if beams != lidar.beam_count or math.isnan(wall):
+        raise RuntimeError(f"IR-SIM's lidar has {beams} beams, not {lidar.beam_count}")
+    return steps * period / wall
+
+
+def irsim_rows(ours: list[Row]) -> list[Row]:
+    """Whole trials against IR-SIM's own ``env.step`` in the same run: IR-SIM's real-time factor on
+    each course and the ratio of ``ours`` (from :func:`whole_trials`) to it."""
+    rows: list[Row] = []
+    for (name, moving), (label, factor, _) in zip(TRIALS, ours, strict=True):
+        theirs = irsim_steps(load_course(name), moving)
+        if theirs is None:
+            print("IR-SIM not installed: the whole-trial comparison is skipped (pip install -e '.[bench]')")
+            return rows
+        tag = f"{name}{' +moving' if moving else ''}"
+        rows.append((f"IR-SIM env.step, {tag} scene (1 robot, 2D lidar)", theirs, "x real time"))
+        rows.append((f"{label} / IR-SIM env.step", factor / theirs, "x"))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cprofile", action="store_true", help="the top functions by own time instead")
@@ -152,7 +289,8 @@ def main(argv: list[str] | None = None) -> list[Row]:
     if args.cprofile:
         print(cprofile_report())
         return []
-    rows = stage_rows(args.repeat)
+    trials = whole_trials(args.repeat)
+    rows = stage_rows(args.repeat) + trials + irsim_rows(trials)
     for label, value, unit in rows:
         print(f"{label:60s} {value:8.1f} {unit}")
     return rows
