@@ -71,8 +71,50 @@ class RadarDetectionParams:
         },
     )
 
+    ego_fit: bool = field(
+        default=False,
+        metadata={
+            "doc": "take the sensor's velocity from the frame's static points, pulled toward the "
+            "odometry's (off: the odometry's alone, as the thesis)"
+        },
+    )
+    ego_prior_sigma_mps: float = field(
+        default=0.05,
+        metadata={
+            "min": 1e-3,
+            "max": 10.0,
+            "doc": "assumed error of the odometry's sensor velocity, the weight of its pull in the fit (m/s)",
+        },
+    )
+    doppler_sigma_k: float = field(
+        default=0.0,
+        metadata={
+            "min": 0.0,
+            "max": 20.0,
+            "doc": "add this many standard deviations of the Doppler error an angle error makes to the "
+            "threshold of each point (0: the fixed threshold)",
+        },
+    )
+    virtual_antennas: int = field(
+        default=8,
+        metadata={"min": 2, "max": 256, "doc": "array size of the angle error's Cramer-Rao bound (2 x 4)"},
+    )
+
     def __post_init__(self) -> None:
         check_fields(self)
+
+
+EGO_RESIDUAL_SIGMA_MPS = 0.043
+"""Standard deviation of a static point's Doppler about the best ego-velocity fit: the issue's held-out
+dataset's 0.043 m/s (issue 11 item 1; the calibrated model gives 0.045, docs/sensors.md). With the
+odometry's ``ego_prior_sigma_mps`` it sets the odometry's weight in the fit, ``(0.043 / sigma)^2``
+points' worth."""
+EGO_CUTOFF_MPS = 0.15
+"""Tukey cutoff of the ego-velocity fit: residuals beyond it get no weight (3.5 sigma of
+:data:`EGO_RESIDUAL_SIGMA_MPS`; the inlier bound of ``sim.radar_stats.fit_ego_velocity``)."""
+EGO_ITERATIONS = 8
+"""Reweighting rounds of the fit; from the odometry's start the velocity settles to 1e-6 m/s within
+about 5 on the calibrated model's frames (tests/perception/test_radar_ego.py)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -171,6 +213,16 @@ def detect_radar(
     A point is kept if its values are finite, ``rho_i > 0`` and (``rho_i <= range_gate_m`` or it is
     moving). Order is the cloud's. One compiled pass (``radar_kernels.detect``); the returned arrays are
     views of three buffers.
+
+    With ``ego_fit``, ``v_s`` is first re-estimated from the frame itself: the Tukey-weighted least
+    squares of ``doppler_i + v_s . u_i = 0`` over the frame's points with the odometry's ``v_s`` as
+    start and prior (``radar_kernels.ego_fit``, :data:`EGO_RESIDUAL_SIGMA_MPS`, :data:`EGO_CUTOFF_MPS`);
+    a moving point or one carrying another path's range rate has no weight. With ``doppler_sigma_k =
+    k > 0`` a point is moving when ``|radial_velocity_i| > thr + k |v_s x u_i| sigma_theta(snr_i)``: the
+    Doppler error its angle error makes, ``sigma_theta`` the Cramer-Rao bound of the
+    ``virtual_antennas``-element array at the point's SNR over the cosine of its azimuth (as the model's
+    ``sim.radar.RadarModel.angle_sigma``). Both off (the defaults, the ``thesis`` preset), the result is
+    the odometry-only detector's, bit for bit.
     """
     q = np.ascontiguousarray(cloud.points, dtype=np.float64)
     n = q.shape[0]
@@ -181,11 +233,16 @@ def detect_radar(
     yaw = float(mount_pose[2])
     mx, my, c, s = float(mount_pose[0]), float(mount_pose[1]), math.cos(yaw), math.sin(yaw)
     vx, vy, om = float(ego_twist[0]), float(ego_twist[1]), float(ego_twist[2])
+    svx, svy = vx - om * my, vy + om * mx
+    dop = np.ascontiguousarray(cloud.doppler, dtype=np.float64)
+    if params.ego_fit:
+        lam = (EGO_RESIDUAL_SIGMA_MPS / params.ego_prior_sigma_mps) ** 2
+        svx, svy = radar_kernels.ego_fit(q, dop, c, s, svx, svy, lam, EGO_CUTOFF_MPS, EGO_ITERATIONS)
     xy, out, moving = np.empty((2, n, 2)), np.empty((3, n)), np.empty(n, dtype=np.bool_)
     k = radar_kernels.detect(
-        q, np.ascontiguousarray(cloud.doppler, dtype=np.float64),
-        np.ascontiguousarray(cloud.snr, dtype=np.float64), mx, my, c, s, vx - om * my, vy + om * mx,
-        float(params.range_gate_m), float(params.moving_threshold_mps), xy, out, moving,
+        q, dop, np.ascontiguousarray(cloud.snr, dtype=np.float64), mx, my, c, s, svx, svy,
+        float(params.range_gate_m), float(params.moving_threshold_mps), float(params.doppler_sigma_k),
+        int(params.virtual_antennas), xy, out, moving,
     )  # fmt: skip
     return RadarDetections(xy[0, :k], out[0, :k], out[1, :k], xy[1, :k], moving[:k], out[2, :k])
 
