@@ -31,6 +31,9 @@ robot's kinematics, shape, behaviour and sensors (the course is driven by the Om
 URG-04LX and AWR1642 models), further robots, grid and fog maps. The result is parsed back with
 ``sim.course.parse_course``, so a world whose start or goals do not fit the Omni-ANT (a start
 overlapping an obstacle for its body) is refused with the course loader's reason.
+
+Over 400 lines because it is the reader of one foreign file format: each IR-SIM key's meaning and
+default, its check naming the field and line, and the note of what is left out stay together.
 """
 
 from __future__ import annotations
