@@ -146,15 +146,34 @@ def test_a_bad_animation_is_refused_before_the_trial(
     assert not out.exists()  # refused before the trial ran
 
 
-@pytest.mark.skipif(
-    shutil.which("ffmpeg") is None, reason="ffmpeg is not on PATH: MP4 cannot be written here"
-)
-def test_an_mp4_where_ffmpeg_is_present(recorded: tuple[Any, AnimationRecorder], tmp_path: Path) -> None:
+def _ffmpeg() -> str | None:
+    """ffmpeg on PATH, else the one the imageio-ffmpeg wheel carries (a dev dependency), else None."""
+    found = shutil.which("ffmpeg")
+    if found is None:
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            return None
+        found = str(imageio_ffmpeg.get_ffmpeg_exe())
+    return found
+
+
+@pytest.mark.skipif(_ffmpeg() is None, reason="no ffmpeg (not on PATH, imageio-ffmpeg not installed)")
+def test_an_mp4_where_ffmpeg_is_present(
+    recorded: tuple[Any, AnimationRecorder], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(matplotlib.rcParams, "animation.ffmpeg_path", _ffmpeg())
     course, rec = recorded
     out = tmp_path / "t.mp4"
-    check_animation_path(out)
+    check_animation_path(out)  # ffmpeg found: accepted
     assert write_animation(course, rec, out, moving=True, body_radius_m=0.15) == len(rec.frames)
-    assert out.stat().st_size > 1000 and out.read_bytes()[4:8] == b"ftyp"
+    assert out.read_bytes()[4:8] == b"ftyp"  # an ISO media file
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == len(rec.frames) and seconds == pytest.approx(len(rec.frames) / 10, abs=0.05)
 
 
 def test_a_recorder_needs_a_whole_number_of_cycles(recorded: tuple[Any, AnimationRecorder]) -> None:
