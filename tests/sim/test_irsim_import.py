@@ -270,3 +270,43 @@ def test_a_missing_world_file_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(["courses", "--import-irsim", str(tmp_path / "none.yaml")]) == 2
     out, err = capsys.readouterr()
     assert out == "" and "none.yaml" in err and err.count("\n") == 1
+
+
+def test_the_other_things_a_course_cannot_express_are_named() -> None:
+    """Blocks under an ``irsim:`` key, a single obstacle group as a mapping, and each remaining kind of
+    thing left out or changed: a pushable body, a mover by velocity, a random shape, a crossed
+    polygon, a grid map."""
+    nested = """\
+irsim:
+  world: {width: 6, height: 6, obstacle_map: cave.png}
+  robot: {state: [1, 1, 0], goal: [5, 5, 0]}
+  obstacle:
+    - {shape: {name: circle, radius: 0.2}, state: [3, 1, 0], mass: 2.0}
+    - {kinematics: {name: omni}, velocity: [0.5, 0], shape: {name: circle, radius: 0.2}, state: [3, 3, 0]}
+    - {shape: {name: polygon, random_shape: true}, state: [2, 4, 0]}
+    - {shape: {name: polygon, vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]}, state: [4, 2, 0]}
+"""
+    conv = convert_irsim_text(nested, "n.yaml", "n")
+    assert conv.course.arena == (0.0, 0.0, 6.0, 6.0)
+    (pushed,) = conv.course.static  # only the pushable body, fixed
+    assert isinstance(pushed, Circle) and list(pushed.center) == [3.0, 1.0]
+    notes = conv.notes
+    assert notes[0] == "world.obstacle_map: 'cave.png' (a course has no grid map)"
+    assert "robot: no" not in " ".join(notes)  # the goal was given
+    expected = [
+        "obstacle[0]: pushable (mass 2.0): converted as fixed obstacles",
+        "obstacle[1]: 1 obstacle moving at velocity [0.5, 0] by kinematics 'omni'",
+        "obstacle[2].shape: a random polygon (IR-SIM draws its shape when the world loads)",
+        "obstacle[3].shape: a polygon that is not simple (the polygon intersects itself",
+    ]
+    for want in expected:
+        assert any(n.startswith(want) for n in notes), (want, notes)
+    single = convert_irsim_text(
+        "robot: {state: [1, 1, 0]}\nobstacle: {shape: {name: rectangle}, state: [3, 3, 0], number: 2}\n",
+        "s.yaml",
+        "s",
+    )
+    assert len(single.course.static) == 2 and single.notes == (
+        "robot: no goal given: IR-SIM's default goal [1.0, 9.0, 0.0] used",
+    )
+    np.testing.assert_allclose(single.course.waypoints, [[1.0, 9.0]])
