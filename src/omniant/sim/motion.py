@@ -15,13 +15,14 @@ what building a scene at one instant needs; numpy's per-call overhead would domi
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 from typing import Literal, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omniant.core.types import FloatArray
+from omniant.core.types import FloatArray, IntArray
 from omniant.sim.shapes import Shape
 
 State: TypeAlias = tuple[float, float, float, float]
@@ -334,45 +335,46 @@ class MovingObstacle:
 class MotionBatch:
     """Several motions evaluated at the same times: :meth:`positions_xy` gives ``(K, n)`` arrays.
 
-    When every motion is a one-leg bounce (a mover going back and forth along one line, the usual
-    case), the arc length and the position of all ``K`` are computed together on ``(K, n)``
-    arrays with the same operations as :meth:`PathMotion.positions_xy` (so with the same
-    results, bit for bit); otherwise each motion is asked in turn.
+    One call of a compiled kernel (``sim.motion_kernels.positions``, loaded on first use) for all
+    ``K`` motions, with the same IEEE operations as each motion's own ``positions_xy`` (its numpy
+    twin; the two are held equal, bit for bit, in ``tests/sim/test_motion_kernels.py``).
     """
 
     motions: tuple[Motion, ...]
-    _linear: tuple[FloatArray, ...] | None = field(init=False, repr=False)
+    _packed: tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        ms = self.motions
-        linear = bool(ms) and all(
-            isinstance(m, PathMotion) and m.mode == "bounce" and m._dirs.shape[0] == 1 for m in ms
+        rows, knots, xs, ys, offsets = [], [], [], [], [0]
+        for m in self.motions:
+            appear, leave = (m.appear_s, m.leave_s) if isinstance(m, Lifetime) else (-math.inf, math.inf)
+            inner = m.motion if isinstance(m, Lifetime) else m
+            if isinstance(inner, PathMotion):
+                one_leg = inner.mode == "bounce" and inner._dirs.shape[0] == 1
+                ux, uy = inner._dirs_list[0]
+                rows.append([0.0, inner.start_time_s, inner.speed_mps, float(inner.mode == "bounce"),
+                             inner.length_m, float(one_leg), ux, uy, appear, leave])  # fmt: skip
+                knots.append(inner._cum)
+            else:
+                rows.append([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, appear, leave])
+                knots.append(inner.times)
+            xs.append(inner._xs)
+            ys.append(inner._ys)
+            offsets.append(offsets[-1] + knots[-1].shape[0])
+        packed = (
+            np.array(rows, dtype=np.float64).reshape(-1, 10),
+            np.array(offsets, dtype=np.int64),
+            np.concatenate([np.zeros(0), *knots]),
+            np.concatenate([np.zeros(0), *xs]),
+            np.concatenate([np.zeros(0), *ys]),
         )
-        cols: tuple[FloatArray, ...] | None = None
-        if linear:
-            rows = [
-                (m.start_time_s, m.speed_mps, 2.0 * m.length_m, *m._pts_list[0], *m._dirs_list[0])
-                for m in ms
-                if isinstance(m, PathMotion)
-            ]
-            cols = tuple(np.array(rows, dtype=np.float64).T[:, :, None])  # 7 columns (K, 1)
-        object.__setattr__(self, "_linear", cols)
+        object.__setattr__(self, "_packed", packed)
 
     def positions_xy(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Origin coordinates ``x`` ``(K, n)`` and ``y`` ``(K, n)`` at float64 ``times`` ``(n,)``."""
-        if self._linear is not None:
-            t0, speed, two_l, x0, y0, ux, uy = self._linear
-            s = times - t0
-            np.maximum(s, 0.0, out=s)
-            s *= speed
-            np.fmod(s, two_l, out=s)  # s >= 0: the same as mod, and cheaper
-            np.minimum(s, two_l - s, out=s)
-            x = s * ux
-            x += x0
-            s *= uy
-            s += y0
-            return x, s
-        x, y = np.empty((len(self.motions), times.shape[0])), np.empty((len(self.motions), times.shape[0]))
-        for k, m in enumerate(self.motions):
-            x[k], y[k] = m.positions_xy(times)
+        from omniant.sim import motion_kernels  # first use: compiles or loads numba's cache
+
+        t = np.ascontiguousarray(times, dtype=np.float64)
+        params, offsets, knots, xs, ys = self._packed
+        x, y = np.empty((params.shape[0], t.shape[0])), np.empty((params.shape[0], t.shape[0]))
+        motion_kernels.positions(t, params, offsets, knots, xs, ys, PARKED_XY[0], PARKED_XY[1], x, y)
         return x, y
