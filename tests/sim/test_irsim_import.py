@@ -35,7 +35,7 @@ robot:
   - kinematics: {name: diff}
     shape: {name: circle, radius: 0.2}
     state: [0, 0, 0.5]
-    goal: [[3, 1, 0], [5, 0, 0]]
+    goal: [[[3, 1, 0], [5, 0, 0]]]
     goal_threshold: 0.2
     sensors:
       - {name: lidar2d, range_max: 5}
@@ -164,7 +164,7 @@ for path in sys.argv[1:]:
         else:
             objs.append({"shape": o.shape, "ring": [list(p) for p in g.exterior.coords][:-1]})
     r = env.robot_list[0]
-    out.append({"objs": objs, "state": r.state.ravel().tolist(), "goal": r.goal.ravel().tolist()})
+    out.append({"objs": objs, "state": r.state.ravel().tolist(), "goals": [list(g) for g in r._goal]})
 print(json.dumps(out))
 """
 
@@ -191,7 +191,7 @@ def test_the_shapes_are_those_ir_sim_builds(tmp_path: Path) -> None:
     example, written = json.loads(proc.stdout.strip().splitlines()[-1])
     for world, conv in ((example, convert_irsim_file(EXAMPLE)), (written, convert_irsim_file(static_world))):
         np.testing.assert_allclose(conv.course.start_pose[:2], world["state"][:2])
-        np.testing.assert_allclose(conv.course.waypoints[0], world["goal"][:2])
+        np.testing.assert_allclose(conv.course.waypoints, np.asarray(world["goals"])[:, :2])
         shapes = list(conv.course.static)
         walls = [w for w in conv.course.walls[4:]]
         for obj in world["objs"]:
@@ -310,3 +310,17 @@ irsim:
         "robot: no goal given: IR-SIM's default goal [1.0, 9.0, 0.0] used",
     )
     np.testing.assert_allclose(single.course.waypoints, [[1.0, 9.0]])
+
+
+def test_a_groups_goals_are_one_per_robot() -> None:
+    """As IR-SIM 2.12 reads them (checked there): ``goal: [[9, 9, 0], [9, 2, 0]]`` for a group of two
+    is each robot's one goal; the first robot's several goals are a list in its place."""
+    group = "robot:\n  - number: 2\n    state: [[1, 1, 0], [2, 1, 0]]\n    goal: [[9, 9, 0], [9, 2, 0]]\n"
+    conv = convert_irsim_text(group, "g.yaml", "g")
+    np.testing.assert_allclose(conv.course.waypoints, [[9.0, 9.0]])
+    np.testing.assert_allclose(conv.course.start_pose, [1.0, 1.0, 0.0])
+    assert conv.notes == ("robot: 1 more robot after the first (a course drives one robot)",)
+    one = convert_irsim_text("robot: {state: [1, 1, 0], goal: [[3, 1, 0], [5, 5, 0]]}\n", "o.yaml", "o")
+    np.testing.assert_allclose(one.course.waypoints, [[3.0, 1.0]])  # IR-SIM keeps the first only
+    several = convert_irsim_text("robot: {state: [1, 1, 0], goal: [[[3, 1, 0], [5, 5, 0]]]}\n", "s.yaml", "s")
+    np.testing.assert_allclose(several.course.waypoints, [[3.0, 1.0], [5.0, 5.0]])

@@ -17,9 +17,10 @@ The meaning of each key is IR-SIM 2.12's (``irsim.world.object_factory``,
 - ``number`` objects of a group share one entry; ``state`` and ``shape`` are either one value for all
   or a list with one per object, the last repeated (``irsim.util.util.convert_list_length``); a
   ``distribution`` other than ``manual`` places them at random (not converted);
-- the robot's ``goal`` is ``[x, y, theta]`` or a list of them (waypoints in order), default
-  ``[1, 9, 0]``; its ``state`` defaults to ``[1, 1, 0]``; ``goal_threshold`` (default 0.1 m) becomes
-  the course's ``goal_tolerance_m``;
+- the robot's ``goal`` is ``[x, y, theta]``, default ``[1, 9, 0]``; like ``state``, a list of them
+  holds one per robot of the group, so a robot's several goals (waypoints in order) are written
+  ``goal: [[[x, y, theta], [x, y, theta]]]`` (as IR-SIM 2.12 reads them); its ``state`` defaults to
+  ``[1, 1, 0]``; ``goal_threshold`` (default 0.1 m) becomes the course's ``goal_tolerance_m``;
 - ``world``: ``width`` along x and ``height`` along y (defaults 10, 10) from ``offset`` (default
   [0, 0]): the course's arena.
 
@@ -324,10 +325,14 @@ class _Converter:
         goal = robot.get("goal", list(DEFAULT_GOAL))
         if "goal" not in robot:
             self.notes.append(f"{path}: no goal given: IR-SIM's default goal {list(DEFAULT_GOAL)} used")
-        if isinstance(goal, list) and goal and all(isinstance(g, list) for g in goal):
-            goals = [w.vector(g, f"{path}.goal[{i}]", 2) for i, g in enumerate(goal)]
+        # a list of lists holds one goal per robot of the group (the first robot's is the first); a
+        # robot's several goals are a list of goals in that place: goal: [[[x, y, th], [x, y, th]]]
+        mine = _per_object(goal, 1)[0]
+        where = f"{path}.goal" if mine is goal else f"{path}.goal[0]"
+        if isinstance(mine, list) and mine and all(isinstance(g, list) for g in mine):
+            goals = [w.vector(g, f"{where}[{i}]", 2) for i, g in enumerate(mine)]
         else:
-            goals = [w.vector(goal, f"{path}.goal", 2)]
+            goals = [w.vector(mine, where, 2)]
         tol = w.number(robot.get("goal_threshold", 0.1), f"{path}.goal_threshold", positive=True)
         extra = sum(self.number_of(g, f"robot[{i}]") for i, g in enumerate(groups) if isinstance(g, Mapping))
         if extra > 1:
