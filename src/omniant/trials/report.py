@@ -5,6 +5,12 @@ nested configuration, which ``results.json`` keeps). Both are strict: a non-fini
 ``inf`` minimum distance of a course with nothing to be near) is ``null`` in the JSON and an empty
 cell in the CSV. ``summary.md`` holds one row per cell: rates
 over the seeds, and mean ± standard deviation (population) of the continuous metrics.
+
+``omniant trials`` no longer writes these (it runs the matrix as a campaign: ``trials.campaign``,
+with intervals and tests); ``trials.matrix.run_matrix`` and these tables remain for the matrix
+benchmark (``benchmarks/control_bench.py``). ``nominal_gap_m`` is the gap to the nominal model: the
+mean distance from the simulated plant's path to the nominal model's on the same course and seed, two
+simulations (not a real robot against a simulation).
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ SUMMARY_COLUMNS: tuple[tuple[str, str], ...] = (
     ("safe_distance_violations", "violations (< 0.2 m)"),
     ("smoothness", "smoothness rad/m"),
     ("final_odometry_error_m", "final odometry error m"),
-    ("nominal_gap_m", "real-vs-simulated gap m"),
+    ("nominal_gap_m", "gap to the nominal model m"),
     ("time_s", "time s"),
 )
 
@@ -88,7 +94,7 @@ def summary_markdown(summary: Sequence[dict[str, Any]], plant: str) -> str:
     """The per-cell table as Markdown."""
     head = (
         "| course | obstacles | sensors | seeds | success | collisions | ≥ 0.2 m | min distance m "
-        "(worst) | violations | smoothness rad/m | final odometry error m | real-vs-sim gap m |"
+        "(worst) | violations | smoothness rad/m | final odometry error m | gap to the nominal model m |"
     )
     lines = [
         f"# Trial matrix ({plant} plant)",
@@ -122,7 +128,7 @@ def index_html(summary: Sequence[dict[str, Any]], plant: str, figures: dict[str,
         "min distance m (worst)",
         "smoothness rad/m",
         "final odometry error m",
-        "real-vs-sim gap m",
+        "gap to the nominal model m",
     ]
     rows = []
     for s in summary:
