@@ -22,6 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import campaign_bench
 import control_bench
 import drivers_bench
 import lidar_bench
@@ -67,6 +68,10 @@ TARGETS = (
     Target("navigation", "the omniant preset's whole cycle <= 1 ms median (issue 10's budget)",
            "navigation omniant: cycle median", AT_MOST, 1.0, "ms"),
     Target("matrix", "12-trial matrix, 1 seed, <= 10 s with figures", "trial matrix", AT_MOST, 10.0, "s"),
+    Target("campaign-overhead", "the campaign engine adds <= 5 % to the trials' own CPU (issue 12)",
+           "campaign engine overhead", AT_MOST, 5.0, "%"),
+    Target("campaign-throughput", ">= 20 000 course-1 LIDAR trials per hour, 2 workers, no figures/twin",
+           "campaign throughput", AT_LEAST, 20_000.0, "trials/h"),
     Target("scip", "682-step SCIP scan decode <= 0.2 ms", "SCIP decode", AT_MOST, 0.2, "ms"),
     Target("tlv", "typical TLV frame parse <= 0.05 ms", "TLV parse", AT_MOST, 0.05, "ms"),
 )  # fmt: skip
@@ -108,6 +113,8 @@ def collect() -> list[Row]:
     for name, value, unit in matrix:
         print(f"{name:60s} {value:10.4f} {unit}")
     rows += matrix
+    print("\n== campaigns: the engine against run_trial in a loop, throughput on 2 workers ==")
+    rows += campaign_bench.main([])
     print("\n== navigation: the omniant preset's cycle, next to the thesis preset's ==")
     rows += _rename(navigation_bench.main(), {", omniant: cycle median": "navigation omniant: cycle median"})
     print("\n== drivers: SCIP 2.0 scan decoding ==")
