@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from omniant.sim.course import load_course
+from omniant.sim.course import Course, load_course
 from omniant.trials.config import merge_overrides
 from omniant.trials.executors import LocalExecutor
 from omniant.trials.spec import CampaignSpec
@@ -89,7 +89,7 @@ def thesis_spec(
     from omniant.core.sensors import SensorSet
     from omniant.sim.plant import plant_params
 
-    loaded = []
+    loaded: list[Course] = []
     for name in courses:
         try:
             course = load_course(name)
