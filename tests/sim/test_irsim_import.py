@@ -291,13 +291,13 @@ irsim:
     (pushed,) = conv.course.static  # only the pushable body, fixed
     assert isinstance(pushed, Circle) and list(pushed.center) == [3.0, 1.0]
     notes = conv.notes
-    assert notes[0] == "world.obstacle_map: 'cave.png' (a course has no grid map)"
+    assert notes[0] == "not converted: world.obstacle_map: 'cave.png' (a course has no grid map)"
     assert "robot: no" not in " ".join(notes)  # the goal was given
     expected = [
-        "obstacle[0]: pushable (mass 2.0): converted as fixed obstacles",
-        "obstacle[1]: 1 obstacle moving at velocity [0.5, 0] by kinematics 'omni'",
-        "obstacle[2].shape: a random polygon (IR-SIM draws its shape when the world loads)",
-        "obstacle[3].shape: a polygon that is not simple (the polygon intersects itself",
+        "note: obstacle[0]: pushable (mass 2.0): converted as fixed obstacles",
+        "not converted: obstacle[1]: 1 obstacle moving at velocity [0.5, 0] by kinematics 'omni'",
+        "not converted: obstacle[2].shape: a random polygon (IR-SIM draws its shape when the world loads)",
+        "not converted: obstacle[3].shape: a polygon that is not simple (the polygon intersects itself",
     ]
     for want in expected:
         assert any(n.startswith(want) for n in notes), (want, notes)
@@ -307,7 +307,7 @@ irsim:
         "s",
     )
     assert len(single.course.static) == 2 and single.notes == (
-        "robot: no goal given: IR-SIM's default goal [1.0, 9.0, 0.0] used",
+        "note: robot: no goal given: IR-SIM's default goal [1.0, 9.0, 0.0] used",
     )
     np.testing.assert_allclose(single.course.waypoints, [[1.0, 9.0]])
 
@@ -319,8 +319,27 @@ def test_a_groups_goals_are_one_per_robot() -> None:
     conv = convert_irsim_text(group, "g.yaml", "g")
     np.testing.assert_allclose(conv.course.waypoints, [[9.0, 9.0]])
     np.testing.assert_allclose(conv.course.start_pose, [1.0, 1.0, 0.0])
-    assert conv.notes == ("robot: 1 more robot after the first (a course drives one robot)",)
+    assert conv.notes == ("not converted: robot: 1 more robot after the first (a course drives one robot)",)
     one = convert_irsim_text("robot: {state: [1, 1, 0], goal: [[3, 1, 0], [5, 5, 0]]}\n", "o.yaml", "o")
     np.testing.assert_allclose(one.course.waypoints, [[3.0, 1.0]])  # IR-SIM keeps the first only
     several = convert_irsim_text("robot: {state: [1, 1, 0], goal: [[[3, 1, 0], [5, 5, 0]]]}\n", "s.yaml", "s")
     np.testing.assert_allclose(several.course.waypoints, [[3.0, 1.0], [5.0, 5.0]])
+
+
+def test_a_repeated_key_is_read_as_ir_sim_reads_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """IR-SIM's own multi_objects_world.yaml repeats ``plot:`` in one mapping; PyYAML keeps the last."""
+    text = (
+        "robot:\n  - state: [1, 1, 0]\n    goal: [4, 4, 0]\n    plot: {a: 1}\n    plot: {b: 2}\n"
+        "obstacle:\n  - state: [x]\n"
+    )
+    with pytest.raises(ConfigError) as e:  # a later error names no line: the line index gave up
+        convert_irsim_text(text, "d.yaml", "d")
+    assert str(e.value) == "d.yaml: obstacle[0].state: expected a list of 3 numbers, got ['x']"
+    conv = convert_irsim_text(text.split("obstacle:")[0], "d.yaml", "d")
+    assert conv.notes[0] == (
+        "note: robot[0].plot: duplicate key (line 5): the last is used, as IR-SIM (PyYAML) reads it; "
+        "errors below name no lines"
+    )
+    np.testing.assert_allclose(conv.course.waypoints, [[4.0, 4.0]])

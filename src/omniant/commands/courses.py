@@ -157,7 +157,7 @@ def _import_irsim(args: argparse.Namespace) -> int:
 
     conversion = convert_irsim_file(args.import_irsim)
     for note in conversion.notes:
-        print(f"omniant courses --import-irsim: not converted: {note}", file=sys.stderr)
+        print(f"omniant courses --import-irsim: {note}", file=sys.stderr)
     sys.stdout.write(conversion.text)
     sys.stdout.flush()
     return 0

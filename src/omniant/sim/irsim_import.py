@@ -70,7 +70,8 @@ DIGITS = 9
 @dataclass(frozen=True)
 class Conversion:
     """A converted world: ``text`` the course YAML, ``course`` it parsed back, ``notes`` one line per
-    thing of the world left out (what, where, why)."""
+    thing of the world left out (``not converted: `` what, where, why) or read differently or from a
+    default (``note: ``)."""
 
     text: str
     course: Course
@@ -87,7 +88,16 @@ class _World:
         loader = PlainYamlLoader(text)
         try:
             node = loader.get_single_node()
-            self.lines = YamlLines(node, label)
+            self.notes: list[str] = []
+            try:
+                self.lines: YamlLines = YamlLines(node, label)
+            except ConfigError as e:  # IR-SIM reads with PyYAML, where the last of a repeated key wins
+                if "duplicate key" not in e.message:
+                    raise
+                where = e.where.removeprefix(label + ": ")
+                self.notes.append(f"note: {where}: {e.message}: the last is used, as IR-SIM (PyYAML) reads "
+                                  "it; errors below name no lines")  # fmt: skip
+                self.lines = YamlLines(None, label)
             self.data: Any = loader.construct_document(node) if node is not None else None
         except yaml.YAMLError as e:
             raise ConfigError(label, f"malformed YAML: {yaml_problem(e)}") from None
@@ -160,7 +170,15 @@ class _Converter:
         self.w = world
         self.static: list[dict[str, Any]] = []
         self.walls: list[list[float]] = []
-        self.notes: list[str] = []
+        self.notes: list[str] = list(world.notes)
+
+    def left_out(self, text: str) -> None:
+        """Something of the world the course does not hold."""
+        self.notes.append(f"not converted: {text}")
+
+    def note(self, text: str) -> None:
+        """Something the course holds differently or from a default."""
+        self.notes.append(f"note: {text}")
 
     # -- shapes ---------------------------------------------------------------------------------
     def shape(self, shape: Any, pose: Sequence[float], path: str, *, in_compound: bool = False) -> None:
@@ -172,7 +190,7 @@ class _Converter:
             raise w.error(path, f"expected a shape mapping with 'name', got {quote(shape)}")
         name = str(shape.get("name", "circle")).lower()
         if shape.get("random_shape"):
-            self.notes.append(f"{path}: a random {name} (IR-SIM draws its shape when the world loads)")
+            self.left_out(f"{path}: a random {name} (IR-SIM draws its shape when the world loads)")
             return
         wheel = shape.get("wheelbase")
         shift = 0.0 if wheel is None else w.number(wheel, f"{path}.wheelbase") / 2.0
@@ -200,7 +218,7 @@ class _Converter:
                 local_v = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
             problem = polygon_problem(local_v)
             if problem is not None:
-                self.notes.append(
+                self.left_out(
                     f"{path}: a polygon that is not simple ({problem}; IR-SIM would use its envelope)"
                 )
                 return
@@ -267,19 +285,17 @@ class _Converter:
                 continue
             why = self._not_static(group)
             if why is not None:
-                self.notes.append(f"{path}: {number} obstacle{'s' if number > 1 else ''} {why}")
+                self.left_out(f"{path}: {number} obstacle{'s' if number > 1 else ''} {why}")
                 continue
             dist = group.get("distribution", {"name": "manual"})
             if isinstance(dist, Mapping) and dist.get("name", "manual") != "manual":
-                self.notes.append(
+                self.left_out(
                     f"{path}: {number} obstacles placed by distribution {quote(dist.get('name'))} "
                     "(IR-SIM draws their places when the world loads)"
                 )
                 continue
             if group.get("mass") is not None and not group.get("kinematics"):
-                self.notes.append(
-                    f"{path}: pushable (mass {quote(group['mass'])}): converted as fixed obstacles"
-                )
+                self.note(f"{path}: pushable (mass {quote(group['mass'])}): converted as fixed obstacles")
             shapes = _per_object(group.get("shape"), number)
             for i, state in enumerate(self.states(group, path, "state", DEFAULT_STATE)):
                 one = f"{path}[{i}]" if number > 1 else path
@@ -324,7 +340,7 @@ class _Converter:
         start = self.states(robot, path, "state", DEFAULT_STATE)[0]
         goal = robot.get("goal", list(DEFAULT_GOAL))
         if "goal" not in robot:
-            self.notes.append(f"{path}: no goal given: IR-SIM's default goal {list(DEFAULT_GOAL)} used")
+            self.note(f"{path}: no goal given: IR-SIM's default goal {list(DEFAULT_GOAL)} used")
         # a list of lists holds one goal per robot of the group (the first robot's is the first); a
         # robot's several goals are a list of goals in that place: goal: [[[x, y, th], [x, y, th]]]
         mine = _per_object(goal, 1)[0]
@@ -336,7 +352,7 @@ class _Converter:
         tol = w.number(robot.get("goal_threshold", 0.1), f"{path}.goal_threshold", positive=True)
         extra = sum(self.number_of(g, f"robot[{i}]") for i, g in enumerate(groups) if isinstance(g, Mapping))
         if extra > 1:
-            self.notes.append(
+            self.left_out(
                 f"robot: {extra - 1} more robot{'s' if extra > 2 else ''} after the first "
                 "(a course drives one robot)"
             )
@@ -344,17 +360,17 @@ class _Converter:
         kin_name = kin.get("name") if isinstance(kin, Mapping) else kin
         if kin_name is not None:
             kind = "the same kind" if kin_name == "omni" else "not the Omni-ANT's"
-            self.notes.append(
+            self.left_out(
                 f"{path}.kinematics: {quote(kin_name)} ({kind}): a course is driven by the "
                 "Omni-ANT's omnidirectional model"
             )
         if "shape" in robot:
-            self.notes.append(
+            self.left_out(
                 f"{path}.shape: {quote(robot['shape'])}: the robot's body is the Omni-ANT's "
                 "(robot.body_radius_m)"
             )
         if robot.get("behavior"):
-            self.notes.append(
+            self.left_out(
                 f"{path}.behavior: {quote(robot['behavior'])}: omniant's controller drives the robot"
             )
         if robot.get("sensors"):
@@ -363,7 +379,7 @@ class _Converter:
                 if isinstance(robot["sensors"], list)
                 else [robot["sensors"]]
             )
-            self.notes.append(
+            self.left_out(
                 f"{path}.sensors: {', '.join(map(str, kinds))}: omniant's robot senses with its "
                 "URG-04LX and AWR1642 models (sensors: section, docs/courses.md)"
             )
@@ -395,7 +411,7 @@ def convert_irsim_text(text: str, label: str, name: str) -> Conversion:
     conv = _Converter(w)
     for key in ("obstacle_map", "fog_map"):
         if world.get(key) is not None:
-            conv.notes.append(f"world.{key}: {quote(world[key])} (a course has no grid map)")
+            conv.left_out(f"world.{key}: {quote(world[key])} (a course has no grid map)")
     start, goals, tol = conv.robot(top.get("robot"))
     if top.get("obstacle") is not None:
         conv.obstacles(top["obstacle"])
@@ -412,7 +428,7 @@ def convert_irsim_text(text: str, label: str, name: str) -> Conversion:
         f"# Converted by omniant courses --import-irsim from the IR-SIM world {label}.",
         "# World frame and units as IR-SIM's: x right, y up, metres; see docs/courses.md.",
     ]
-    out += [f"# not converted: {n}" for n in conv.notes]
+    out += [f"# {n}" for n in conv.notes]
     out += [f"{k}: {_flow(v)}" for k, v in doc.items()]
     for key, items in (("walls", conv.walls), ("static_obstacles", conv.static)):
         if items:
