@@ -73,6 +73,19 @@ obstacle:
 """
 
 
+CIRCLE_WORLD = """\
+world: {width: 12, height: 8, offset: [1, 2]}
+robot:
+  - number: 6
+    distribution: {name: circle, radius: 3.0}
+    kinematics: {name: omni}
+obstacle:
+  - number: 5
+    distribution: {name: circle, radius: 1.5, center: [7.5, 6.5]}
+    shape: {name: rectangle, length: 0.3, width: 0.2}
+"""
+
+
 def _rot(v: list[list[float]], pose: tuple[float, float, float]) -> np.ndarray:
     c, s = math.cos(pose[2]), math.sin(pose[2])
     a = np.asarray(v, dtype=np.float64)
@@ -183,15 +196,21 @@ def test_the_shapes_are_those_ir_sim_builds(tmp_path: Path) -> None:
     """IR-SIM builds the same files: every converted shape matches its geometry (to 1e-6 m)."""
     static_world = tmp_path / "static.yaml"  # the written world without what is left out, for a 1:1 order
     static_world.write_text(WORLD.split("  - kinematics: {name: omni}\n    behavior")[0])
+    circle_world = tmp_path / "circle.yaml"
+    circle_world.write_text(CIRCLE_WORLD)
     proc = subprocess.run(
-        [sys.executable, "-c", _ORACLE, str(EXAMPLE), str(static_world)],
+        [sys.executable, "-c", _ORACLE, str(EXAMPLE), str(static_world), str(circle_world)],
         capture_output=True, text=True, timeout=120, cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"},
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
-    example, written = json.loads(proc.stdout.strip().splitlines()[-1])
-    for world, conv in ((example, convert_irsim_file(EXAMPLE)), (written, convert_irsim_file(static_world))):
-        np.testing.assert_allclose(conv.course.start_pose[:2], world["state"][:2])
-        np.testing.assert_allclose(conv.course.waypoints, np.asarray(world["goals"])[:, :2])
+    example, written, circle = json.loads(proc.stdout.strip().splitlines()[-1])
+    files = ((example, EXAMPLE), (written, static_world), (circle, circle_world))
+    for world, file in files:
+        conv = convert_irsim_file(file)
+        np.testing.assert_allclose(conv.course.start_pose[:2], world["state"][:2], atol=1e-9)
+        turn = conv.course.start_pose[2] - world["state"][2]
+        assert abs(math.remainder(turn, 2 * math.pi)) < 1e-9  # the same heading
+        np.testing.assert_allclose(conv.course.waypoints, np.asarray(world["goals"])[:, :2], atol=1e-9)
         shapes = list(conv.course.static)
         walls = [w for w in conv.course.walls[4:]]
         for obj in world["objs"]:
@@ -240,6 +259,7 @@ def test_the_command_prints_the_course_and_says_what_it_leaves_out(
         ("world: {}\n", "w.yaml: robot: the world has no robot"),
         ("robot: {state: [1, x, 0]}\n", "w.yaml: robot.state[1]: expected a finite number, got 'x' (line 1)"),
         ("robot:\n  - distribution: {name: random}\n", "the robot is placed by distribution 'random'"),
+        ("robot:\n  - distribution: {name: circel}\n", "unknown distribution 'circel' (did you mean"),
         ("robot: {state: [1, 1, 0]}\nobstacle:\n  - shape: {name: ellipse}\n",
          "w.yaml: obstacle[0].shape.name: unknown shape 'ellipse'"),
         ("robot: {state: [1, 1, 0]}\nobstacle:\n  - shape: {name: circle, radius: 1}\n    state: [1, 1, 0]\n",
@@ -343,3 +363,19 @@ def test_a_repeated_key_is_read_as_ir_sim_reads_it(
         "errors below name no lines"
     )
     np.testing.assert_allclose(conv.course.waypoints, [[4.0, 4.0]])
+
+
+def test_a_circle_distribution_places_the_group_as_ir_sim_does() -> None:
+    conv = convert_irsim_text(CIRCLE_WORLD, "c.yaml", "c")
+    c = conv.course
+    # robot 0 of 6 at angle 0 on the circle of radius 3 about the world's centre (1 + 6, 2 + 4),
+    # facing the centre (angle - pi), its goal the opposite point
+    np.testing.assert_allclose(c.start_pose, [10.0, 6.0, -math.pi], atol=1e-9)
+    np.testing.assert_allclose(c.waypoints, [[4.0, 6.0]], atol=1e-9)
+    centres = [np.asarray(p.vertices).mean(axis=0) for p in c.static]
+    want = [
+        [7.5 + 1.5 * math.cos(2 * math.pi * i / 5), 6.5 + 1.5 * math.sin(2 * math.pi * i / 5)]
+        for i in range(5)
+    ]
+    np.testing.assert_allclose(centres, want, atol=1e-9)
+    assert conv.notes[0] == "not converted: robot: 5 more robots after the first (a course drives one robot)"

@@ -15,8 +15,9 @@ The meaning of each key is IR-SIM 2.12's (``irsim.world.object_factory``,
   of side 2); ``linestring``: ``vertices``, an open polyline (here: wall segments); ``compound``:
   ``parts``, each a circle, rectangle or polygon placed by its own ``pose`` in the object's frame;
 - ``number`` objects of a group share one entry; ``state`` and ``shape`` are either one value for all
-  or a list with one per object, the last repeated (``irsim.util.util.convert_list_length``); a
-  ``distribution`` other than ``manual`` places them at random (not converted);
+  or a list with one per object, the last repeated (``irsim.util.util.convert_list_length``);
+  ``distribution: {name: circle}`` places them evenly on a circle, each robot's goal the opposite
+  point (converted); ``random`` draws their places when IR-SIM loads the world (not converted);
 - the robot's ``goal`` is ``[x, y, theta]``, default ``[1, 9, 0]``; like ``state``, a list of them
   holds one per robot of the group, so a robot's several goals (waypoints in order) are written
   ``goal: [[[x, y, theta], [x, y, theta]]]`` (as IR-SIM 2.12 reads them); its ``state`` defaults to
@@ -61,6 +62,7 @@ TOP_KEYS = ("world", "gui", "robot", "obstacle", "custom")
 """The blocks IR-SIM 2.12 reads (``irsim.env.env_config.EnvConfig``); it refuses any other."""
 DEFAULT_STATE = (1.0, 1.0, 0.0)
 DEFAULT_GOAL = (1.0, 9.0, 0.0)
+DISTRIBUTIONS = ("manual", "circle", "random")
 """IR-SIM's defaults of an object's state and goal (``ObjectFactory.create_object`` and
 ``generate_state_list``)."""
 DIGITS = 9
@@ -166,8 +168,9 @@ def _per_object(value: Any, number: int) -> list[Any]:
 
 
 class _Converter:
-    def __init__(self, world: _World) -> None:
+    def __init__(self, world: _World, box: tuple[float, float, float, float]) -> None:
         self.w = world
+        self.box = box  # the world's (offset x, offset y, width, height)
         self.static: list[dict[str, Any]] = []
         self.walls: list[list[float]] = []
         self.notes: list[str] = list(world.notes)
@@ -268,6 +271,37 @@ class _Converter:
             for i, v in enumerate(values)
         ]
 
+    def distribution(self, group: Mapping[str, Any], path: str) -> str:
+        """The group's distribution: ``manual``, ``circle`` or ``random`` (IR-SIM 2.12's three)."""
+        dist = group.get("distribution", {"name": "manual"})
+        name = dist.get("name", "manual") if isinstance(dist, Mapping) else dist
+        if name not in DISTRIBUTIONS:
+            raise self.w.error(
+                f"{path}.distribution",
+                f"unknown distribution {quote(name)}{suggest(str(name), DISTRIBUTIONS)}; IR-SIM places "
+                f"objects by {', '.join(DISTRIBUTIONS)}",
+            )
+        return str(name)
+
+    def circle(self, group: Mapping[str, Any], path: str) -> tuple[list[list[float]], list[list[float]]]:
+        """States and goals of a group placed by ``distribution: {name: circle, center, radius}``, as
+        ``ObjectFactory.generate_state_list`` computes them: object ``i`` of ``n`` at angle
+        ``2 pi i / n`` on the circle (default: the world's centre, radius ``min(width, height) / 2 -
+        0.5``), heading ``angle - pi``, its goal the opposite point."""
+        ox, oy, width, height = self.box
+        dist = group["distribution"]
+        where = f"{path}.distribution"
+        radius = self.w.number(dist.get("radius", min(width, height) / 2 - 0.5), f"{where}.radius")
+        cx, cy = self.w.vector(dist.get("center", [ox + width / 2, oy + height / 2]), f"{where}.center", 2)
+        n = self.number_of(group, path)
+        states, goals = [], []
+        for i in range(n):
+            th = 2 * math.pi * i / n
+            c, s = math.cos(th), math.sin(th)
+            states.append([cx + radius * c, cy + radius * s, th - math.pi])
+            goals.append([cx - radius * c, cy - radius * s, th - math.pi])
+        return states, goals
+
     def number_of(self, group: Mapping[str, Any], path: str) -> int:
         n = group.get("number", 1)
         if not isinstance(n, int) or isinstance(n, bool) or n < 0:
@@ -287,17 +321,18 @@ class _Converter:
             if why is not None:
                 self.left_out(f"{path}: {number} obstacle{'s' if number > 1 else ''} {why}")
                 continue
-            dist = group.get("distribution", {"name": "manual"})
-            if isinstance(dist, Mapping) and dist.get("name", "manual") != "manual":
+            dist = self.distribution(group, path)
+            if dist == "random":
                 self.left_out(
-                    f"{path}: {number} obstacles placed by distribution {quote(dist.get('name'))} "
+                    f"{path}: {number} obstacles placed by distribution 'random' "
                     "(IR-SIM draws their places when the world loads)"
                 )
                 continue
             if group.get("mass") is not None and not group.get("kinematics"):
                 self.note(f"{path}: pushable (mass {quote(group['mass'])}): converted as fixed obstacles")
             shapes = _per_object(group.get("shape"), number)
-            for i, state in enumerate(self.states(group, path, "state", DEFAULT_STATE)):
+            placed = self.circle(group, path)[0] if dist == "circle" else None
+            for i, state in enumerate(placed or self.states(group, path, "state", DEFAULT_STATE)):
                 one = f"{path}[{i}]" if number > 1 else path
                 self.shape(shapes[i], state, f"{one}.shape")
 
@@ -321,23 +356,9 @@ class _Converter:
             return f"moving at velocity {quote(vel)} by kinematics {quote(kin_name)}"
         return None
 
-    def robot(self, block: Any) -> tuple[list[float], list[list[float]], float]:
+    def goals(self, robot: Mapping[str, Any], path: str) -> list[list[float]]:
+        """The first robot's goals ``[x, y]`` (waypoints, in order) of a manually placed group."""
         w = self.w
-        if block is None:
-            raise w.error("robot", "the world has no robot: a course needs the robot's start and goal")
-        groups = block if isinstance(block, list) else [block]
-        path = "robot[0]" if isinstance(block, list) else "robot"
-        if not groups or not isinstance(groups[0], Mapping):
-            raise w.error(path, f"expected a robot mapping, got {quote(groups[0] if groups else block)}")
-        robot = groups[0]
-        dist = robot.get("distribution", {"name": "manual"})
-        if isinstance(dist, Mapping) and dist.get("name", "manual") != "manual":
-            raise w.error(
-                f"{path}.distribution",
-                f"the robot is placed by distribution {quote(dist.get('name'))} "
-                "at random; a course needs a fixed start",
-            )
-        start = self.states(robot, path, "state", DEFAULT_STATE)[0]
         goal = robot.get("goal", list(DEFAULT_GOAL))
         if "goal" not in robot:
             self.note(f"{path}: no goal given: IR-SIM's default goal {list(DEFAULT_GOAL)} used")
@@ -349,6 +370,29 @@ class _Converter:
             goals = [w.vector(g, f"{where}[{i}]", 2) for i, g in enumerate(mine)]
         else:
             goals = [w.vector(mine, where, 2)]
+        return goals
+
+    def robot(self, block: Any) -> tuple[list[float], list[list[float]], float]:
+        w = self.w
+        if block is None:
+            raise w.error("robot", "the world has no robot: a course needs the robot's start and goal")
+        groups = block if isinstance(block, list) else [block]
+        path = "robot[0]" if isinstance(block, list) else "robot"
+        if not groups or not isinstance(groups[0], Mapping):
+            raise w.error(path, f"expected a robot mapping, got {quote(groups[0] if groups else block)}")
+        robot = groups[0]
+        dist = self.distribution(robot, path)
+        if dist == "random":
+            raise w.error(
+                f"{path}.distribution",
+                "the robot is placed by distribution 'random' at random; a course needs a fixed start",
+            )
+        if dist == "circle":  # IR-SIM gives each robot the opposite point of the circle as its goal
+            states, circle_goals = self.circle(robot, path)
+            start, goals = states[0], [circle_goals[0][:2]]
+        else:
+            start = self.states(robot, path, "state", DEFAULT_STATE)[0]
+            goals = self.goals(robot, path)
         tol = w.number(robot.get("goal_threshold", 0.1), f"{path}.goal_threshold", positive=True)
         extra = sum(self.number_of(g, f"robot[{i}]") for i, g in enumerate(groups) if isinstance(g, Mapping))
         if extra > 1:
@@ -408,7 +452,7 @@ def convert_irsim_text(text: str, label: str, name: str) -> Conversion:
     width = w.number(world.get("width", 10), "world.width", positive=True)
     height = w.number(world.get("height", 10), "world.height", positive=True)
     ox, oy = w.vector(world.get("offset", [0, 0]), "world.offset", 2)
-    conv = _Converter(w)
+    conv = _Converter(w, (ox, oy, width, height))
     for key in ("obstacle_map", "fog_map"):
         if world.get(key) is not None:
             conv.left_out(f"world.{key}: {quote(world[key])} (a course has no grid map)")
