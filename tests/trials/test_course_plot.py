@@ -67,7 +67,8 @@ def test_the_figure_draws_what_the_course_holds(tmp_path: Path) -> None:
     # fields of view at the start pose (facing +y): the course's 3 m LIDAR, the RADAR's own range
     wedges = [p for p in ax.patches if isinstance(p, Wedge)]
     layout = sensor_layout(resolve_config(course, "ideal"))
-    assert [w.r for w in wedges] == [3.0, layout.radar.range_m]
+    assert [w.r for w in wedges] == [3.0, layout.radar.range_m, 1.0]  # and the 1 m detection gate, dashed
+    assert wedges[2].get_linestyle() == "--" and wedges[2].get_facecolor()[3] == 0.0
     lidar = wedges[0]
     half = math.degrees(layout.lidar.half_angle_rad)
     assert (lidar.theta1, lidar.theta2) == pytest.approx((90 - half, 90 + half))
@@ -215,3 +216,13 @@ def test_the_listing_gives_each_file_and_how_to_copy(capsys: pytest.CaptureFixtu
         (i,) = [k for k, line in enumerate(lines) if line.startswith(f"{name} ")]
         assert Path(lines[i + 1].strip()).read_text() == shipped_course_text(name)[0]
     assert lines[-1].startswith("copy one to edit: omniant courses --export NAME > my.yaml")
+
+
+def test_the_detection_gate_follows_the_configuration(tmp_path: Path) -> None:
+    from matplotlib.patches import Wedge
+
+    course = load_course("course1")
+    config = resolve_config(course, "ideal", {"detection": {"range_gate_m": 1.5}})
+    wedges = [p for p in plot_course(course, config=config).axes[0].patches if isinstance(p, Wedge)]
+    assert [w.r for w in wedges][2] == 1.5
+    assert "LIDAR detection gate (1.5 m)" in _texts(plot_course(course, config=config))

@@ -8,7 +8,8 @@ lifetime, when it appears and leaves; the robot at its start pose (its body circ
 arrow), the waypoints in order, and the two sensors' fields of view from their mounts at the start
 pose (the LIDAR's span to ``usable_range_m``, the RADAR's ± ``half_fov_deg`` to the range its chirp
 profile allows: ``trials.config.sensor_layout`` of the course's resolved configuration, so a course's
-``sensors:`` section shows).
+``sensors:`` section shows) and, dashed, the LIDAR's detection gate (``detection.range_gate_m``, 1 m:
+the obstacles the avoidance considers).
 
 Like ``trials.plot`` the figure is a ``matplotlib.figure.Figure`` made directly: drawing it never
 switches the process's matplotlib backend.
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -90,8 +92,9 @@ def _motion_label(motion: Any) -> str:
     return f"trajectory {times[0]:g}-{times[-1]:g} s{life}"
 
 
-def _draw_fov(ax: Axes, pose: np.ndarray, fov: Any, color: str, label: str) -> None:
-    """A sensor's field of view (``SensorFov``, robot frame) drawn from the robot at ``pose`` (3,)."""
+def _draw_fov(ax: Axes, pose: np.ndarray, fov: Any, color: str, label: str, *, outline: bool = False) -> None:
+    """A sensor's field of view (``SensorFov``, robot frame) drawn from the robot at ``pose`` (3,):
+    filled, or with ``outline`` a dashed edge only."""
     from matplotlib.patches import Wedge
 
     x, y, th = (float(v) for v in pose)
@@ -99,20 +102,12 @@ def _draw_fov(ax: Axes, pose: np.ndarray, fov: Any, color: str, label: str) -> N
     ox, oy = x + c * fov.x - s * fov.y, y + s * fov.x + c * fov.y
     centre = math.degrees(th + fov.yaw)
     half = math.degrees(fov.half_angle_rad)
-    ax.add_patch(
-        Wedge(
-            (ox, oy),
-            fov.range_m,
-            centre - half,
-            centre + half,
-            facecolor=color,
-            edgecolor=color,
-            alpha=0.12,
-            lw=1.0,
-            label=label,
-            zorder=0.5,
-        )
+    style: dict[str, Any] = (
+        {"facecolor": "none", "edgecolor": color, "ls": "--", "lw": 1.0}
+        if outline
+        else {"facecolor": color, "edgecolor": color, "alpha": 0.12, "lw": 1.0}
     )
+    ax.add_patch(Wedge((ox, oy), fov.range_m, centre - half, centre + half, label=label, zorder=0.5, **style))
 
 
 def draw_course(
@@ -186,7 +181,8 @@ def draw_course(
     start = np.asarray(course.start_pose, dtype=np.float64)
     if sensors:
         deg = math.degrees
-        layout = sensor_layout(config if config is not None else resolve_config(course, "ideal"))
+        cfg = config if config is not None else resolve_config(course, "ideal")
+        layout = sensor_layout(cfg)
         _draw_fov(
             ax,
             start,
@@ -201,6 +197,9 @@ def draw_course(
             RADAR_COLOR,
             f"RADAR field of view ({layout.radar.range_m:.2f} m, ±{deg(layout.radar.half_angle_rad):.0f}°)",
         )
+        gate = cfg.detection.range_gate_m  # the LIDAR obstacles the avoidance considers
+        _draw_fov(ax, start, replace(layout.lidar, range_m=gate), LIDAR_COLOR,
+                  f"LIDAR detection gate ({gate:g} m)", outline=True)  # fmt: skip
     from matplotlib.patches import Circle as CirclePatch
 
     r = course.robot.body_radius_m
