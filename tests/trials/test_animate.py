@@ -96,9 +96,9 @@ def test_write_animation_draws_the_robot_where_it_was(
     course, rec = recorded
     few = AnimationRecorder(rec.layout, frames=rec.frames[:2], path=rec.path)
     out = tmp_path / "a.gif"
-    assert write_animation(course, few, out, moving=True, body_radius_m=0.15) == 2
+    assert write_animation(course, few, out, moving=True, body_radius_m=0.15, fps=5) == 2
     with Image.open(out) as im:
-        assert im.n_frames == 2
+        assert im.n_frames == 2 and im.info["duration"] == 200  # fps=5: 200 ms a frame
 
 
 def test_without_animate_no_recorder_is_attached(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
