@@ -88,7 +88,7 @@ def test_a_gif_of_a_short_trial_has_frames_that_differ(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "trial.gif"]  # no temporary left
 
 
-def test_write_animation_draws_the_robot_where_it_was(
+def test_write_animation_writes_the_frames_at_the_rate_given(
     recorded: tuple[Any, AnimationRecorder], tmp_path: Path
 ) -> None:
     from PIL import Image
