@@ -62,9 +62,10 @@ TOP_KEYS = ("world", "gui", "robot", "obstacle", "custom")
 """The blocks IR-SIM 2.12 reads (``irsim.env.env_config.EnvConfig``); it refuses any other."""
 DEFAULT_STATE = (1.0, 1.0, 0.0)
 DEFAULT_GOAL = (1.0, 9.0, 0.0)
-DISTRIBUTIONS = ("manual", "circle", "random")
 """IR-SIM's defaults of an object's state and goal (``ObjectFactory.create_object`` and
 ``generate_state_list``)."""
+DISTRIBUTIONS = ("manual", "circle", "random")
+"""The placements ``ObjectFactory.generate_state_list`` knows (its ``uniform`` raises)."""
 DIGITS = 9
 """Decimals written (1 nm): a rotated vertex's last bits of rounding are not worth a reader's eye."""
 
