@@ -60,6 +60,7 @@ EXIT_CODES: dict[str, str] = {
     "courses": "0 listed, drawn (--show), printed (--export) or converted (--import-irsim); 2 bad input (an "
     "unknown course, an unreadable or invalid course or world file, an --out that cannot be written), "
     "nothing written",
+    "foxglove-layout": "0 printed",
     "replay": "0 replayed (decisions that differ are reported, not an error); 2 bad input (an unreadable "
     "or empty recording, a bad --config or --set)",
     "compare": "0 compared, figure and JSON written; 2 bad input (an unreadable log, an unknown course, a "
@@ -154,6 +155,7 @@ def _parser() -> argparse.ArgumentParser:
         " 5 s for a subscriber to match, then send the cycles at real time, so a late-discovering"
         " subscriber gets the whole run",
     )
+    from omniant.commands.foxglove import add_foxglove_args
     from omniant.commands.nodes import (
         add_graph_parser,
         add_launch_parser,
@@ -163,6 +165,7 @@ def _parser() -> argparse.ArgumentParser:
     from omniant.commands.params import add_parameter_args
 
     add_transport_args(run, with_transport=False)
+    add_foxglove_args(run, simulated=True)
     add_parameter_args(run, on="the course's parameters")
 
     from omniant.commands.trials import add_trials_parser
@@ -182,6 +185,12 @@ def _parser() -> argparse.ArgumentParser:
     from omniant.commands.courses import add_courses_parser
 
     add_courses_parser(sub)
+
+    sub.add_parser(
+        "foxglove-layout",
+        help="print the Foxglove layout for --foxglove (omniant foxglove-layout > layout.json; in Foxglove:"
+        " Layouts, Import from file)",
+    )
 
     echo = sub.add_parser(
         "echo",
@@ -282,9 +291,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         check_animation_path(args.animate)  # before the trial: the format, ffmpeg for MP4, the folder
         animation = AnimationRecorder(sensor_layout(config))
 
+    from omniant.commands.foxglove import run_speed, run_view
+
+    speed = run_speed(args)
+
     with ExitStack() as stack:
         observers: list[Observer] = [animation] if animation is not None else []
         recorder = None
+        view = run_view(args, course, config, speed, stack)
+        observers += [] if view is None else [view]
         if args.publish is not None:
             from omniant.commands.nodes import open_cli_transport
             from omniant.nodes.live import SUBSCRIBER_WAIT_S, publishing_observer
@@ -294,8 +309,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"publishing on {where}", file=sys.stderr, flush=True)
             stack.callback(transport.close)
             dds = args.publish == "dds"
-            wait_s, speed = (SUBSCRIBER_WAIT_S, 1.0) if dds else (0.0, None)
-            observers.append(publishing_observer(transport, config, wait_s=wait_s, speed=speed))
+            wait_s = SUBSCRIBER_WAIT_S if dds else 0.0
+            pace = speed if speed is not None else (1.0 if dds else None)
+            observers.append(publishing_observer(transport, config, wait_s=wait_s, speed=pace))
         if args.record is not None:
             from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
 
@@ -484,6 +500,11 @@ def _dispatch(args: argparse.Namespace) -> int:
             from omniant.commands.trials import run_trials_command
 
             return run_trials_command(args)
+        if args.command == "foxglove-layout":
+            from omniant.nodes.foxglove import layout_json
+
+            sys.stdout.write(layout_json())
+            return 0
         if args.command == "echo":
             return _cmd_echo(args)
         if args.command == "send-waypoint":

@@ -15,6 +15,7 @@ for ``rmw_zenohd``: it listens on ``tcp/127.0.0.1:7447``, and if that is taken (
 real ``rmw_zenohd`` is there) it connects to it as a peer; a *peer* (``send-waypoint``, ``run
 --publish``) connects to ``tcp/127.0.0.1:7447``. So ``omniant launch`` in one shell and ``omniant
 echo /scan`` or ``omniant send-waypoint X Y`` in another find each other with no options.
+``launch --foxglove`` serves the graph to Foxglove (``omniant.commands.foxglove``).
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def add_transport_args(p: argparse.ArgumentParser, *, with_transport: bool = Tru
     p.add_argument(
         "--lan",
         action="store_true",
-        help="reach other machines (default: loopback only): zenoh on every interface, DDS multicast",
+        help="reach other machines (default: loopback only): zenoh on every interface, DDS multicast,"
+        " --foxglove on 0.0.0.0",
     )
     p.add_argument("--domain", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID (default: env or 0)")
 
@@ -156,11 +158,13 @@ def add_launch_parser(subparsers: Any) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    from omniant.commands.foxglove import add_foxglove_args
     from omniant.commands.robot import add_device_args
 
     add_device_args(p)
     add_transport_args(p)
     p.add_argument("--record", metavar="FILE.mcap", default=None, help="record every topic of the graph")
+    add_foxglove_args(p)
 
 
 def run_launch(args: argparse.Namespace) -> int:
@@ -181,14 +185,17 @@ def run_launch(args: argparse.Namespace) -> int:
 
         if not args.waypoints:
             raise ConfigError("--waypoints", "give at least one waypoint X,Y (metres, from the start pose)")
-        _, config = run_config(args)
+        course, config = run_config(args)  # no course on the real robot
         devices = real_devices(args)
         waypoints = np.asarray(args.waypoints, dtype=np.float64)
         tolerance, start, course_name = args.goal_tolerance, np.zeros(3), None
     timeout = config.loop.timeout_s if args.timeout is None else args.timeout
     transport, where, join = open_cli_transport(args, "hub", "omniant_launch")
-    recorder = None
+    recorder = view = None
     try:
+        from omniant.commands.foxglove import launch_view
+
+        view = launch_view(args, transport, config, course)
         name = getattr(args, "transport", "zenoh")
         spec = make_spec(
             transport_name=name,
@@ -235,12 +242,13 @@ def run_launch(args: argparse.Namespace) -> int:
             timeout_s=timeout,
             record=recorder,
             transport=transport,
-            on_status=lambda text: print(f"launch: {text}", file=sys.stderr),
+            on_status=lambda text: _launch_status(text, view),
             on_progress=progress,
         )
     finally:
-        if recorder is not None:
-            recorder.close()
+        for part in (view, recorder):
+            if part is not None:
+                part.close()
         transport.close()
     print(_summary(result, args, config.navigation.planner))
     if recorder is not None:
@@ -248,6 +256,12 @@ def run_launch(args: argparse.Namespace) -> int:
         print(f"recorded {args.record}: {counts}")
     emu = result.summaries.get("emulator", {})
     return 0 if result.reached and not emu.get("collided", False) else 1
+
+
+def _launch_status(text: str, view: Any) -> None:
+    print(f"launch: {text}", file=sys.stderr)
+    if view is not None:  # "emulator ready" starts the Foxglove view's movers
+        view.on_status(text)
 
 
 def launch_status(statuses: dict[str, dict[str, Any]], elapsed_s: float) -> str:

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from omniant.commands.foxglove import add_foxglove_args, runtime_view
 from omniant.core.errors import ConfigError
 from omniant.core.sensors import SENSOR_SETS, SensorSet
 from omniant.core.types import FloatArray
@@ -154,6 +155,7 @@ def add_robot_parser(subparsers: Any) -> None:
     from omniant.commands.nodes import add_transport_args
 
     add_transport_args(p, with_transport=False)
+    add_foxglove_args(p)
 
 
 class _Live:
@@ -181,11 +183,12 @@ class _Live:
 
 
 class _Hooks:
-    """The runtime's ``on_cycle`` / ``before_cycle`` hooks of ``--publish`` and ``--record``."""
+    """The runtime's ``on_cycle`` / ``before_cycle`` hooks of ``--publish``, ``--foxglove``, ``--record``."""
 
     def __init__(
         self, args: argparse.Namespace, source: str, config: TrialConfig, course: Course | None = None
     ) -> None:
+        self.view = runtime_view(args, config, course)  # first: a taken port fails before anything opens
         self.live = _live(args)
         self.recorder: Any = None
         self.path = args.record
@@ -214,6 +217,7 @@ class _Hooks:
             hooks.append(self._status_hook())
         if self.live is not None:
             hooks.append(self.live.on_cycle)
+        hooks += [] if self.view is None else [self.view.on_cycle]
         if self.recorder is not None:
             from omniant.nodes.live import runtime_recorder
 
@@ -256,8 +260,9 @@ class _Hooks:
         return text
 
     def close(self) -> None:
-        if self.live is not None:
-            self.live.close()
+        for part in (self.live, self.view):
+            if part is not None:
+                part.close()
         if self.recorder is not None:
             self.recorder.close()
 
