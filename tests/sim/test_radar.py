@@ -558,3 +558,121 @@ def test_reported_ranges_are_range_bins() -> None:
     k = np.hypot(f.points[:, 0], f.points[:, 1]) / m.range_resolution_m
     assert len(f) > 0
     np.testing.assert_allclose(k, np.rint(k), atol=1e-9)
+
+
+def reference_noise_rise_db(m: RadarModel, c) -> np.ndarray:
+    """The numpy twin of ``RadarModel.noise_rise_db`` (its implementation before the kernel in
+    ``omniant.sim.radar_kernels``)."""
+    p = m.params
+    res = m.range_resolution_m
+    leak = 10.0 ** (p.leakage_noise_db / 10.0) * np.maximum(c.range_m, 1e-3) ** -p.leakage_exponent
+    n = c.range_m.shape[0]
+    w, g = p.cfar_window_bins, p.cfar_guard_bins
+    if w == 0 or n == 0:
+        return np.asarray(10.0 * np.log10(1.0 + leak))
+    nr = int(m.max_range_m / res) + 2
+    nl = p.num_loops
+    rb = np.clip(np.rint(c.range_m / res).astype(np.int64), 0, nr - 1)
+    db = doppler_bin(c.doppler_mps, m.velocity_resolution_mps, nl) + nl // 2
+    pw = np.zeros((nl, nr))
+    np.add.at(pw, (db, rb), c.factor * np.power(10.0, c.snr_db / 10.0))
+    cs = np.zeros((nl, nr + 1))
+    np.cumsum(pw, axis=1, out=cs[:, 1:])
+    lo_a, lo_b = np.clip(rb - g - w, 0, nr), np.clip(rb - g, 0, nr)
+    hi_a, hi_b = np.clip(rb + g + 1, 0, nr), np.clip(rb + g + w + 1, 0, nr)
+    n_lo, n_hi = lo_b - lo_a, hi_b - hi_a
+    s_lo, s_hi = cs[db, lo_b] - cs[db, lo_a], cs[db, hi_b] - cs[db, hi_a]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m_lo = np.where(n_lo > 0, s_lo / n_lo, np.nan)
+        m_hi = np.where(n_hi > 0, s_hi / n_hi, np.nan)
+    t = np.fmin(m_lo, m_hi) if p.cfar_smallest_of else (s_lo + s_hi) / np.maximum(n_lo + n_hi, 1)
+    t = np.nan_to_num(t, nan=0.0)
+    return np.asarray(10.0 * np.log10(1.0 + leak + t))
+
+
+def test_noise_rise_kernel_equals_its_numpy_twin() -> None:
+    rng = np.random.default_rng(31)
+    for trial in range(40):
+        n = int(rng.integers(0, 60))
+        c = _cands(rng.uniform(0.05, 3.0, n), doppler=rng.uniform(-1.2, 1.2, n),
+                   snr=rng.uniform(0.0, 60.0, n), factor=rng.uniform(0.0, 1.0, n))
+        kw = {"cfar_smallest_of": bool(trial % 2), "cfar_window_bins": int(rng.choice([0, 2, 8])),
+              "cfar_guard_bins": int(rng.choice([0, 1, 4])), "leakage_noise_db": float(rng.uniform(-20, 10))}
+        m = model(**kw)
+        np.testing.assert_allclose(m.noise_rise_db(c), reference_noise_rise_db(m, c), rtol=0, atol=1e-12)
+
+
+def reference_demo_cells(m: RadarModel, idx, rb, dbin, u, snr):
+    """The numpy twin of ``RadarModel._demo_cells`` (before ``sim.radar_kernels.demo_cells``)."""
+    p = m.params
+    if idx.shape[0] == 0:
+        return idx, snr
+    span = int(rb[idx].max()) + 2
+    key = (dbin[idx] + p.num_loops) * span + rb[idx]
+    order = np.lexsort((-snr[idx], key))
+    ks = key[order]
+    first = np.concatenate(([True], ks[1:] != ks[:-1]))
+    head = np.flatnonzero(first)
+    peaks = idx[order[head]]
+    pk = ks[head]
+    psnr = snr[peaks]
+    if p.peak_grouping and pk.shape[0] > 1:
+        stronger = np.zeros(pk.shape[0], dtype=bool)
+        for step in (1, -1, span, -span):
+            j = np.minimum(np.searchsorted(pk, pk + step), pk.shape[0] - 1)
+            stronger |= (pk[j] == pk + step) & (psnr[j] > psnr)
+        head, peaks, psnr = head[~stronger], peaks[~stronger], psnr[~stronger]
+    out = [peaks]
+    snr = snr.copy()
+    if p.multi_obj_beamforming > 0.0:
+        nxt = head + 1
+        ok = nxt < ks.shape[0]
+        nxt, h, ps = nxt[ok], head[ok], psnr[ok]
+        ok = ks[nxt] == ks[h]
+        sec, first_pt, ps = idx[order[nxt[ok]]], idx[order[h[ok]]], ps[ok]
+        ok = (snr[sec] >= ps + 10.0 * math.log10(p.multi_obj_beamforming)) & (
+            np.abs(u[sec] - u[first_pt]) >= m.u_bin - 1e-12
+        )
+        sec = sec[ok]
+        snr[sec] = ps[ok]
+        out.append(sec)
+    return np.concatenate(out), snr
+
+
+def test_demo_cells_kernel_equals_its_numpy_twin() -> None:
+    rng = np.random.default_rng(32)
+    for trial in range(60):
+        n = int(rng.integers(0, 50))
+        rb = rng.integers(0, 12, n)
+        dbin = rng.integers(-3, 3, n)
+        u = np.round(rng.uniform(-0.9, 0.9, n) * 32) / 32
+        snr = np.round(rng.uniform(15.0, 30.0, n), int(rng.integers(0, 2)))  # ties now and then
+        idx = np.flatnonzero(rng.random(n) < 0.8)
+        m = model(peak_grouping=bool(trial % 2), multi_obj_beamforming=float(rng.choice([0.0, 0.5, 0.9])))
+        got_i, got_s = m._demo_cells(idx, rb, dbin, u, snr)
+        ref_i, ref_s = reference_demo_cells(m, idx, rb, dbin, u, snr)
+        np.testing.assert_array_equal(got_i, ref_i)
+        np.testing.assert_array_equal(got_s, ref_s)
+
+
+def reference_cells(rng_bin, ang_bin, dop_bin, n_dop):
+    """The numpy twin of ``omniant.sim.radar._cells`` (before ``sim.radar_kernels.cells``)."""
+    key = (ang_bin * (1 << 24) + rng_bin) * n_dop + (dop_bin + n_dop // 2)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    if ks.shape[0] == 0:
+        return key, order
+    start = np.flatnonzero(np.concatenate(([True], ks[1:] != ks[:-1])))
+    count = np.diff(np.append(start, ks.shape[0]))
+    return key, order[start + count // 2]
+
+
+def test_cells_kernel_equals_its_numpy_twin() -> None:
+    from omniant.sim.radar import _cells
+
+    rng = np.random.default_rng(33)
+    for _ in range(40):
+        n = int(rng.integers(0, 80))
+        args = (rng.integers(0, 6, n), rng.integers(0, 4, n), rng.integers(-8, 8, n), 16)
+        for got, ref in zip(_cells(*args), reference_cells(*args), strict=True):
+            np.testing.assert_array_equal(got, ref)

@@ -8,15 +8,13 @@ dataset (``radar_stats.HELD_OUT_EGO``): the model is checked against them on cou
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from omniant.core.types import RadarPointCloud, Scene
+from omniant.core.types import RadarPointCloud
 from omniant.sim import radar_stats as rs
-from omniant.sim.course import load_course
 from omniant.sim.radar import RadarModel, RadarParams
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "radar"
@@ -57,19 +55,11 @@ def _capture_frames(path: Path) -> tuple[list[RadarPointCloud], list[np.ndarray]
     return [f.to_point_cloud(0.1 * i) for i, f in enumerate(frames)], [f.noise_db for f in frames]
 
 
-def _room_frames(
-    params: RadarParams, n: int = 102, seed: int = 1
-) -> tuple[RadarModel, list[RadarPointCloud]]:
-    m = RadarModel(params)
-    seg, cir = rs.calibration_room()
-    scene = Scene.from_primitives(seg, cir)
-    pose = np.array([-params.mount_x_m, 0.0, 0.0])  # the sensor at the room's origin
-    rng = np.random.default_rng(seed)
-    return m, [m.frame(pose, np.zeros(3), scene, 0.1 * i, rng, i) for i in range(n)]
+def _room_frames(params: RadarParams, n: int = 102) -> tuple[RadarModel, list[RadarPointCloud]]:
+    return RadarModel(params), rs.room_frames(params, n)
 
 
-def capture_params(**kw: object) -> RadarParams:
-    return dataclasses.replace(RadarParams(), **{**rs.CAPTURE_CONFIG, **kw})  # type: ignore[arg-type]
+capture_params = rs.capture_params
 
 
 def _outside(stats: dict[str, float]) -> list[str]:
@@ -139,19 +129,8 @@ def test_the_tolerances_reject_the_uncalibrated_model() -> None:
     assert len(bad) >= 5, bad
 
 
-def _moving_frames(params: RadarParams, course: str, n: int = 100, seed: int = 3) -> list[RadarPointCloud]:
-    m = RadarModel(params)
-    c = load_course(course)
-    scene = c.world(moving=False).scene_at(0.0)
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        pose = c.start_pose.copy()
-        pose[0] += 0.01 * i
-        pose[2] += rng.normal(0.0, 0.2)
-        twist = np.array([0.3 * np.cos(pose[2]), 0.3 * np.sin(pose[2]), 0.0])
-        out.append(m.frame(pose, twist, scene, 0.1 * i, rng, i))
-    return out
+def _moving_frames(params: RadarParams, course: str) -> list[RadarPointCloud]:
+    return rs.moving_frames(params, course)
 
 
 @pytest.mark.parametrize("course", ["course1", "course2"])

@@ -268,15 +268,14 @@ class Reflectors:
 
 
 def _cells(rng_bin: IntArray, ang_bin: IntArray, dop_bin: IntArray, n_dop: int) -> tuple[IntArray, IntArray]:
-    """Cell key per hit and, per distinct cell, the index of its middle hit (hits in input order)."""
-    key = (ang_bin * (1 << 24) + rng_bin) * n_dop + (dop_bin + n_dop // 2)
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    if ks.shape[0] == 0:
-        return key, order
-    start = np.flatnonzero(np.concatenate(([True], ks[1:] != ks[:-1])))
-    count = np.diff(np.append(start, ks.shape[0]))
-    return key, order[start + count // 2]
+    """Cell key per hit and, per distinct cell, the index of its middle hit (hits in input order);
+    compiled (``sim.radar_kernels.cells``; its numpy twin is ``tests/sim/test_radar.py``'s)."""
+    from omniant.sim import radar_kernels  # first use: compiles or loads numba's cache
+
+    key, mid = radar_kernels.cells(
+        rng_bin.astype(np.int64), ang_bin.astype(np.int64), dop_bin.astype(np.int64), int(n_dop)
+    )
+    return np.asarray(key), np.asarray(mid)
 
 
 REACH_MARGIN = 1e-6
@@ -499,7 +498,8 @@ class RadarModel:
                 self.snr_db(size[j[mid]], t2[mid], az), owner[j[mid]], fac)
 
     def noise_rise_db(self, c: Reflectors) -> FloatArray:
-        """What the CFAR's noise estimate adds to the thermal floor for each candidate ``(N,)``, dB.
+        """What the CFAR's noise estimate adds to the thermal floor for each candidate ``(N,)``, dB
+        (compiled: ``sim.radar_kernels.noise_rise``).
 
         ``10 log10(1 + L (R / 1 m)^-k + T)``: ``L = 10^(leakage_noise_db / 10)``, ``k =
         leakage_exponent`` (TX-RX leakage near the sensor, fitted on the captures' side-info noise), and
@@ -509,31 +509,22 @@ class RadarModel:
         candidate in each cell: CA averages both sides, CASO (``cfar_smallest_of``) takes the smaller
         side's mean (a side with no cells in range does not count). An extended target (a wall along
         the range) raises its own noise estimate, as on the device."""
+        from omniant.sim import radar_kernels  # first use: compiles or loads numba's cache
+
         p = self.params
-        res = self.range_resolution_m
-        leak = 10.0 ** (p.leakage_noise_db / 10.0) * np.maximum(c.range_m, 1e-3) ** -p.leakage_exponent
         n = c.range_m.shape[0]
-        w, g = p.cfar_window_bins, p.cfar_guard_bins
-        if w == 0 or n == 0:
-            return np.asarray(10.0 * np.log10(1.0 + leak))
-        nr = int(self.max_range_m / res) + 2
-        nl = p.num_loops
-        rb = np.clip(np.rint(c.range_m / res).astype(np.int64), 0, nr - 1)
-        db = doppler_bin(c.doppler_mps, self.velocity_resolution_mps, nl) + nl // 2
-        pw = np.zeros((nl, nr))
-        np.add.at(pw, (db, rb), c.factor * np.power(10.0, c.snr_db / 10.0))
-        cs = np.zeros((nl, nr + 1))
-        np.cumsum(pw, axis=1, out=cs[:, 1:])
-        lo_a, lo_b = np.clip(rb - g - w, 0, nr), np.clip(rb - g, 0, nr)
-        hi_a, hi_b = np.clip(rb + g + 1, 0, nr), np.clip(rb + g + w + 1, 0, nr)
-        n_lo, n_hi = lo_b - lo_a, hi_b - hi_a
-        s_lo, s_hi = cs[db, lo_b] - cs[db, lo_a], cs[db, hi_b] - cs[db, hi_a]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            m_lo = np.where(n_lo > 0, s_lo / n_lo, np.nan)
-            m_hi = np.where(n_hi > 0, s_hi / n_hi, np.nan)
-        t = np.fmin(m_lo, m_hi) if p.cfar_smallest_of else (s_lo + s_hi) / np.maximum(n_lo + n_hi, 1)
-        t = np.nan_to_num(t, nan=0.0)
-        return np.asarray(10.0 * np.log10(1.0 + leak + t))
+        out = np.empty(n)
+        if n:
+            nl = p.num_loops
+            rows = doppler_bin(c.doppler_mps, self.velocity_resolution_mps, nl) + nl // 2
+            radar_kernels.noise_rise(
+                np.ascontiguousarray(c.range_m), rows, np.ascontiguousarray(c.snr_db),
+                np.ascontiguousarray(c.factor), self.range_resolution_m,
+                int(self.max_range_m / self.range_resolution_m) + 2, nl, p.cfar_guard_bins,
+                p.cfar_window_bins, p.cfar_smallest_of, 10.0 ** (p.leakage_noise_db / 10.0),
+                p.leakage_exponent, out,
+            )  # fmt: skip
+        return out
 
     def angle_sigma(self, snr_db: FloatArray) -> FloatArray:
         """Standard deviation ``(N,)`` of the measured ``sin(az)`` of points of SNR ``snr_db`` (dB).
@@ -562,40 +553,19 @@ class RadarModel:
         and it lies at least one resolution bin ``2 / N`` away in ``u`` (nearer, the two are one peak),
         with the cell's SNR, as the capture's point pairs show. With
         ``peak_grouping``, a cell is dropped when the cell one range bin or one Doppler bin away is
-        stronger. Returns the reported indices and ``snr`` with the second points' SNR replaced."""
+        stronger. Returns the reported indices and ``snr`` with the second points' SNR replaced (one
+        compiled pass, ``sim.radar_kernels.demo_cells``)."""
+        from omniant.sim import radar_kernels  # first use: compiles or loads numba's cache
+
         p = self.params
-        if idx.shape[0] == 0:
-            return idx, snr
-        span = int(rb[idx].max()) + 2
-        key = (dbin[idx] + p.num_loops) * span + rb[idx]
-        order = np.lexsort((-snr[idx], key))
-        ks = key[order]
-        first = np.concatenate(([True], ks[1:] != ks[:-1]))
-        head = np.flatnonzero(first)
-        peaks = idx[order[head]]
-        pk = ks[head]
-        psnr = snr[peaks]
-        if p.peak_grouping and pk.shape[0] > 1:
-            stronger = np.zeros(pk.shape[0], dtype=bool)
-            for step in (1, -1, span, -span):
-                j = np.minimum(np.searchsorted(pk, pk + step), pk.shape[0] - 1)
-                stronger |= (pk[j] == pk + step) & (psnr[j] > psnr)
-            head, peaks, psnr = head[~stronger], peaks[~stronger], psnr[~stronger]
-        out = [peaks]
         snr = snr.copy()
-        if p.multi_obj_beamforming > 0.0:
-            nxt = head + 1
-            ok = nxt < ks.shape[0]
-            nxt, h, ps = nxt[ok], head[ok], psnr[ok]
-            ok = ks[nxt] == ks[h]
-            sec, first_pt, ps = idx[order[nxt[ok]]], idx[order[h[ok]]], ps[ok]
-            ok = (snr[sec] >= ps + 10.0 * math.log10(p.multi_obj_beamforming)) & (
-                np.abs(u[sec] - u[first_pt]) >= self.u_bin - 1e-12
-            )
-            sec = sec[ok]
-            snr[sec] = ps[ok]
-            out.append(sec)
-        return np.concatenate(out), snr
+        out = np.empty(2 * idx.shape[0], dtype=np.int64)
+        a = p.multi_obj_beamforming
+        k = radar_kernels.demo_cells(
+            idx.astype(np.int64), rb, dbin.astype(np.int64), u, snr, p.num_loops, p.peak_grouping,
+            10.0 * math.log10(a) if a > 0.0 else 0.0, a > 0.0, self.u_bin, out,
+        )  # fmt: skip
+        return out[:k], snr
 
     def frame(
         self,
@@ -621,14 +591,15 @@ class RadarModel:
         dop = dop + rng.normal(0.0, p.doppler_noise_mps, n)
         # clutter: uniform in azimuth and range, Doppler of the static world
         k = int(rng.poisson(p.clutter_rate_per_frame))
-        caz = rng.uniform(-self.half_fov_rad, self.half_fov_rad, k)
-        cr = rng.uniform(p.range_min_m, self.max_range_m, k)
-        cv = -(vs[0] * np.cos(caz + sp[2]) + vs[1] * np.sin(caz + sp[2]))
-        cdop = cv + rng.normal(0.0, p.clutter_doppler_sigma_mps, k)
-        csnr = p.snr_threshold_db + rng.exponential(p.snr_spread_db, k)
-        r, dop = np.concatenate((r[det], cr)), np.concatenate((dop[det], cdop))
-        snr = np.concatenate((snr[det], csnr))
-        u = np.concatenate((np.sin(c.azimuth_rad[det]), np.sin(caz)))
+        r, dop, snr, u = r[det], dop[det], snr[det], np.sin(c.azimuth_rad[det])
+        if k:  # (drawing no value leaves the generator as it is)
+            caz = rng.uniform(-self.half_fov_rad, self.half_fov_rad, k)
+            cr = rng.uniform(p.range_min_m, self.max_range_m, k)
+            cv = -(vs[0] * np.cos(caz + sp[2]) + vs[1] * np.sin(caz + sp[2]))
+            cdop = cv + rng.normal(0.0, p.clutter_doppler_sigma_mps, k)
+            csnr = p.snr_threshold_db + rng.exponential(p.snr_spread_db, k)
+            r, dop = np.concatenate((r, cr)), np.concatenate((dop, cdop))
+            snr, u = np.concatenate((snr, csnr)), np.concatenate((u, np.sin(caz)))
         u = u + rng.normal(0.0, 1.0, u.shape[0]) * self.angle_sigma(snr)
         if p.angle_fft_size:
             half = p.angle_fft_size // 2

@@ -32,6 +32,7 @@ from the capture where it is present.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -39,7 +40,8 @@ import numpy as np
 from scipy import optimize, sparse
 from scipy.sparse import csgraph
 
-from omniant.core.types import BoolArray, FloatArray, IntArray, RadarPointCloud
+from omniant.core.types import BoolArray, FloatArray, IntArray, RadarPointCloud, Scene
+from omniant.sim.radar import RadarModel, RadarParams
 
 CAPTURE_RANGE_STEP_M = 0.0436287
 """Range step of the capture: every point's range is an integer multiple of it (16 distinct bins,
@@ -373,3 +375,50 @@ def calibration_room() -> tuple[FloatArray, FloatArray]:
     circles = [(0.3, -0.05, 0.04), (0.75, 1.25, 0.15), (2.6, -0.8, 0.12), (2.1, 0.3, 0.15), (3.3, 0.6, 0.2),
                (1.6, -1.5, 0.15)]
     return np.asarray(segs, dtype=np.float64), np.asarray(circles, dtype=np.float64)
+
+
+def capture_params(**overrides: object) -> RadarParams:
+    """``RadarParams`` in the capture's configuration (:data:`CAPTURE_CONFIG`), then ``overrides``."""
+    return dataclasses.replace(RadarParams(), **{**CAPTURE_CONFIG, **overrides})  # type: ignore[arg-type]
+
+
+def room_frames(params: RadarParams | None = None, n: int = 102, seed: int = 1) -> list[RadarPointCloud]:
+    """``n`` frames of the model (``params``, default :func:`capture_params`) at rest at the origin of
+    :func:`calibration_room`, looking along +x, from ``default_rng(seed)``: the model's side of the
+    comparison with :data:`CAPTURE_STATS` (the capture has 102 frames)."""
+    p = capture_params() if params is None else params
+    m = RadarModel(p)
+    seg, cir = calibration_room()
+    scene = Scene.from_primitives(seg, cir)
+    pose = np.array([-p.mount_x_m, -p.mount_y_m, 0.0])
+    rng = np.random.default_rng(seed)
+    return [m.frame(pose, np.zeros(3), scene, 0.1 * i, rng, i) for i in range(n)]
+
+
+def model_stats(params: RadarParams | None = None, n: int = 102, seed: int = 1) -> dict[str, float]:
+    """:func:`summarise` of :func:`room_frames` on the model's own range step and the 1/32 grid."""
+    p = capture_params() if params is None else params
+    return summarise(room_frames(p, n, seed), RadarModel(p).range_resolution_m, CAPTURE_U_STEP)
+
+
+def moving_frames(
+    params: RadarParams | None, course: str, n: int = 100, seed: int = 3, speed_mps: float = 0.3
+) -> list[RadarPointCloud]:
+    """``n`` frames of the model (``params``, default ``RadarParams()``) driving through the static
+    shipped ``course`` from its start: 1 cm a frame along x, the heading its start's plus N(0, 0.2 rad),
+    moving ``speed_mps`` along the heading; the moving-sensor, static-world case of
+    :data:`HELD_OUT_EGO`."""
+    from omniant.sim.course import load_course
+
+    m = RadarModel(RadarParams() if params is None else params)
+    c = load_course(course)
+    scene = c.world(moving=False).scene_at(0.0)
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        pose = c.start_pose.copy()
+        pose[0] += 0.01 * i
+        pose[2] += rng.normal(0.0, 0.2)
+        twist = np.array([speed_mps * np.cos(pose[2]), speed_mps * np.sin(pose[2]), 0.0])
+        out.append(m.frame(pose, twist, scene, 0.1 * i, rng, i))
+    return out
