@@ -676,3 +676,41 @@ def test_cells_kernel_equals_its_numpy_twin() -> None:
         args = (rng.integers(0, 6, n), rng.integers(0, 4, n), rng.integers(-8, 8, n), 16)
         for got, ref in zip(_cells(*args), reference_cells(*args), strict=True):
             np.testing.assert_array_equal(got, ref)
+
+
+def reference_incidence(m: RadarModel, scene_: Scene, pose, tw) -> np.ndarray:
+    """The numpy twin of the incidence loss of ``RadarModel.reflectors`` (before
+    ``sim.radar_kernels.add_incidence``): the loss of each real candidate, from its middle ray."""
+    flat = RadarModel(apply_overrides(m.params, {"incidence_exponent": 0.0}, "test"))
+    c = flat.reflectors(pose, tw, scene_)
+    real = c.kind == REAL
+    sp = m.sensor_pose(pose)
+    d = np.stack((np.cos(sp[2] + c.azimuth_rad[real]), np.sin(sp[2] + c.azimuth_rad[real])))
+    hp = sp[:2] + (d * c.range_m[real]).T
+    sg, mm = scene_.segments, scene_.segments.shape[0]
+    seg_len = np.hypot(sg[:, 2] - sg[:, 0], sg[:, 3] - sg[:, 1])
+    # the primitive of each candidate: recast its ray
+    _, prim = m._fan.cast(sp[:2], float(sp[2]), scene_, m.max_range_m)
+    ray = np.searchsorted(m.ray_angles, c.azimuth_rad[real])
+    js = prim[ray]
+    cos_inc = np.ones(js.shape[0])
+    on_seg = js < mm
+    jj = js[on_seg]
+    tx, ty = sg[jj, 2] - sg[jj, 0], sg[jj, 3] - sg[jj, 1]
+    cos_inc[on_seg] = np.abs(d[0, on_seg] * ty - d[1, on_seg] * tx) / np.maximum(seg_len[jj], 1e-12)
+    ci = scene_.circles[js[~on_seg] - mm]
+    h = hp[~on_seg]
+    dot = d[0, ~on_seg] * (h[:, 0] - ci[:, 0]) + d[1, ~on_seg] * (h[:, 1] - ci[:, 1])
+    cos_inc[~on_seg] = np.abs(dot) / ci[:, 2]
+    return c.snr_db[real] + 10.0 * m.params.incidence_exponent * np.log10(np.clip(cos_inc, 1e-3, 1.0))
+
+
+def test_incidence_kernel_equals_its_numpy_twin() -> None:
+    rng = np.random.default_rng(34)
+    m = model(**QUIET, incidence_exponent=2.0)
+    for _ in range(10):
+        sc = _random_scene(rng)
+        pose, tw = np.array([*rng.normal(0, 0.2, 2), rng.uniform(-3, 3)]), rng.normal(0, 0.3, 3)
+        got = m.reflectors(pose, tw, sc)
+        np.testing.assert_allclose(got.snr_db[got.kind == REAL], reference_incidence(m, sc, pose, tw),
+                                   rtol=0, atol=1e-9)

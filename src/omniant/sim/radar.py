@@ -387,20 +387,13 @@ class RadarModel:
         az = self._fan.angles[hit]
         snr0 = self.snr_db(size[ph[mid]], rh[mid], az[mid])
         if p.incidence_exponent > 0.0 and mid.shape[0]:
-            js = ph[mid]
-            dm = d[:, mid]
-            cos_inc = np.ones(mid.shape[0])
-            on_seg = js < m
-            jj = js[on_seg]
-            tx, ty = sg[jj, 2] - sg[jj, 0], sg[jj, 3] - sg[jj, 1]
-            cos_inc[on_seg] = np.abs(dm[0, on_seg] * ty - dm[1, on_seg] * tx) / np.maximum(seg_len[jj], 1e-12)
-            kc = js[~on_seg] - m
-            ci = scene.circles[kc]
-            hp = pts[mid[~on_seg]]
-            cos_inc[~on_seg] = np.abs(
-                dm[0, ~on_seg] * (hp[:, 0] - ci[:, 0]) + dm[1, ~on_seg] * (hp[:, 1] - ci[:, 1])
-            ) / np.maximum(ci[:, 2], 1e-12)
-            snr0 += 10.0 * p.incidence_exponent * np.log10(np.clip(cos_inc, 1e-3, 1.0))
+            from omniant.sim import radar_kernels  # first use: compiles or loads numba's cache
+
+            dm, hp = d[:, mid], pts[mid]
+            radar_kernels.add_incidence(
+                ph[mid].astype(np.int64), dm[0], dm[1], hp[:, 0].copy(), hp[:, 1].copy(), sg, seg_len,
+                scene.circles, p.incidence_exponent, snr0,
+            )  # fmt: skip
         out: list[tuple[np.ndarray, ...]] = [
             (np.full(mid.shape[0], REAL), rh[mid], az[mid], dop[mid], snr0, owner[ph[mid]],
              np.ones(mid.shape[0]))
@@ -537,9 +530,12 @@ class RadarModel:
         the bound leaves out (antenna calibration, near-field, the grid's interpolation)."""
         p = self.params
         n = self.virtual_antennas
-        rho = np.power(10.0, np.asarray(snr_db, dtype=np.float64) / 10.0)
-        crb = np.sqrt(6.0 / (rho * max(n * n - 1, 1))) / math.pi
-        return np.asarray(np.hypot(p.angle_noise_fraction * self.u_bin, p.angle_crb_factor * crb))
+        # sqrt(6 / (rho (N^2 - 1))) / pi = sqrt(6 / (N^2 - 1)) / pi x 10^(-snr / 20)
+        crb = (p.angle_crb_factor * math.sqrt(6.0 / max(n * n - 1, 1)) / math.pi) * np.power(
+            10.0, np.asarray(snr_db, dtype=np.float64) / -20.0
+        )
+        floor = p.angle_noise_fraction * self.u_bin
+        return np.asarray(np.hypot(floor, crb) if floor > 0.0 else crb)
 
     def _demo_cells(
         self, idx: IntArray, rb: IntArray, dbin: IntArray, u: FloatArray, snr: FloatArray

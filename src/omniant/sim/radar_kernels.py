@@ -1,11 +1,12 @@
 """The compiled kernels of ``omniant.sim.radar``: the CFAR's noise estimate (``noise_rise``), the
-demo's range-Doppler cells (``demo_cells``) and the candidates' resolution cells (``cells``).
+demo's range-Doppler cells (``demo_cells``), the candidates' resolution cells (``cells``) and the
+incidence loss (``add_incidence``).
 
 Imported on first use (``omniant.core.jit``). Their numpy twins (the implementations before these
-kernels) are ``reference_noise_rise_db``, ``reference_demo_cells`` and ``reference_cells`` in
-``tests/sim/test_radar.py``, which holds the integer results equal and the noise rise equal to 1e-12
-dB on seeded random inputs (its sums run in the same order; ``pow`` and ``log10`` may differ in the
-last bit between numpy and LLVM).
+kernels) are ``reference_noise_rise_db``, ``reference_demo_cells``, ``reference_cells`` and
+``reference_incidence`` in ``tests/sim/test_radar.py``, which holds the integer results equal and
+the SNRs equal to 1e-9 dB on seeded random inputs (the sums run in the same order; ``pow`` and
+``log10`` may differ in the last bit between numpy and LLVM).
 """
 
 from __future__ import annotations
@@ -170,3 +171,33 @@ def cells(
         k += 1
         j = e
     return key, mid[:k]
+
+
+@njit
+def add_incidence(
+    prim: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    hx: np.ndarray,
+    hy: np.ndarray,
+    segments: np.ndarray,
+    seg_len: np.ndarray,
+    circles: np.ndarray,
+    exponent: float,
+    snr: np.ndarray,
+) -> None:
+    """``snr[i] += 10 exponent log10(clip(cos i, 1e-3, 1))`` for hits on primitive ``prim[i]`` (segments
+    first, then circles) along unit rays ``(dx, dy)`` at ``(hx, hy)``: ``cos i = |d x t| / |t|`` for a
+    segment of direction ``t``, ``|d . (h - c)| / r`` for a circle of centre ``c`` and radius ``r``."""
+    m = segments.shape[0]
+    for i in range(prim.shape[0]):
+        j = prim[i]
+        if j < m:
+            tx = segments[j, 2] - segments[j, 0]
+            ty = segments[j, 3] - segments[j, 1]
+            c = abs(dx[i] * ty - dy[i] * tx) / max(seg_len[j], 1e-12)
+        else:
+            k = j - m
+            dot = dx[i] * (hx[i] - circles[k, 0]) + dy[i] * (hy[i] - circles[k, 1])
+            c = abs(dot) / max(circles[k, 2], 1e-12)
+        snr[i] += 10.0 * exponent * math.log10(min(max(c, 1e-3), 1.0))
