@@ -6,7 +6,9 @@ at t = 10 s (24 segments, 4 circles), the robot at the start driving at 0.2 m/s 
 seconds per call (``benchmarks/_timing.py``): ``RadarModel.frame`` with every phenomenon on
 (defaults), without ghosts and penetration, ``RadarModel.reflectors`` (the deterministic part), and
 the bare ``RayFan.cast`` of the model's 241-ray fan as the in-process reference (ratios are
-against it).
+against it); and ``perception.radar.detect_radar`` on the scene's frames, odometry-only (the thesis)
+and with the frame's ego-velocity fit and the angle-scaled threshold (``ego_fit``,
+``doppler_sigma_k = 2``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from omniant.core.raycast import RayFan
 from omniant.core.types import FloatArray, Scene
+from omniant.perception.radar import RadarDetectionParams, detect_radar
 from omniant.sim.course import load_course
 from omniant.sim.radar import RadarModel, RadarParams
 
@@ -47,7 +50,13 @@ def bench_scene(
     t_frame = median_time(lambda: full.frame(pose, twist, scene, 0.0, rng))
     t_quiet = median_time(lambda: quiet.frame(pose, twist, scene, 0.0, rng))
     t_refl = median_time(lambda: full.reflectors(pose, twist, scene))
-    npts = np.mean([len(full.frame(pose, twist, scene, 0.0, rng)) for _ in range(50)])
+    frames = [full.frame(pose, twist, scene, 0.0, rng) for _ in range(50)]
+    npts = np.mean([len(f) for f in frames])
+    plain, robust = RadarDetectionParams(), RadarDetectionParams(ego_fit=True, doppler_sigma_k=2.0)
+    robot_twist = np.array([float(np.hypot(twist[0], twist[1])), 0.0, float(twist[2])])
+    busiest = max(frames, key=len)
+    t_det = median_time(lambda: detect_radar(busiest, full.mount_pose, robot_twist, plain))
+    t_fit = median_time(lambda: detect_radar(busiest, full.mount_pose, robot_twist, robust))
     print(
         f"{name}: {scene.segments.shape[0]} segments, {scene.circles.shape[0]} circles; "
         f"{len(full.ray_angles)} rays; {len(full.reflectors(pose, twist, scene).kind)} candidates; "
@@ -59,6 +68,8 @@ def bench_scene(
         (f"{name}: RadarModel.reflectors (deterministic part)", t_refl * 1e3, "ms"),
         (f"{name}: RayFan.cast of the fan (reference)", t_fan * 1e3, "ms"),
         (f"{name}: frame / cast", t_frame / t_fan, "x"),
+        (f"{name}: detect_radar, odometry only ({len(busiest)} points)", t_det * 1e3, "ms"),
+        (f"{name}: detect_radar, ego_fit + doppler_sigma_k", t_fit * 1e3, "ms"),
     ]
 
 

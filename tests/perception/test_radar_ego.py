@@ -89,14 +89,18 @@ def test_threshold_scaled_by_the_angle_s_doppler_error() -> None:
     assert detect_radar(mover, np.zeros(3), tw, scaled).moving[0]
 
 
-def false_moving_rates(odometry_error_mps: float, n: int = 80, seed: int = 3) -> dict[str, float]:
+def false_moving_rates(
+    odometry_error_mps: float, n: int = 80, seed: int = 3, no_odometry: bool = False
+) -> dict[str, float]:
     """Share of the points labelled moving, on the calibrated model's frames of the static courses 1
     and 2 seen by a robot moving 0.3 m/s (random headings, turning), with the odometry's twist off by
-    ``odometry_error_mps`` in a direction that turns from frame to frame."""
+    ``odometry_error_mps`` in a direction that turns from frame to frame (``no_odometry``: a zero
+    twist). docs/perception.md's table is ``n = 150``."""
     m = RadarModel()
     rng = np.random.default_rng(seed)
     confs = {
         "fixed": RadarDetectionParams(range_gate_m=100.0),
+        "fit": RadarDetectionParams(range_gate_m=100.0, ego_fit=True),
         "robust": RadarDetectionParams(range_gate_m=100.0, ego_fit=True, doppler_sigma_k=2.0),
     }
     out: dict[str, list[np.ndarray]] = {k: [] for k in confs}
@@ -111,6 +115,8 @@ def false_moving_rates(odometry_error_mps: float, n: int = 80, seed: int = 3) ->
             world = np.array([0.3 * math.cos(pose[2]), 0.3 * math.sin(pose[2]), om])
             f = m.frame(pose, world, scene, 0.1 * i, rng, i)
             odo = np.array([0.3 + odometry_error_mps * math.cos(i), odometry_error_mps * math.sin(i), om])
+            if no_odometry:
+                odo = np.zeros(3)
             for k, p in confs.items():
                 out[k].append(detect_radar(f, m.mount_pose, odo, p).moving)
     return {k: float(np.concatenate(v).mean()) for k, v in out.items()}

@@ -13,6 +13,9 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   approaches is added whatever its range), which no shipped course produces: probed on ``fuse``
   itself with one receding detection 0.5 m away;
 - ``avoidance.path_weight`` breaks near-ties between detours: the whole static course 1;
+- the RADAR detector's ego-velocity fit and angle-scaled threshold settings (``ego_prior_sigma_mps``,
+  ``doppler_sigma_k``, ``virtual_antennas``): they act only with ``ego_fit`` on and a threshold
+  scale, so the ``radar`` probe (moving and static points cluster apart there) with both on;
 - the RADAR's multipath ghosts (``ghost_reflectivity``, ``ghost_min_segment_m``): ghosts come off
   flat faces at least ``ghost_min_segment_m`` long, and course 1's boxes are shorter than 1 m, so a
   wall in front of the robot;
@@ -180,6 +183,10 @@ SPECIAL: dict[tuple[str, str], str] = {
     ("fusion", "unmatched_range_m"): "fuse_receding",
     ("radar", "ghost_reflectivity"): "wall",
     ("radar", "ghost_min_segment_m"): "wall",
+    **{
+        ("radar_detection", f): "radar_fit"
+        for f in ("ego_prior_sigma_mps", "doppler_sigma_k", "virtual_antennas")
+    },
     **{("avoidance", f): "redirect" for f in ("coverage_distance_m", "seen_free_s", "memory_s")},
     ("avoidance", "unreachable_after_s"): "redirect",
     **{
@@ -200,6 +207,10 @@ PROBES: dict[str, dict[str, Any]] = {
     },
     "radar": {"course": "course1", "moving": True, "sensors": "radar", "timeout": 6.0},
     "movers": {"course": "course1", "moving": True, "sensors": "fusion", "timeout": 12.0},
+    "radar_fit": {
+        "course": "course1", "moving": True, "sensors": "radar", "timeout": 6.0,
+        "set": {"radar_detection": {"ego_fit": True, "doppler_sigma_k": 2.0}},
+    },
     "full_static": {"course": "course1", "moving": False, "sensors": "fusion", "timeout": 60.0},
     "fuse_receding": {},
     "wall": {"course": WALL, "moving": False, "sensors": "fusion", "timeout": 6.0},
@@ -265,6 +276,12 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("loop", "max_turn_rate_rad_s"): 0.002,
     ("radar", "ghost_min_segment_m"): 3.0,
     ("radar", "ghost_reflectivity"): 0.5,
+    ("radar", "multi_obj_beamforming"): 0.0,  # 0.75 keeps the 6 s probe's second angles as they are
+    ("radar", "clutter_doppler_sigma_mps"): 0.2,  # 0.03 leaves its few clutter points in their bins
+    ("radar_detection", "doppler_sigma_k"): 6.0,
+    ("radar_detection", "ego_prior_sigma_mps"): 0.01,
+    ("radar_detection", "virtual_antennas"): 2,
+    ("radar_clustering", "max_cluster_radius_m"): 0.1,  # the calibrated RADAR's clusters are under 0.375 m
     ("motor", "dead_zone_v"): 1.5,
     ("motor", "speed_command_bits"): 6,
     ("avoidance", "memory_s"): 0.0,
