@@ -2,13 +2,13 @@
 finishes, resumed by running again (docs/campaigns.md).
 
 :func:`plan_campaign` crosses a :class:`~omniant.trials.spec.CampaignSpec` in a fixed order (course,
-obstacle set, plant, planner, grid point, sensor set, seed), resolves each cell's configuration
+obstacle set, plant, planner, grid point, fault, sensor set, seed), resolves each cell's configuration
 (``trials.config.resolve_config``: the course, the plant preset, the planner's preset defaults, the
 spec's ``set:`` and grid point, every relation between sections checked) and keys every trial with
 :func:`trial_key`: the sha256 of a canonical JSON of the course's content (by its digest,
 :func:`course_digest`), the resolved configuration (by its digest, :func:`config_digest`), the
-obstacle set, sensor set, plant preset, seed and the project's version. Two trials with the same
-key are the same simulation, bit for bit.
+obstacle set, sensor set, plant preset, seed and the project's version (and the fault, and a twin
+left out, when there are). Two trials with the same key are the same simulation, bit for bit.
 
 :func:`run_campaign` is the coordinator. It opens ``DIR/campaign.sqlite`` (``trials.store``), leaves
 out every trial whose key is stored, hands the others to an executor (``trials.executors``) and
@@ -19,6 +19,10 @@ them into place. Only this process writes:
 killed at any instant (``kill -9``), the database holds every row committed before, and the same
 command runs each missing trial once. A lock on ``DIR/campaign.lock`` keeps a second coordinator out
 of the folder while one runs.
+
+Over 400 lines because the plan, the keys, the coordinator and the exports are one contract (a key
+names exactly what a row holds and what the exports show); ``campaign_report`` and ``stats`` already
+hold the report and the statistics.
 """
 
 from __future__ import annotations

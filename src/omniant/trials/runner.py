@@ -24,6 +24,10 @@ a schedule drawn from the trial's seed.
 
 ``TrialRun`` is that loop a control cycle at a time; ``simulate`` steps it to its end, and
 ``omniant.trials.redirect`` steps it by hand to change the goal on the way.
+
+Over 400 lines because the cycle is one contract: the sensors at the true pose, what a fault does to
+their frames, the protective stop, the controller, the plant and its wheel faults, and the trace all
+meet in ``sense``/``actuate``; splitting them would spread one cycle's order over several files.
 """
 
 from __future__ import annotations
