@@ -48,9 +48,13 @@ class RefCoverage:
         max_step_rad: float = math.radians(0.1),
         history_steps: int = 0,
         max_poses: int = 40,
+        flank_m: float = 0.0,
+        flank_rad: float = 0.0,
     ) -> None:
         self._rows = fov_rows
         self.distance = float(distance)
+        on = flank_m > 0.0 and flank_rad > 0.0
+        self._flanks = [(float(flank_m), float(flank_rad)), (float(flank_m), -float(flank_rad))] if on else []
         self.history_steps = int(history_steps)
         self._stride = max(1, math.ceil(self.history_steps / max(1, max_poses)))
         self._keep = math.ceil(self.history_steps / self._stride) if self.history_steps > 0 else 0
@@ -62,6 +66,9 @@ class RefCoverage:
         ang = np.arange(n) * (2.0 * math.pi / n)
         self.table: BoolArray = uncovered(np.cos(ang), np.sin(ang), distance, fov_rows)
         """``(N,)``: direction ``2 pi i / N`` (robot frame) is not covered."""
+        for rho, side in self._flanks:  # the body's boundary either side of the direction
+            fx, fy = rho * np.cos(ang + side), rho * np.sin(ang + side)
+            self.table = self.table | ~_seen(fx, fy, np.zeros(n), fov_rows)
         steps = np.rint(candidate_offsets(n_candidates) * (n_candidates / (2.0 * math.pi))).astype(np.int64)
         self._bins: IntArray = steps * m
         self._per_rad = n / (2.0 * math.pi)
@@ -110,15 +117,19 @@ class RefCoverage:
         n = world_angles.shape[0]
         d = self.distance
         ca, sa = np.cos(world_angles), np.sin(world_angles)
-        qx = float(pose[0]) + np.concatenate((0.5 * d * ca, d * ca))
-        qy = float(pose[1]) + np.concatenate((0.5 * d * sa, d * sa))
+        xs = [0.5 * d * ca, d * ca] + [rho * np.cos(world_angles + a) for rho, a in self._flanks]
+        ys = [0.5 * d * sa, d * sa] + [rho * np.sin(world_angles + a) for rho, a in self._flanks]
+        qx = float(pose[0]) + np.concatenate(xs)
+        qy = float(pose[1]) + np.concatenate(ys)
         hx, hy, ht = self._poses[:, 0, None], self._poses[:, 1, None], self._poses[:, 2, None]
         c, s = np.cos(ht), np.sin(ht)
-        dx, dy = qx[None, :] - hx, qy[None, :] - hy  # (H, 2n)
+        dx, dy = qx[None, :] - hx, qy[None, :] - hy  # (H, P n)
         rx, ry = (c * dx + s * dy).ravel(), (-s * dx + c * dy).ravel()
         seen = _seen(rx, ry, np.zeros(rx.shape[0]), self._rows).reshape(hx.shape[0], -1)
-        seen_any = np.logical_or.reduce(seen, axis=0)  # (2n,) by some recorded pose
-        out: BoolArray = seen_any[:n] & seen_any[n:]
+        seen_any = np.logical_or.reduce(seen, axis=0)  # (P n,) by some recorded pose
+        out: BoolArray = np.ones(n, dtype=np.bool_)
+        for j in range(len(xs)):  # every point of the direction
+            out &= seen_any[j * n : (j + 1) * n]
         return out
 
 
@@ -281,6 +292,8 @@ class RefController:
                 params.coverage_distance_m,
                 params.n_candidates,
                 history_steps=round(params.seen_free_s / period_s),
+                flank_m=self.robot_radius_m,
+                flank_rad=math.radians(params.flank_angle_deg),
             )
             if covers
             else None

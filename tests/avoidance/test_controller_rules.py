@@ -513,3 +513,25 @@ def test_a_remembered_obstacle_does_not_block_a_direction_in_view() -> None:
     # towards 120°, out of view, the memory blocks it
     d = step(ctl, unit(120.0), None, np.zeros(3))
     assert d.mode == "avoid" and d.n_remembered == 1
+
+
+URG = SensorFov(0.08, 0.0, 0.0, 681 * math.pi / 1024, 4.0)  # the URG-04LX as mounted
+
+
+def test_with_flanks_the_robot_does_not_slide_its_unseen_side_into_the_ground_beside_it() -> None:
+    # cluttered world 11: sliding at 64° to its heading, the robot pushed its left side into a box
+    # corner 0.16 m from its centre at 102°, which the URG 0.08 m ahead never showed (bearing 126°
+    # from the sensor). With 45° flanks the body's boundary up to 64° + 45° must be in view: it is not
+    # (the boundary is in view to 92°), so 64° is no longer a candidate; the robot turns to look at it
+    # (may_look) or takes the nearest covered direction, 45° (47.1° is the limit, candidates every 5°)
+    plain = make(AvoidanceParams(seen_free_s=0.0), [URG])
+    assert (step(plain, unit(64.0), None, np.zeros(3)).mode, round(deg(plain.heading))) == ("clear", 64)
+    flank = make(AvoidanceParams(seen_free_s=0.0, flank_angle_deg=45.0), [URG])
+    d = step(flank, unit(64.0), None, np.zeros(3))
+    assert (d.mode, round(deg(d.velocity)), d.n_blind > 0) == ("avoid", 44, True)
+    looker = make(AvoidanceParams(seen_free_s=0.0, flank_angle_deg=45.0), [URG])
+    assert step(looker, unit(64.0), None, np.zeros(3), may_look=True).mode == "look"
+    # straight ahead and up to 45° either side nothing changes
+    for a in (0.0, 30.0, -40.0):
+        ctl = make(AvoidanceParams(seen_free_s=0.0, flank_angle_deg=45.0), [URG])
+        assert (step(ctl, unit(a), None, np.zeros(3)).mode, round(deg(ctl.heading))) == ("clear", round(a))

@@ -339,3 +339,71 @@ def test_a_memory_holds_at_least_one_entry() -> None:
 
     with pytest.raises(ValueError, match="capacity must be at least 1, got 0"):
         ObstacleMemory([], 10, 0.7, capacity=0)
+
+
+# the URG-04LX as mounted (x = 0.08 m, 681 steps of pi / 1024 either side) and the body's 0.15 m
+URG = fov_table([SensorFov(0.08, 0.0, 0.0, 681 * math.pi / 1024, 4.0)]).tolist()
+
+
+def _boundary_limit(rho: float, sensor_x: float, half: float) -> float:
+    """The angle from the heading (rad) beyond which the point at ``rho`` from the centre lies outside
+    a sensor at ``(sensor_x, 0)`` seeing ``half`` either side: bisection on the bearing from the sensor."""
+    lo, hi = 0.0, math.pi
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if math.atan2(rho * math.sin(mid), rho * math.cos(mid) - sensor_x) <= half:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def test_the_flank_points_narrow_the_covered_directions_to_what_the_body_boundary_shows() -> None:
+    # from the sensor 0.08 m ahead, the body's boundary (0.15 m) is in view within phi_max = 92.1° of
+    # the heading; with 45° flanks a direction is covered up to phi_max - 45 = 47.1° either side,
+    # without them up to where its points at 0.25 and 0.5 m leave the 119.7° view (113°)
+    half = 681 * math.pi / 1024
+    phi_max = _boundary_limit(0.15, 0.08, half)
+    assert math.degrees(phi_max) == pytest.approx(92.1, abs=0.05)
+    plain = Coverage(URG, 0.5, 72)
+    flank = Coverage(URG, 0.5, 72, flank_m=0.15, flank_rad=math.radians(45.0))
+    for deg_ in (0.0, 30.0, math.degrees(phi_max) - 45.0 - 0.5):
+        for sign in (1.0, -1.0):
+            a = math.radians(sign * deg_)
+            assert flank.covers(np.array([math.cos(a), math.sin(a)])), deg_
+    for deg_ in (math.degrees(phi_max) - 45.0 + 0.5, 64.0, 100.0):
+        for sign in (1.0, -1.0):
+            a = math.radians(sign * deg_)
+            direction = np.array([math.cos(a), math.sin(a)])
+            assert not flank.covers(direction), deg_
+            assert plain.covers(direction), deg_  # only the flanks exclude it
+    # a zero angle or a zero radius is the rule without flanks, table for table
+    for off in (Coverage(URG, 0.5, 72, flank_m=0.15), Coverage(URG, 0.5, 72, flank_rad=0.5)):
+        assert np.array_equal(off.table, plain.table)
+    with pytest.raises(ValueError, match="flank"):
+        Coverage(URG, 0.5, 72, flank_m=0.15, flank_rad=2.0)
+
+
+def test_the_flank_points_count_as_seen_recently_only_when_each_was_in_view() -> None:
+    # seen from the origin facing +x (sensor at (0.08, 0)); the robot now faces world +90° (left) or
+    # -90° (right), the history holds the first pose only.
+    # World direction 0°: its points ahead (0.25, 0), (0.5, 0) and flanks at world +-45°, 0.15 m
+    # ((0.106, +-0.106): bearings +-76° from the sensor) were all in view; now, facing left, its flank
+    # at -135° is not (bearing -150°): blind now, covered recently.
+    # World direction 100°: its points ahead were in view (bearings 116.6° and 108.7°), its flank at
+    # world 145° was not (157°): with flanks it stays blind, without them it counts as seen.
+    def fresh(flank: float) -> Coverage:
+        cov = Coverage(URG, 0.5, 72, history_steps=5, flank_m=0.15, flank_rad=math.radians(flank))
+        cov.record(ZERO)
+        return cov
+
+    def masks(cov: Coverage, world_deg: float, heading_deg: float) -> tuple[bool, bool, bool]:
+        at = pose(0.0, 0.0, math.radians(heading_deg))
+        a = math.radians(world_deg - heading_deg)
+        now, recent = cov.blind_now_and_recently(math.cos(a), math.sin(a), at)
+        twin = cov._seen_recently(at, np.array([math.radians(world_deg)]))
+        return bool(now[0]), bool(recent[0]), not bool(twin[0])
+
+    assert masks(fresh(45.0), 0.0, 90.0) == (True, False, False)
+    assert masks(fresh(45.0), 100.0, -90.0) == (True, True, True)
+    assert masks(fresh(0.0), 100.0, -90.0) == (True, False, False)

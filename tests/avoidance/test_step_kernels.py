@@ -74,6 +74,7 @@ def random_params(rng: np.random.Generator) -> AvoidanceParams:
         reverse_min_steps=int(rng.integers(1, 8)),
         coverage_distance_m=float(rng.choice([0.5, 0.0, rng.uniform(0.2, 1.0)])),
         seen_free_s=float(rng.choice([0.5, 0.0, rng.uniform(0.1, 2.0)])),
+        flank_angle_deg=float(rng.choice([0.0, 45.0, rng.uniform(0.0, 90.0)])),
         memory_s=float(rng.choice([20.0, 0.0, rng.uniform(0.2, 5.0)])),
         unreachable_after_s=float(rng.choice([3.0, 0.0, rng.uniform(0.2, 2.0)])),
     )

@@ -28,9 +28,10 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   so it is probed on ``AvoidanceController`` itself: moving, then ringed, then free again;
 - ``plant.encoder_phase_counts``: the starting phase, used when ``random_encoder_phase`` is off (the
   prototype preset draws the phase instead), so it is probed with the phase fixed;
-- what the avoidance knows beyond its view (``coverage_distance_m``, ``seen_free_s``, ``memory_s``,
-  ``unreachable_after_s``): a second waypoint behind the robot, past a box it drove by, and too close
-  to that box to be reached (``memory_s`` perturbed to 0: the probe is shorter than the memory);
+- what the avoidance knows beyond its view (``coverage_distance_m``, ``flank_angle_deg``,
+  ``seen_free_s``, ``memory_s``, ``unreachable_after_s``): a second waypoint behind the robot, past a
+  box it drove by, and too close to that box to be reached (``memory_s`` perturbed to 0: the probe is
+  shorter than the memory);
 - the time-aware avoidance (``ttc_*``, ``mover_speed_mps``, ``max_speed_mps``, ``speed_levels``,
   ``crowd_*``): the
   ``omniant`` preset with walkers crossing the robot's way, a fast one and a slow one
@@ -187,7 +188,10 @@ SPECIAL: dict[tuple[str, str], str] = {
         ("radar_detection", f): "radar_fit"
         for f in ("ego_prior_sigma_mps", "doppler_sigma_k", "virtual_antennas")
     },
-    **{("avoidance", f): "redirect" for f in ("coverage_distance_m", "seen_free_s", "memory_s")},
+    **{
+        ("avoidance", f): "redirect"
+        for f in ("coverage_distance_m", "flank_angle_deg", "seen_free_s", "memory_s")
+    },
     ("avoidance", "unreachable_after_s"): "redirect",
     **{
         ("navigation", f.name): "nav"
@@ -235,6 +239,7 @@ PROBES: dict[str, dict[str, Any]] = {
 
 # values a perturbation would pick that break a relation with another field, or need a larger step
 PERTURB: dict[tuple[str, str], Any] = {
+    ("avoidance", "flank_angle_deg"): 45.0,  # the omniant preset's; 0.05° changes no candidate
     ("lidar", "first_step"): 128,
     ("lidar", "last_step"): 640,
     ("lidar", "front_step"): 380,

@@ -147,6 +147,8 @@ class AvoidanceController:
                 params.coverage_distance_m,
                 params.n_candidates,
                 history_steps=round(params.seen_free_s / period_s),
+                flank_m=self.robot_radius_m,
+                flank_rad=math.radians(params.flank_angle_deg),
             )
             if covers
             else None

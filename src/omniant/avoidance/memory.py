@@ -67,6 +67,16 @@ class Coverage:
     ahead, world frame) were inside an active field of view from one of those poses: the robot saw
     that ground, and what it saw there is in the obstacle memory (``seen_free_s``, 0.5 s, is far
     shorter than ``memory_s``). A moving obstacle may have come in since, unseen: 0.05 m at 0.1 m/s.
+
+    **Flanks** (``flank_rad > 0``). A direction is covered only if, besides its two points ahead,
+    the two points at ``flank_m`` (the body's radius) ``flank_rad`` either side of it are in view
+    (now, or each from some recorded pose): the leading part of the body's boundary, which a sliding
+    holonomic robot pushes into the ground beside it. A sensor ahead of the centre (the URG-04LX at
+    x = 0.08 m) does not see the body's side: at 0.15 m from the centre it sees the boundary only
+    within about 92° of the heading, so a robot sliding at 64° to its heading can push its left side
+    into a box corner that no scan ever showed (cluttered world 11, docs/avoidance.md, "Blind
+    directions"). Points of the boundary between the two flank points are then in view too (the
+    view of a circle about the centre is one arc).
     """
 
     def __init__(
@@ -77,10 +87,18 @@ class Coverage:
         max_step_rad: float = math.radians(0.1),
         history_steps: int = 0,
         max_poses: int = 40,
+        flank_m: float = 0.0,
+        flank_rad: float = 0.0,
     ) -> None:
+        if not (math.isfinite(flank_m) and flank_m >= 0.0 and 0.0 <= flank_rad <= 0.5 * math.pi):
+            raise ValueError(
+                f"Coverage flank_m must be >= 0 and flank_rad in [0, pi/2], got {flank_m!r}, {flank_rad!r}"
+            )
         self._rows = fov_rows
         self._view = view_table(fov_rows)
         self.distance = float(distance)
+        self.flank_m = float(flank_m) if flank_rad > 0.0 else 0.0
+        self.flank_rad = float(flank_rad) if flank_m > 0.0 else 0.0
         self.history_steps = int(history_steps)
         self._stride = max(1, math.ceil(self.history_steps / max(1, max_poses)))
         self._keep = math.ceil(self.history_steps / self._stride) if self.history_steps > 0 else 0
@@ -93,6 +111,10 @@ class Coverage:
         ang = np.arange(n) * (2.0 * math.pi / n)
         self.table: BoolArray = uncovered(np.cos(ang), np.sin(ang), distance, fov_rows)
         """``(N,)``: direction ``2 pi i / N`` (robot frame) is not covered."""
+        if self.flank_rad > 0.0:
+            for side in (self.flank_rad, -self.flank_rad):
+                fx, fy = self.flank_m * np.cos(ang + side), self.flank_m * np.sin(ang + side)
+                self.table |= ~_seen(fx, fy, np.zeros(n), fov_rows)
         steps = np.rint(candidate_offsets(n_candidates) * (n_candidates / (2.0 * math.pi))).astype(np.int64)
         self._bins: IntArray = steps * m
         self._per_rad = n / (2.0 * math.pi)
@@ -148,7 +170,7 @@ class Coverage:
 
         status, now, out = kernels.blind_masks(
             self.table, self._bins, b0, t, self._offsets, x, y, self.distance, self._buf[:n],
-            self._view,
+            self._view, self.flank_m, self.flank_rad,
         )  # fmt: skip
         if status == kernels.UNSURE:  # a point on the edge of a field of view: numpy decides
             assert pose is not None
@@ -158,20 +180,25 @@ class Coverage:
         return now, out
 
     def _seen_recently(self, pose: Pose, world_angles: FloatArray) -> BoolArray:
-        """Mask ``(n,)``: both points of each world-frame direction from ``pose`` were in view from
-        some recorded pose (``_seen``, zero radius)."""
+        """Mask ``(n,)``: every point of each world-frame direction from ``pose`` (the two ahead, and
+        the two flank points) was in view from some recorded pose (``_seen``, zero radius)."""
         n = world_angles.shape[0]
         d = self.distance
         ca, sa = np.cos(world_angles), np.sin(world_angles)
-        qx = float(pose[0]) + np.concatenate((0.5 * d * ca, d * ca))
-        qy = float(pose[1]) + np.concatenate((0.5 * d * sa, d * sa))
+        xs, ys = [0.5 * d * ca, d * ca], [0.5 * d * sa, d * sa]
+        if self.flank_rad > 0.0:
+            for side in (self.flank_rad, -self.flank_rad):
+                xs.append(self.flank_m * np.cos(world_angles + side))
+                ys.append(self.flank_m * np.sin(world_angles + side))
+        qx = float(pose[0]) + np.concatenate(xs)
+        qy = float(pose[1]) + np.concatenate(ys)
         hx, hy, ht = self._poses[:, 0, None], self._poses[:, 1, None], self._poses[:, 2, None]
         c, s = np.cos(ht), np.sin(ht)
         dx, dy = qx[None, :] - hx, qy[None, :] - hy  # (H, 2n)
         rx, ry = (c * dx + s * dy).ravel(), (-s * dx + c * dy).ravel()
         seen = _seen(rx, ry, np.zeros(rx.shape[0]), self._rows).reshape(hx.shape[0], -1)
-        seen_any = np.logical_or.reduce(seen, axis=0)  # (2n,) by some recorded pose
-        out: BoolArray = seen_any[:n] & seen_any[n:]
+        seen_any = np.logical_or.reduce(seen, axis=0)  # (P n,) by some recorded pose
+        out: BoolArray = np.logical_and.reduce(seen_any.reshape(-1, n), axis=0)
         return out
 
 

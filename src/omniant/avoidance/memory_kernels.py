@@ -245,12 +245,13 @@ def _point_row(
 @njit
 def blind_masks(
     table: np.ndarray, bins: np.ndarray, b0: int, t: float, offsets: np.ndarray, x: float, y: float,
-    distance: float, poses: np.ndarray, view: np.ndarray,
+    distance: float, poses: np.ndarray, view: np.ndarray, flank_m: float = 0.0, flank_rad: float = 0.0,
 ) -> tuple[int, np.ndarray, np.ndarray]:  # fmt: skip
     """``Coverage.blind_now_and_recently``: ``(status, now, recently)``; ``now = table[(bins + b0) %
     N]`` and, if ``poses`` ``(H, 3)`` is non-empty, ``recently`` is ``now`` without the candidates
-    whose two points (``distance / 2`` and ``distance`` from ``(x, y)`` along the world direction
-    ``offsets[i] + t``) were in view from some recorded pose (else the same array). ``status``:
+    whose points (``distance / 2`` and ``distance`` from ``(x, y)`` along the world direction
+    ``offsets[i] + t``, and with ``flank_rad > 0`` the two at ``flank_m`` along ``offsets[i] + t
+    +- flank_rad``) were each in view from some recorded pose (else the same array). ``status``:
     ``TRUE``, or ``UNSURE`` (``recently`` not computed). ``view``: the fields of view
     (``memory.view_table``)."""
     nd = table.shape[0]
@@ -278,10 +279,16 @@ def blind_masks(
         wa = offsets[i] + t
         ca, sa = math.cos(wa), math.sin(wa)
         both = TRUE
-        for p in range(2):
-            lp = half if p == 0 else distance
-            qx = x + lp * ca
-            qy = y + lp * sa
+        for p in range(4 if flank_rad > 0.0 else 2):
+            if p < 2:
+                lp = half if p == 0 else distance
+                qx = x + lp * ca
+                qy = y + lp * sa
+            else:
+                lp = flank_m
+                fa = wa + flank_rad if p == 2 else wa - flank_rad
+                qx = x + lp * math.cos(fa)
+                qy = y + lp * math.sin(fa)
             seen = FALSE
             for h in range(nh):
                 c, s = pc[h], ps[h]

@@ -171,6 +171,16 @@ class AvoidanceParams:
             "(0: no such rule, the thesis' behaviour)",
         },
     )
+    flank_angle_deg: float = field(
+        default=0.0,
+        metadata={
+            "min": 0.0,
+            "max": 90.0,
+            "doc": "with the coverage rule, a direction is a candidate only if the body's boundary this far "
+            "either side of it is in view too (or was, within seen_free_s): a sliding robot does not push "
+            "its unseen side into what no sensor showed (0: the points ahead only)",
+        },
+    )
     seen_free_s: float = field(
         default=0.5,
         metadata={
