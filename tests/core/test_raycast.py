@@ -94,10 +94,11 @@ def check_against_reference(origin: np.ndarray, angles: np.ndarray, scene: Scene
         assert r.dtype == np.float64 and i.dtype == np.int64, meth
         np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-12, err_msg=meth)
         np.testing.assert_array_equal(i, i_ref, err_msg=meth)
-    # the strategies evaluate the same formulas: bit-identical (the compiled "auto" too, signed
-    # zeros included)
+    # the strategies evaluate the same formulas: bit-identical (the compiled "auto" too), up to the
+    # sign of a zero range (a beam from a point on a segment: numpy's own minimum and maximum give
+    # -0.0 or 0.0 depending on the array's layout, so the two numpy strategies differ there)
     for meth in ("dense", "auto"):
-        assert results[meth][0].tobytes() == results["interval"][0].tobytes(), meth
+        np.testing.assert_array_equal(results[meth][0], results["interval"][0], err_msg=meth)
         np.testing.assert_array_equal(results[meth][1], results["interval"][1], err_msg=meth)
 
 

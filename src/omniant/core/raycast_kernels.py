@@ -12,7 +12,10 @@ fused multiply-adds), and per beam the smallest distance wins with ties to the l
 index, as ``np.minimum.at`` and ``argmin`` decide. Which (beam, primitive) pairs are solved is the
 interval method's candidate search (range cull, angular interval widened by ``ANGLE_MARGIN``,
 binary search in the sorted beam layout): it only adds candidates, so its bearings (``math.atan2``
-and ``math.asin``, possibly an ulp away from numpy's) cannot change a result.
+and ``math.asin``, possibly an ulp away from numpy's) cannot change a result. One exception, of
+sign only: a zero range (a beam from a point on a segment) may be -0.0 in one numpy strategy and
+0.0 in the other (numpy's minimum and maximum pick either zero depending on the array's layout);
+the kernel's is that of its own comparisons, and the tests compare zeros by value.
 """
 
 from __future__ import annotations
