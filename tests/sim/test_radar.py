@@ -468,6 +468,8 @@ def test_cfar_rise_ca_caso_guard_and_leakage() -> None:
     expect = 10 * np.log10(1 + 10**0.39 * np.array([0.3, 2.0]) ** -7.6)
     np.testing.assert_allclose(m.noise_rise_db(lone), expect)
     assert model(leakage_exponent=4.0).noise_rise_db(_cands([0.3]))[0] < m.noise_rise_db(_cands([0.3]))[0]
+    # the leakage does not move: a candidate one Doppler bin off sees none
+    assert m.noise_rise_db(_cands([0.3], doppler=[0.2]))[0] == 0.0
 
 
 def test_range_doppler_cells_second_angle_and_peak_grouping() -> None:
@@ -566,6 +568,7 @@ def reference_noise_rise_db(m: RadarModel, c) -> np.ndarray:
     p = m.params
     res = m.range_resolution_m
     leak = 10.0 ** (p.leakage_noise_db / 10.0) * np.maximum(c.range_m, 1e-3) ** -p.leakage_exponent
+    leak = np.where(doppler_bin(c.doppler_mps, m.velocity_resolution_mps, p.num_loops) == 0, leak, 0.0)
     n = c.range_m.shape[0]
     w, g = p.cfar_window_bins, p.cfar_guard_bins
     if w == 0 or n == 0:

@@ -41,11 +41,11 @@ Model of one frame (:meth:`RadarModel.frame`); the deterministic part is :meth:`
    probability ``penetration_prob_thin`` (chord through the occluder below ``penetration_thickness_m``)
    or ``penetration_prob_thick``, times ``P_d``.
 7. **CFAR and detection** (:meth:`RadarModel.noise_rise_db`): the CFAR's noise estimate is the floor
-   plus the near-range leakage plus the mean power of the training cells (CA, or CASO with
-   ``cfar_smallest_of``) in range; the measured SNR is the mean SNR minus that rise plus a logistic
-   draw of scale ``snr_spread_db``; a candidate is detected when it reaches the threshold, so ``P_d =
-   logistic((snr - rise - thr) / spread)``. Clutter: Poisson(``clutter_rate_per_frame``) false alarms
-   uniform in azimuth and range, with the static world's Doppler plus noise. With probability
+   plus the near-range leakage (zero-Doppler cells only) plus the mean power of the training cells (CA,
+   or CASO with ``cfar_smallest_of``) in range; the measured SNR is the mean SNR minus that rise plus a
+   logistic draw of scale ``snr_spread_db``; a candidate is detected when it reaches the threshold, so
+   ``P_d = logistic((snr - rise - thr) / spread)``. Clutter: Poisson(``clutter_rate_per_frame``) false
+   alarms uniform in azimuth and range, with the static world's Doppler plus noise. With probability
    ``multipath_doppler_prob`` a candidate carries the range rate of a path in another direction
    (uniform over the circle; zero for a sensor at rest, as every static path's is).
 8. **Measurement**: range noise ``range_noise_fraction x range_res``, then the range bin (the demo
@@ -125,7 +125,7 @@ class RadarParams:
         1.0, 0.0, 10.0, "sin(az) sigma / Cramer-Rao bound of an 8-element array at the point's SNR; 0: off"
     )
     multipath_doppler_prob: float = _f(
-        0.09, 0.0, 1.0, "chance a point carries the range rate of another path (multipath; calibrated)"
+        0.08, 0.0, 1.0, "chance a point carries the range rate of another path (multipath; calibrated)"
     )
     cfar_window_bins: int = field(
         default=8,
@@ -495,7 +495,8 @@ class RadarModel:
         (compiled: ``sim.radar_kernels.noise_rise``).
 
         ``10 log10(1 + L (R / 1 m)^-k + T)``: ``L = 10^(leakage_noise_db / 10)``, ``k =
-        leakage_exponent`` (TX-RX leakage near the sensor, fitted on the captures' side-info noise), and
+        leakage_exponent`` (TX-RX leakage near the sensor, fitted on the static capture's side-info
+        noise; it is static, so only candidates in the zero-Doppler bin see it), and
         ``T`` the mean linear SNR of the training cells, ``cfar_guard_bins + 1`` to ``cfar_guard_bins +
         cfar_window_bins`` range bins either side in the candidate's Doppler bin (no wrap in range, as
         the demo's ``cyclicMode 0``), over the expected power ``factor x 10^(snr / 10)`` of every

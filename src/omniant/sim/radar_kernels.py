@@ -34,7 +34,8 @@ def noise_rise(
     leak_exp: float,
     out: np.ndarray,
 ) -> None:
-    """``out[i] = 10 log10(1 + leak max(R_i, 1 mm)^-leak_exp + T_i)`` for the candidates ``(N,)``:
+    """``out[i] = 10 log10(1 + leak max(R_i, 1 mm)^-leak_exp + T_i)`` for the candidates ``(N,)``, the
+    leakage only in the zero-Doppler row ``nl / 2`` (the TX-RX coupling does not move):
     ``T_i`` the mean of the expected power ``factor 10^(snr / 10)`` over the training cells of the
     candidate's range-Doppler row ``dop_row`` (``0..nl-1``), range bins ``rint(R / res)`` clipped to
     ``0..nr-1``: ``guard + 1 .. guard + window`` either side, CA (both sides' cells) or CASO (the
@@ -70,7 +71,8 @@ def noise_rise(
                     t = s_hi / n_hi
             else:
                 t = (s_lo + s_hi) / max(n_lo + n_hi, 1)
-        out[i] = 10.0 * math.log10(1.0 + leak * max(range_m[i], 1e-3) ** -leak_exp + t)
+        lk = leak * max(range_m[i], 1e-3) ** -leak_exp if dop_row[i] == nl // 2 else 0.0
+        out[i] = 10.0 * math.log10(1.0 + lk + t)
 
 
 @njit
