@@ -71,3 +71,7 @@ def test_the_campaign_spec_of_the_docs_plans_the_trials_it_says(tmp_path: Path) 
 def test_gym_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("gymnasium", reason="gymnasium is not installed (pip install 'omniant[gym]')")
     assert _run_examples("gym.md", tmp_path, monkeypatch) == 3
+
+
+def test_sensors_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    assert _run_examples("sensors.md", tmp_path, monkeypatch) == 1  # the RADAR model against the capture

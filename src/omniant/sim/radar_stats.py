@@ -28,6 +28,10 @@ The capture's figures are kept as constants (:data:`CAPTURE_STATS`), measured by
 from ``xwr16xx_processed_stream_2020_06_23T14_48_29_159.dat`` (``/work/shared/data/radar``, 102 frames,
 frameNumber 104-205), so the model's test runs where the capture is absent; a test re-measures them
 from the capture where it is present.
+
+Over 400 lines because the measurements, the capture's constants with the configuration they were
+measured in, and the model's side of the comparison (its room and its moving drive) are one
+calibration and change together.
 """
 
 from __future__ import annotations
