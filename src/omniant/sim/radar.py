@@ -96,7 +96,9 @@ def _f(default: float, lo: float | None, hi: float | None, doc: str) -> float:
 
 @dataclass(frozen=True, slots=True)
 class RadarParams:
-    """AWR1642BOOST out-of-box demo; "CFG n" = line n of ``ibaiGorordo_1642config_sdk2.1.cfg``."""
+    """AWR1642BOOST out-of-box demo; "CFG n" = line n of ``ibaiGorordo_1642config_sdk2.1.cfg``;
+    "calibrated" = set so the model's statistics match the real capture's or the issue's held-out
+    dataset's (``sim.radar_stats``, docs/sensors.md "Calibration against the real capture")."""
 
     start_freq_ghz: float = _f(77.0, 76.0, 81.0, "profileCfg startFreq, CFG 25")
     idle_time_us: float = _f(447.0, 0.0, 5000.0, "profileCfg idleTime, CFG 25")
@@ -122,7 +124,7 @@ class RadarParams:
         0.0, 0.0, 10.0, "sin(az) sigma floor / (2 / N_virt), added to the CRB term (calibrated, see docs)"
     )
     angle_crb_factor: float = _f(
-        1.0, 0.0, 10.0, "sin(az) sigma / Cramer-Rao bound of an 8-element array at the point's SNR; 0: off"
+        1.0, 0.0, 10.0, "sin(az) sigma / Cramer-Rao bound of the N_virt array at the point's SNR; 0: off"
     )
     multipath_doppler_prob: float = _f(
         0.08, 0.0, 1.0, "chance a point carries the range rate of another path (multipath; calibrated)"
