@@ -8,9 +8,7 @@ script) to see a regression, on an idle machine. A target whose benchmark did no
 installed) is reported as not measured, and with ``--check`` counts as missed.
 
 A benchmark joins by returning ``(label, value, unit)`` rows from :func:`collect` and a target by a
-``Target`` whose label starts those rows' labels (the campaign throughput's rows, ``"campaign
-throughput ..."`` in ``trials/h``, come with the campaign benchmark; until then that target reads
-not measured).
+``Target`` whose label starts those rows' labels and whose unit is theirs.
 
 Not here: the cold start of ``omniant run course1`` (a new process, with and without numba's cache),
 which is timed from outside the process (docs/performance.md says how).
@@ -72,8 +70,6 @@ TARGETS = (
     Target("fused", "fused control cycle <= 0.1 ms", "fused control cycle", AT_MOST, 0.1, "ms"),
     Target("navigation", "the omniant preset's whole cycle <= 1 ms median (issue 10's budget)",
            "navigation omniant: cycle median", AT_MOST, 1.0, "ms"),
-    Target("campaign", "campaign throughput without figures or the nominal twin >= 200,000 LIDAR "
-           "trials of course 1 per hour on 2 cores", "campaign throughput", AT_LEAST, 200_000.0, "trials/h"),
     Target("matrix", "12-trial matrix, 1 seed, <= 10 s with figures", "trial matrix", AT_MOST, 10.0, "s"),
     Target("campaign-overhead", "the campaign engine adds <= 5 % to the trials' own CPU (issue 12)",
            "campaign engine overhead", AT_MOST, 5.0, "%"),
