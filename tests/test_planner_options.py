@@ -162,10 +162,13 @@ def test_trials_run_the_pinned_or_the_chosen_preset(
     argv = [o if o != "FILE" else str(omniant_file) for o in options]
     base = ["trials", "--sensors", "lidar", "--jobs", "1", "--no-figures", "--set", "loop.timeout_s=0.5"]
     assert main([*base, *argv, "--out", str(out)]) == 0
-    assert f"trials (4 cells x 1 seeds) with navigation preset {planner} in " in capsys.readouterr().out
-    rows = json.loads((out / "results.json").read_text())
-    assert len(rows) == 4 and all(_preset_holds(r["config"], planner) for r in rows)
-    assert all(r["config"]["loop"]["timeout_s"] == 0.5 for r in rows)
+    said = capsys.readouterr().out
+    assert "4 trials: ran 4 in " in said and f"(navigation preset {planner})" in said
+    doc = json.loads((out / "results.json").read_text())
+    configs = [doc["configs"][r["config_sha256"]] for r in doc["rows"]]
+    assert len(configs) == 4 and all(_preset_holds(c, planner) for c in configs)
+    assert all(c["loop"]["timeout_s"] == 0.5 for c in configs)
+    assert all(r["planner"] == planner for r in doc["rows"])
 
 
 def test_trials_check_the_overrides_before_any_trial(

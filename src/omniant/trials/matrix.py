@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from omniant.sim.course import Course, load_course
-from omniant.trials.config import merge_overrides
+from omniant.trials.config import merge_overrides, resolve_config
 from omniant.trials.executors import LocalExecutor
 from omniant.trials.spec import CampaignSpec
 from omniant.trials.trial import run_trial
@@ -99,10 +99,13 @@ def thesis_spec(
             raise ConfigError(f"--course {name}", f"course {course.name!r} is already in the list")
         loaded.append(course)
     plant_params(plant, None, "--plant")
+    layers = matrix_overrides(overrides)
+    for course in loaded:  # the options' names, values and relations, named as the options (--set: ...)
+        resolve_config(course, plant, layers)
     return CampaignSpec(
         source="omniant trials", name="thesis-matrix", courses=tuple(loaded), moving=OBSTACLE_SETS,
         sensors=tuple(SensorSet.parse(s, "--sensors") for s in dict.fromkeys(sensors)), plants=(plant,),
-        planners=(None,), grid=(), fixed=matrix_overrides(overrides), seeds=tuple(range(seeds)),
+        planners=(None,), grid=(), fixed=layers, seeds=tuple(range(seeds)),
         figures=figures, twin=twin,
     )  # fmt: skip
 
