@@ -1,5 +1,9 @@
 """Exact 2D ray casting against a scene of segments and circles.
 
+Over 400 lines because the two numpy strategies (the compiled kernel's twins, kept as selectable
+methods) and the beam layout they share with the kernel are one piece of arithmetic, best read
+together.
+
 A ray is ``o + t d`` with origin ``o`` ``(2,)``, unit direction ``d = [cos a, sin a]`` and ``t >= 0``.
 For each ray the caster returns the smallest ``t`` at which the ray meets a primitive of the
 scene, and which primitive that is. Everything is exact floating-point algebra (no grid, no

@@ -9,8 +9,8 @@ Obstacle numbering (``Scene.*_obstacle`` and the ``owner`` of every primitive): 
 
 The two queries the trial loop makes every control period are built for small calls:
 :meth:`World.scene_at` copies precomputed static arrays and writes only the moving rows, from
-scalar motion states; :meth:`World.distance` is a compiled kernel that culls the static primitives with the points'
-bounding circle (exact, see :meth:`World.distance`).
+scalar motion states; :meth:`World.distance` is a compiled kernel that culls the static
+primitives with the points' bounding circle (exact, see :meth:`World.distance`).
 """
 
 from __future__ import annotations
@@ -228,9 +228,10 @@ class World:
 
         ``cull=False`` evaluates every primitive for every point, ``O(P n)``, in numpy; the
         default is a compiled kernel (``sim.world_kernels``) that culls the static primitives
-        first and gives the same result, bit for bit (tested against the numpy twin). Let ``c`` be the centre of the points' bounding box and
-        ``R`` its half-diagonal (``|p - c| <= R`` for every point), ``m`` the distance from ``c``
-        to the nearest static surface. Distances are 1-Lipschitz in the point, so:
+        first and gives the same result, bit for bit (tested against the numpy twin). Let ``c``
+        be the centre of the points' bounding box and ``R`` its half-diagonal (``|p - c| <= R``
+        for every point), ``m`` the distance from ``c`` to the nearest static surface. Distances
+        are 1-Lipschitz in the point, so:
 
         - a static primitive farther than ``m + 2R`` from ``c`` is farther from every point than
           the nearest one: only the others are evaluated per point;
