@@ -289,3 +289,38 @@ def test_the_static_mask_is_mdvo_s_test_at_each_speed() -> None:
         for j, sp in enumerate(speeds):
             assert none[j].tolist() == obs.blocks(dirs * sp).tolist()
     assert moving_seen > 10 and hidden_seen > 10  # both paths and the hidden flank were compared
+
+
+URG = SensorFov(0.08, 0.0, 0.0, 681 * math.pi / 1024, 4.0)  # the URG-04LX as mounted
+
+
+def test_evading_a_mover_asks_the_centre_line_only_not_the_flanks() -> None:
+    # with a mover within the warning time, the time-aware choice takes the directions whose centre
+    # line is in view (Coverage.centre_unseen): a walker at 1.3 m/s leaves no time to turn and look
+    # at a flank first. So, on seeded scenes, every step the time-aware avoidance decides is the same
+    # with 45° flanks as without; the steps MDVO decides may differ (the flanks narrow its directions)
+    rng = np.random.default_rng(11)
+    timed = differ_mdvo = 0
+    for _ in range(80):
+        pref, m = random_scene(rng)
+        a = AvoidanceController(replace(P, seen_free_s=0.0), BODY, [URG])
+        b = AvoidanceController(replace(P, seen_free_s=0.0, flank_angle_deg=45.0), BODY, [URG])
+        pref_v = np.array(pref) if rng.random() < 0.5 else np.array([0.05, 0.2])  # some to the side
+        da = a.step(pref_v, Clusters(), np.zeros(3), movers=m)
+        db = b.step(pref_v, Clusters(), np.zeros(3), movers=m)
+        if da.mode == "evade" or db.mode == "evade" or math.hypot(*da.velocity) > P.cruise_speed_mps + 1e-9:
+            timed += 1
+            assert np.array_equal(da.velocity, db.velocity) and da.mode == db.mode
+        else:
+            differ_mdvo += not np.array_equal(da.velocity, db.velocity)
+    assert timed >= 10 and differ_mdvo >= 1
+    walker = movers([[0.9, 0.3]], [0.25], [[-1.3, 0.0]])  # closing head-on: the dodge goes left
+    c = AvoidanceController(replace(P, flank_angle_deg=45.0), BODY, [URG])
+    cover = c._coverage
+    assert cover is not None
+    d = c.step(np.array([0.2, 0.0]), Clusters(), np.zeros(3), movers=walker)
+    assert d.mode in ("avoid", "evade")  # the time-aware avoidance decided
+    # the centre line's mask is the flanks' without the flank points: fewer blind, none added
+    blocked = cover.centre_unseen(0.2, 0.0)
+    full = cover.blind_now_and_recently(0.2, 0.0, None)[0]
+    assert np.count_nonzero(full) > np.count_nonzero(blocked) and not np.any(blocked & ~full)

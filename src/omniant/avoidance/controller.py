@@ -254,6 +254,9 @@ class AvoidanceController:
                 self._reversing = False
                 return _decision(np.zeros(2), "stopped", True, 0.0, ch, unsafe, unreachable=True)
         if movers is not None and p.ttc_warning_s > 0.0 and len(movers) > 0:
+            cover = self._coverage
+            if cover is not None and cover.flank_rad > 0.0:  # evading a mover: the centre line only
+                unseen = cover.centre_unseen(px, py)
             timed = self._timed(px, py, p, ch, movers, unseen)
             if timed is not None:
                 self._reversing = False

@@ -76,7 +76,8 @@ class Coverage:
     within about 92° of the heading, so a robot sliding at 64° to its heading can push its left side
     into a box corner that no scan ever showed (cluttered world 11, docs/avoidance.md, "Blind
     directions"). Points of the boundary between the two flank points are then in view too (the
-    view of a circle about the centre is one arc).
+    view of a circle about the centre is one arc). The time-aware evasion of a mover asks the centre
+    line only (``centre_unseen``): a walker closing at 1.3 m/s leaves no time to turn and look first.
     """
 
     def __init__(
@@ -111,7 +112,10 @@ class Coverage:
         ang = np.arange(n) * (2.0 * math.pi / n)
         self.table: BoolArray = uncovered(np.cos(ang), np.sin(ang), distance, fov_rows)
         """``(N,)``: direction ``2 pi i / N`` (robot frame) is not covered."""
+        self.centre_table: BoolArray = self.table
+        """``(N,)``: the centre line's points alone are not covered (``table`` without the flanks)."""
         if self.flank_rad > 0.0:
+            self.table = self.table.copy()
             for side in (self.flank_rad, -self.flank_rad):
                 fx, fy = self.flank_m * np.cos(ang + side), self.flank_m * np.sin(ang + side)
                 self.table |= ~_seen(fx, fy, np.zeros(n), fov_rows)
@@ -123,6 +127,15 @@ class Coverage:
         """A sensor covers the robot-frame ``direction`` ``(2,)`` (non-zero) now (the table)."""
         b = round(math.atan2(float(direction[1]), float(direction[0])) * self._per_rad) % self.n_directions
         return not bool(self.table[b])
+
+    def centre_unseen(self, px: float, py: float) -> BoolArray:
+        """Mask ``(C,)`` of the candidates about the preferred direction ``(px, py)`` (non-zero) whose
+        centre-line points no active sensor covers now (``centre_table``: the flanks not asked)."""
+        b0 = round(math.atan2(py, px) * self._per_rad)
+        idx = self._bins + b0
+        idx %= self.n_directions
+        out: BoolArray = self.centre_table[idx]
+        return out
 
     def clear(self) -> None:
         """Forget the pose history."""
