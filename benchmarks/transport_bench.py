@@ -1,4 +1,4 @@
-"""Transport benchmark: LaserScan round trip and burst throughput over every ``omniant.nodes.transport``.
+"""Transport benchmark: LaserScan round trip and burst throughput over every ``omniant.rosio.transport``.
 
 Run: ``python benchmarks/transport_bench.py``. The payload is the CDR bytes of one real 682-beam
 URG-04LX scan (``LidarModel.scan`` of a small seeded room, ``laser_scan_to_msg`` + ``cdr``). An echo
@@ -40,8 +40,9 @@ from contextlib import contextmanager
 import numpy as np
 
 from omniant.core.types import Scene
-from omniant.nodes.messages import LASER_SCAN, cdr, laser_scan_to_msg
-from omniant.nodes.transport import TRANSPORTS, Transport, open_transport
+from omniant.rosio.messages import LASER_SCAN, cdr, laser_scan_to_msg
+from omniant.rosio.transport import Transport
+from omniant.rosio.transport_factory import TRANSPORTS, open_transport
 from omniant.sim.lidar import LidarModel
 
 SEED = 2020
@@ -64,8 +65,8 @@ Row = tuple[str, float, str]
 _ECHO_CHILD = textwrap.dedent(
     """
     import sys
-    from omniant.nodes.messages import LASER_SCAN
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.rosio.messages import LASER_SCAN
+    from omniant.rosio.zenoh_transport import ZenohTransport
 
     bus = ZenohTransport(mode="router", listen=[sys.argv[1]])
     bus.subscribe("/scan", LASER_SCAN, lambda data, stamp: bus.publish("/scan_echo", LASER_SCAN, data, stamp))
@@ -79,8 +80,8 @@ _ECHO_CHILD = textwrap.dedent(
 _DDS_ECHO_CHILD = textwrap.dedent(
     """
     import sys
-    from omniant.nodes.messages import LASER_SCAN
-    from omniant.nodes.dds_transport import DdsTransport
+    from omniant.rosio.messages import LASER_SCAN
+    from omniant.rosio.dds_transport import DdsTransport
 
     bus = DdsTransport(domain_id=int(sys.argv[1]))
     bus.subscribe("/scan", LASER_SCAN, lambda data, stamp: bus.publish("/scan_echo", LASER_SCAN, data, stamp))
@@ -324,14 +325,14 @@ def main() -> list[Row]:
     )
     rows = bench_inprocess(data)
     try:
-        importlib.import_module("omniant.nodes.zenoh_transport")
+        importlib.import_module("omniant.rosio.zenoh_transport")
     except ImportError:
         print("zenoh: eclipse-zenoh not importable, skipped (pip install -e '.[zenoh]')")
     else:
         rows += bench_zenoh_same_process(data)
         rows += bench_zenoh_two_processes(data)
     try:
-        importlib.import_module("omniant.nodes.dds_transport")
+        importlib.import_module("omniant.rosio.dds_transport")
     except ImportError:
         print("dds: cyclonedds not importable, skipped (pip install -e '.[dds]')")
     else:

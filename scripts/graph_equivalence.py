@@ -4,7 +4,7 @@
 
 Course 1 and 2 x lidar, radar, fusion x seeds 0 and 3, moving obstacles, prototype plant. The graph
 run moves the plant by the wheel speeds its base node applied from ``/cmd_vel``
-(``omniant.nodes.graph.graph_drive``). Exit 0 when every pair is bit-identical, 1 otherwise.
+(``omniant.graph.nodes.graph_drive``). Exit 0 when every pair is bit-identical, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from omniant.nodes.graph import graph_drive
+from omniant.graph.nodes import graph_drive
 from omniant.sim.course import load_course
 from omniant.trials import runner
 from omniant.trials.config import resolve_config

@@ -31,9 +31,11 @@ ALLOWED: dict[str, set[str]] = {
     "drivers": {"core", "robot"},
     "runtime": {"core", "robot", "control", "drivers"},
     "emulation": {"core", "robot", "control", "drivers", "runtime", "sim", "trials"},
-    "nodes": {*LIBRARY, "emulation"},
-    "commands": {*LIBRARY, "emulation", "nodes"},
-    "cli": {*LIBRARY, "emulation", "nodes", "commands"},
+    "rosio": set(LIBRARY),  # omniant's types as ROS 2 messages, transports, MCAP, the Foxglove server
+    "graph": {*LIBRARY, "emulation", "rosio"},  # the nodes, launch, live publishing, goals
+    "logs": {*LIBRARY, "rosio"},  # replay, compare: analysis of recorded runs
+    "commands": {*LIBRARY, "emulation", "rosio", "graph", "logs"},
+    "cli": {*LIBRARY, "emulation", "rosio", "graph", "logs", "commands"},
 }
 EMULATOR_EXTRA = {"sim"}
 """``drivers/*_emulator.py`` may use the simulator (DESIGN.md: "emulators: sim")."""
@@ -112,11 +114,55 @@ def test_no_import_cycles_between_packages() -> None:
     assert not cycles, f"packages on an import cycle: {cycles}"
 
 
+SPLIT_BY_ROLE = ("rosio", "graph", "logs")
+"""The packages ``nodes`` was split into (docs/architecture.md): no module cycles inside them either."""
+
+
+def _module_cycles(root: Path, package: str) -> list[str]:
+    """Modules of ``root/package`` on an import cycle with other modules of it (lazy imports count)."""
+    modules = {f"omniant.{package}.{p.stem}": p for p in sorted((root / package).glob("*.py"))}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        found: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+        graph[name] = (found & set(modules)) - {name}
+
+    def reach(start: str) -> set[str]:
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in graph[todo.pop()]:
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    return sorted(m for m in graph if m in reach(m))
+
+
+@pytest.mark.parametrize("package", SPLIT_BY_ROLE)
+def test_no_import_cycles_between_modules_of_a_role(package: str) -> None:
+    assert not _module_cycles(SRC, package)
+
+
+def test_the_module_cycle_check_sees_a_lazy_cycle(tmp_path: Path) -> None:
+    """The checker itself: a cycle closed by an import inside a function is found, its modules named."""
+    pkg = tmp_path / "p"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("from omniant.p.b import x\n")
+    (pkg / "b.py").write_text("def f():\n    from omniant.p import a\n")
+    (pkg / "c.py").write_text("import omniant.p.a\n")
+    assert _module_cycles(tmp_path, "p") == ["omniant.p.a", "omniant.p.b"]
+
+
 @pytest.mark.parametrize(
     ("source", "expect"),
     [
         ("from omniant.sim.plant import Plant\n", ("sim", 1)),
-        ("def f():\n    from omniant.nodes import graph\n", ("nodes", 2)),
+        ("def f():\n    from omniant.graph import nodes\n", ("graph", 2)),
         ("import omniant.trials.runner as r\n", ("trials", 1)),
         ("from omniant import cli\n", ("cli", 1)),
     ],

@@ -233,7 +233,7 @@ def test_launch_hands_the_chosen_preset_to_its_nodes(
     """The spec every node process of ``launch`` reads its configuration from (``nodes.launch``),
     without starting them: the transport and the processes are stubbed."""
     import omniant.commands.nodes as nodes
-    import omniant.nodes.launch as launcher
+    import omniant.graph.launch as launcher
 
     class _Transport:
         def close(self) -> None:

@@ -8,7 +8,7 @@ value), reported on one line without a traceback and before any output is opened
 Over 400 lines because it is where every command meets: the parser with each subcommand's options, the
 exit-code table every ``--help`` prints, the dispatcher that turns errors into those codes, and the
 handlers of the commands small enough to need no module of their own (run, replay, echo,
-send-waypoint). Larger commands already live in ``omniant.commands`` and ``omniant.nodes``.
+send-waypoint). Larger commands already live in ``omniant.commands``, ``omniant.graph`` and ``omniant.logs``.
 """
 
 from __future__ import annotations
@@ -255,7 +255,7 @@ def _parser() -> argparse.ArgumentParser:
     add_launch_parser(sub)
     add_node_parser(sub)
     add_graph_parser(sub)
-    from omniant.nodes.compare import add_compare_parser
+    from omniant.logs.compare import add_compare_parser
 
     add_compare_parser(sub)
     for command, sp in sub.choices.items():  # every command's --help ends with its exit codes
@@ -302,7 +302,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         observers += [] if view is None else [view]
         if args.publish is not None:
             from omniant.commands.nodes import open_cli_transport
-            from omniant.nodes.live import SUBSCRIBER_WAIT_S, publishing_observer
+            from omniant.graph.live import SUBSCRIBER_WAIT_S, publishing_observer
 
             args.transport = args.publish
             transport, where, _ = open_cli_transport(args, "peer")
@@ -313,7 +313,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             pace = speed if speed is not None else (1.0 if dds else None)
             observers.append(publishing_observer(transport, config, wait_s=wait_s, speed=pace))
         if args.record is not None:
-            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
+            from omniant.rosio.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
 
             course_id = str(args.course)
             if Path(course_id).is_file():
@@ -332,7 +332,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         drive: Drive | None = None
         if args.graph:
-            from omniant.nodes.graph import graph_drive as drive
+            from omniant.graph.nodes import graph_drive as drive
         result = run_trial(
             course,
             sensors=args.sensors,
@@ -366,7 +366,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_echo(args: argparse.Namespace) -> int:
     from omniant.commands.nodes import open_cli_transport
-    from omniant.nodes.live import echo
+    from omniant.graph.live import echo
 
     if args.count < 1:
         raise OmniantError(f"--count: expected at least 1, got {args.count}")
@@ -388,7 +388,7 @@ def _cmd_send_waypoint(args: argparse.Namespace) -> int:
     import numpy as np
 
     from omniant.commands.nodes import open_cli_transport
-    from omniant.nodes.goal import (
+    from omniant.graph.goal import (
         GOAL_TOPIC,
         PATH,
         POSE_STAMPED,
@@ -458,7 +458,7 @@ def _written(write: Callable[[], T], out: Path) -> T:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     from omniant.commands.params import parameter_overrides
-    from omniant.nodes.replay import replay
+    from omniant.logs.replay import replay
 
     report = replay(args.log, parameter_overrides(args))
     print(report.summary())
@@ -470,7 +470,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command in ("run", "robot", "launch"):  # SIGTERM ends them as Ctrl-C does: files closed
-            from omniant.nodes.interrupts import interrupt_on_signals
+            from omniant.rosio.interrupts import interrupt_on_signals
 
             with interrupt_on_signals():
                 return _dispatch(args)
@@ -501,7 +501,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
             return run_trials_command(args)
         if args.command == "foxglove-layout":
-            from omniant.nodes.foxglove import layout_json
+            from omniant.rosio.foxglove import layout_json
 
             sys.stdout.write(layout_json())
             return 0
@@ -520,11 +520,11 @@ def _dispatch(args: argparse.Namespace) -> int:
 
             return run_graph(args)
         if args.command == "node":
-            from omniant.nodes.launch import run_node
+            from omniant.graph.launch import run_node
 
             return run_node(args.name, args.spec)
         if args.command == "compare":
-            from omniant.nodes.compare import run_compare
+            from omniant.logs.compare import run_compare
 
             return run_compare(args)
         if args.command == "robot":

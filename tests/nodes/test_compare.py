@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from omniant.core.errors import OmniantError
-from omniant.nodes.compare import (
+from omniant.logs.compare import (
     CompareError,
     add_compare_parser,
     compare,
@@ -24,8 +24,8 @@ from omniant.nodes.compare import (
     summary,
     time_aligned_distances,
 )
-from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, odometry_to_msg, twist_to_msg
-from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
+from omniant.rosio.messages import GROUND_TRUTH_TOPIC, ODOMETRY, TWIST, odometry_to_msg, twist_to_msg
+from omniant.rosio.record import RUN_METADATA, McapRecorder, run_metadata, trial_observer
 from omniant.sim.course import load_course
 from omniant.trials.config import TrialConfig, resolve_config
 from omniant.trials.runner import simulate
@@ -94,7 +94,7 @@ def test_recording_carries_the_plants_true_pose(recording: Path) -> None:
 def test_ground_truth_twist_is_the_backward_difference_in_the_robot_frame(recording: Path) -> None:
     from mcap.reader import make_reader
 
-    from omniant.nodes.messages import from_cdr
+    from omniant.rosio.messages import from_cdr
 
     with recording.open("rb") as f:
         msgs: list[Any] = [
@@ -335,7 +335,7 @@ def test_time_aligned_distances_interpolate_and_hold() -> None:
 def test_a_new_preset_on_a_recorded_configuration_brings_its_defaults(recording: Path) -> None:
     """``--set navigation.planner=NAME`` over the recorded (resolved) configuration runs that preset
     with its own defaults, as ``replay`` does (``trials.config.override_recorded``)."""
-    from omniant.nodes.compare import _setup, read_log
+    from omniant.logs.compare import _setup, read_log
     from omniant.trials.config import PRESET_DEFAULTS
 
     log = read_log(recording)

@@ -32,9 +32,9 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
-from omniant.nodes import dds_transport as dt
-from omniant.nodes.goal import goal_cdr, path_cdr
-from omniant.nodes.messages import (
+from omniant.graph.goal import goal_cdr, path_cdr
+from omniant.rosio import dds_transport as dt
+from omniant.rosio.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,
@@ -50,13 +50,13 @@ from omniant.nodes.messages import (
     point_cloud_to_msg,
     twist_to_msg,
 )
-from omniant.nodes.transport import (
+from omniant.rosio.transport import (
     SENSOR_DATA,
     SYSTEM_DEFAULT,
     QosProfile,
     TransportError,
-    open_transport,
 )
+from omniant.rosio.transport_factory import open_transport
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
@@ -358,7 +358,7 @@ _TRACE = textwrap.dedent(
     """
     import sys
     from cyclonedds.domain import Domain, DomainParticipant
-    from omniant.nodes import dds_transport as dt
+    from omniant.rosio import dds_transport as dt
     trace = "<Tracing><Verbosity>config</Verbosity><OutputFile>stderr</OutputFile></Tracing>"
     dom = Domain(int(sys.argv[1]), dt.loopback_config().replace("</Domain>", trace + "</Domain>"))
     DomainParticipant(int(sys.argv[1]))
@@ -382,8 +382,8 @@ def test_cyclone_selects_only_loopback_without_multicast() -> None:
 _ENV = textwrap.dedent(
     """
     import sys
-    from omniant.nodes.dds_transport import DdsTransport
-    from omniant.nodes.transport import TransportError
+    from omniant.rosio.dds_transport import DdsTransport
+    from omniant.rosio.transport import TransportError
     try:
         DdsTransport(domain_id=int(sys.argv[1]), allow_remote=sys.argv[2] == "remote").close()
         print("opened")
@@ -637,7 +637,7 @@ def _xyz(v: Any) -> dict[str, float]:
 _ECHO = textwrap.dedent(
     """
     import json, sys
-    from omniant.nodes.dds_transport import DdsTransport
+    from omniant.rosio.dds_transport import DdsTransport
 
     types = json.loads(sys.argv[2])
     counts = {}
@@ -725,8 +725,8 @@ _ROS_LOCALHOST = textwrap.dedent(
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
     from cyclonedds.topic import Topic
-    from omniant.nodes import dds_transport as dt
-    from omniant.nodes.transport import SYSTEM_DEFAULT
+    from omniant.rosio import dds_transport as dt
+    from omniant.rosio.transport import SYSTEM_DEFAULT
 
     # rmw_cyclonedds' config for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (rmw_node.cpp,
     # check_create_domain): no multicast, unicast discovery of localhost; interfaces left to Cyclone
@@ -769,7 +769,7 @@ def test_a_participant_configured_like_ros_localhost_finds_us() -> None:
 _LEFT_OPEN = textwrap.dedent(
     """
     import sys
-    from omniant.nodes.dds_transport import DdsTransport
+    from omniant.rosio.dds_transport import DdsTransport
     bus = DdsTransport(domain_id=int(sys.argv[1]))
     bus.subscribe("/cmd_vel", "geometry_msgs/msg/Twist", lambda d, s: None)
     print("open", flush=True)

@@ -31,8 +31,8 @@ pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")
 
 from omniant.cli import main  # noqa: E402
-from omniant.nodes.foxglove import SUBPROTOCOLS, FoxgloveError, FoxgloveServer, parse_address  # noqa: E402
-from omniant.nodes.messages import from_cdr, transforms_from_msg  # noqa: E402
+from omniant.rosio.foxglove import SUBPROTOCOLS, FoxgloveError, FoxgloveServer, parse_address  # noqa: E402
+from omniant.rosio.messages import from_cdr, transforms_from_msg  # noqa: E402
 
 
 def _free_port() -> int:
@@ -163,7 +163,7 @@ def test_run_serves_every_topic_to_a_websocket_client(tmp_path: Path) -> None:
         "/course": "visualization_msgs/msg/MarkerArray",
         "/plan": "nav_msgs/msg/Path",
     }
-    from omniant.nodes.record import schema_text
+    from omniant.rosio.record import schema_text
 
     assert {t: ch["schemaName"] for t, ch in seen.channels.items()} == expected
     for topic, msgtype in expected.items():
@@ -216,8 +216,8 @@ def test_run_serves_every_topic_to_a_websocket_client(tmp_path: Path) -> None:
 def test_a_late_subscriber_gets_the_latched_messages() -> None:
     """/tf_static, /course and /plan are sent again to a client that subscribes after they went out
     (as a transient-local ROS topic), one message per publisher key; other topics are not."""
-    from omniant.nodes.graph import publish_static_tf
-    from omniant.nodes.messages import TWIST, cdr, twist_to_msg
+    from omniant.graph.nodes import publish_static_tf
+    from omniant.rosio.messages import TWIST, cdr, twist_to_msg
 
     with FoxgloveServer("127.0.0.1", 0) as server:
         publish_static_tf(server, np.array([0.1, 0.0, 0.0]), np.array([0.12, 0.0, math.pi]), 1.0)
@@ -239,9 +239,9 @@ def test_a_late_subscriber_gets_the_latched_messages() -> None:
 def test_launch_view_forwards_the_graph_and_the_course() -> None:
     """`omniant launch --foxglove`: every graph topic published on the launcher's session reaches the
     client unchanged (bytes and stamp), with the robot's /tf_static and the course."""
-    from omniant.nodes.foxglove_feeds import LaunchView
-    from omniant.nodes.messages import LASER_SCAN, cdr, laser_scan_to_msg
-    from omniant.nodes.transport import InProcessTransport
+    from omniant.graph.foxglove_feeds import LaunchView
+    from omniant.rosio.messages import LASER_SCAN, cdr, laser_scan_to_msg
+    from omniant.rosio.transport import InProcessTransport
     from omniant.sim.course import load_course
     from omniant.sim.lidar import LidarModel
     from omniant.trials.config import resolve_config
@@ -283,7 +283,7 @@ def test_robot_view_serves_the_runtime_hook_and_the_moving_course() -> None:
     from types import SimpleNamespace
 
     from omniant.control.factory import build_controller
-    from omniant.nodes.foxglove_feeds import RuntimeView, served_topics
+    from omniant.graph.foxglove_feeds import RuntimeView, served_topics
     from omniant.sim.course import load_course
     from omniant.sim.lidar import LidarModel
     from omniant.trials.config import control_config, resolve_config
@@ -328,7 +328,7 @@ def test_robot_view_serves_the_runtime_hook_and_the_moving_course() -> None:
 def test_course_markers_cover_every_shape() -> None:
     """Walls as cubes along each wall, circles as cylinders, polygons as closed prisms (sides and a
     triangulated top of the polygon's area, convex or not), movers at their place, DELETE when gone."""
-    from omniant.nodes.foxglove_course import OBSTACLE_HEIGHT_M, _triangles, course_markers
+    from omniant.graph.foxglove_course import OBSTACLE_HEIGHT_M, _triangles, course_markers
     from omniant.sim.motion import Lifetime, MovingObstacle, PathMotion
     from omniant.sim.shapes import Circle, Polygon
     from omniant.sim.world import World
@@ -368,8 +368,8 @@ def test_layout_ships_and_names_what_is_served(capsys: pytest.CaptureFixture[str
     """`omniant foxglove-layout` prints the packaged layout: a 3D panel following `odom` with every
     served topic it draws, a plot of /cmd_vel and a raw-messages panel, each panel of the tree
     configured."""
-    from omniant.nodes.foxglove_course import COURSE_TOPIC
-    from omniant.nodes.graph import GRAPH_TOPICS
+    from omniant.graph.foxglove_course import COURSE_TOPIC
+    from omniant.graph.nodes import GRAPH_TOPICS
 
     assert main(["foxglove-layout"]) == 0
     layout = json.loads(capsys.readouterr().out)

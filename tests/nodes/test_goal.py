@@ -15,10 +15,10 @@ from omniant.control.factory import build_controller
 from omniant.control.pipeline import ControlOutput
 from omniant.core.errors import ConfigError
 from omniant.core.types import IntArray, LaserScan, Scene
-from omniant.nodes.goal import GOAL_TOPIC, POSE_STAMPED, GoalInbox, GoalLimits, goal_cdr
-from omniant.nodes.live import describe, runtime_publisher
-from omniant.nodes.messages import TOPICS, cdr, twist_to_msg
-from omniant.nodes.transport import InProcessTransport
+from omniant.graph.goal import GOAL_TOPIC, POSE_STAMPED, GoalInbox, GoalLimits, goal_cdr
+from omniant.graph.live import describe, runtime_publisher
+from omniant.rosio.messages import TOPICS, cdr, twist_to_msg
+from omniant.rosio.transport import InProcessTransport
 from omniant.runtime.robot import Runtime
 from omniant.sim.lidar import LidarModel
 from omniant.trials.config import TrialConfig, control_config
@@ -198,14 +198,14 @@ def test_send_waypoint_redirects_an_emulated_robot_across_processes(tmp_path: Pa
     assert run["source"] == "emulated" and run["course"] == "course1" and run["sensors"] == "lidar"
     assert run["waypoints"] == "[[4.0, 0.0]]"
     assert f"recorded {tmp_path / 'r.mcap'}" in out
-    from omniant.nodes.replay import replay
+    from omniant.logs.replay import replay
 
     report = replay(tmp_path / "r.mcap")  # the goal change is on /plan: the replay follows it too
     assert report.cycles > 20 and report.differing == 0, report.summary()
 
 
 def test_a_route_on_waypoints_replaces_the_waypoints_in_order() -> None:
-    from omniant.nodes.goal import PATH, WAYPOINTS_TOPIC, path_cdr
+    from omniant.graph.goal import PATH, WAYPOINTS_TOPIC, path_cdr
 
     bus = InProcessTransport()
     inbox = GoalInbox().subscribe(bus)

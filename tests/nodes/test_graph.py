@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 import omniant.trials.runner as runner
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters
-from omniant.nodes.graph import (
+from omniant.graph.nodes import (
     BaseNode,
     GraphController,
     Node,
@@ -23,7 +23,8 @@ from omniant.nodes.graph import (
     PlannerNode,
     graph_drive,
 )
-from omniant.nodes.messages import (
+from omniant.robot.params import RobotParams
+from omniant.rosio.messages import (
     JOINT_STATE,
     MAP_TOPIC,
     MARKER_ARRAY,
@@ -46,8 +47,7 @@ from omniant.nodes.messages import (
     point_cloud_to_msg,
     twist_to_msg,
 )
-from omniant.nodes.transport import InProcessTransport
-from omniant.robot.params import RobotParams
+from omniant.rosio.transport import InProcessTransport
 from omniant.sim.course import load_course
 from omniant.trials.config import control_config, resolve_config
 
@@ -311,7 +311,7 @@ def test_the_base_counts_every_rejected_command() -> None:
 
 def test_the_planner_takes_a_route_sent_on_waypoints() -> None:
     from omniant.core.types import Scene
-    from omniant.nodes.goal import PATH, WAYPOINTS_TOPIC, path_cdr
+    from omniant.graph.goal import PATH, WAYPOINTS_TOPIC, path_cdr
     from omniant.sim.lidar import LidarModel
 
     course = load_course("course1")
@@ -350,7 +350,7 @@ def test_the_base_stops_the_robot_one_cycle_after_the_perception_went_stale() ->
     """The graph's stale-data stop: the perception publishes no clusters for a stale cycle, so no
     command comes, and the base's command timeout (1.5 periods) stops the motors at the next tick."""
     from omniant.core.types import Scene
-    from omniant.nodes.graph import LidarNode, PlannerNode
+    from omniant.graph.nodes import LidarNode, PlannerNode
     from omniant.sim.lidar import LidarModel
 
     course = load_course("course1")
@@ -434,8 +434,8 @@ def test_the_occupancy_grid_round_trips_through_cdr() -> None:
 
 
 def test_tracks_survive_markers_and_cdr_exactly() -> None:
-    from omniant.nodes.messages import tracks_from_markers, tracks_to_markers
     from omniant.perception.tracking import Tracks
+    from omniant.rosio.messages import tracks_from_markers, tracks_to_markers
 
     rng = np.random.default_rng(3)
     n = 6

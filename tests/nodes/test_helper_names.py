@@ -10,7 +10,7 @@ import time
 import pytest
 
 from omniant.commands.nodes import cli_node_name
-from omniant.nodes.ros_graph import check_node_name
+from omniant.rosio.ros_graph import check_node_name
 
 
 def test_node_names_differ_by_command_and_by_process() -> None:
@@ -31,7 +31,7 @@ def test_echo_and_send_waypoint_appear_as_two_nodes_in_the_graph() -> None:
     """Two helper processes on one Zenoh router are seen as two nodes, each named after its
     command and pid (before, both were ``/omniant``)."""
     pytest.importorskip("zenoh", reason="needs eclipse-zenoh (pip install 'omniant[zenoh]')")
-    from omniant.nodes import zenoh_transport as zt
+    from omniant.rosio import zenoh_transport as zt
 
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     with zt.ZenohTransport(mode="router", listen=[endpoint], node_name="observer") as router:

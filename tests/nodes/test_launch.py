@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from omniant.commands.nodes import add_transport_args, transport_options
-from omniant.nodes.launch import node_names
+from omniant.graph.launch import node_names
 
 pytest.importorskip("zenoh", reason="the launch test needs eclipse-zenoh (pip install 'omniant[zenoh]')")
 
@@ -76,7 +76,7 @@ def test_launch_reaches_the_goal_as_separate_processes(tmp_path: Path, transport
     open defect of the real-time graph (docs/nodes.md), so one run may differ, and then a second,
     whole new run must replay exactly."""
     log = _launch_and_redirect(tmp_path / "first", transport)
-    from omniant.nodes.replay import replay
+    from omniant.logs.replay import replay
 
     report = replay(log)
     if report.differing:
@@ -265,12 +265,12 @@ def test_graph_without_zenoh_is_a_one_line_error(
     real_import = builtins.__import__
 
     def no_zenoh(name: str, *a: object, **k: object) -> object:
-        if name == "zenoh" or name.startswith("omniant.nodes.zenoh_transport"):
+        if name == "zenoh" or name.startswith("omniant.rosio.zenoh_transport"):
             raise ImportError(f"No module named {name!r}")
         return real_import(name, *a, **k)  # type: ignore[arg-type]
 
     monkeypatch.setattr(builtins, "__import__", no_zenoh)
-    monkeypatch.delitem(sys.modules, "omniant.nodes.zenoh_transport", raising=False)
+    monkeypatch.delitem(sys.modules, "omniant.rosio.zenoh_transport", raising=False)
     assert main(["graph"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'omniant[zenoh]'" in err

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omniant.nodes.live import describe, echo, publishing_observer
-from omniant.nodes.messages import LASER_SCAN, cdr, laser_scan_to_msg
-from omniant.nodes.transport import InProcessTransport, TransportError
+from omniant.graph.live import describe, echo, publishing_observer
+from omniant.rosio.messages import LASER_SCAN, cdr, laser_scan_to_msg
+from omniant.rosio.transport import InProcessTransport, TransportError
 from omniant.sim.course import load_course
 from omniant.trials.config import resolve_config
 from omniant.trials.runner import simulate

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
-from omniant.nodes.messages import (
+from omniant.rosio.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,

@@ -13,7 +13,8 @@ from rosbags.highlevel import AnyReader
 
 from omniant.control.factory import build_controller
 from omniant.core.types import Clusters, FloatArray, LaserScan, RadarPointCloud
-from omniant.nodes.messages import (
+from omniant.perception.tracking import Tracker, Tracks
+from omniant.rosio.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,
@@ -30,8 +31,7 @@ from omniant.nodes.messages import (
     twist_to_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.record import McapRecorder, RecordError, schema_text
-from omniant.perception.tracking import Tracker, Tracks
+from omniant.rosio.record import McapRecorder, RecordError, schema_text
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.sim.plant import Plant
@@ -243,7 +243,7 @@ def test_channels_carry_offered_qos_profiles_that_rosbags_reads(tmp_path: Path) 
     from rosbags.highlevel import AnyReader
     from rosbags.interfaces import QosReliability
 
-    from omniant.nodes.messages import JOINT_STATE, joint_state_from_counts
+    from omniant.rosio.messages import JOINT_STATE, joint_state_from_counts
 
     path = tmp_path / "q.mcap"
     with McapRecorder(path) as rec:
@@ -264,9 +264,9 @@ def test_foxglove_s_ros2_decoder_reads_every_graph_type(tmp_path: Path) -> None:
     from mcap_ros2.decoder import DecoderFactory
 
     from omniant.core.types import Scene
-    from omniant.nodes.goal import goal_to_msg, path_to_msg
-    from omniant.nodes.graph import GRAPH_TOPICS
-    from omniant.nodes.messages import (
+    from omniant.graph.goal import goal_to_msg, path_to_msg
+    from omniant.graph.nodes import GRAPH_TOPICS
+    from omniant.rosio.messages import (
         clusters_to_markers,
         ground_truth_to_msg,
         joint_state_from_counts,

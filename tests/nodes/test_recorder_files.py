@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from omniant.nodes.interrupts import interrupt_on_signals
-from omniant.nodes.messages import TWIST, twist_to_msg
-from omniant.nodes.record import RUN_METADATA, McapRecorder, RecordError, read_recording
+from omniant.rosio.interrupts import interrupt_on_signals
+from omniant.rosio.messages import TWIST, twist_to_msg
+from omniant.rosio.record import RUN_METADATA, McapRecorder, RecordError, read_recording
 
 CMD = {"/cmd_vel": TWIST}
 

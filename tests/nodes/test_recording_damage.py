@@ -35,7 +35,7 @@ from mcap.stream_reader import breakup_chunk
 
 from omniant.cli import main
 from omniant.core.errors import OmniantError
-from omniant.nodes.messages import (
+from omniant.rosio.messages import (
     GROUND_TRUTH_TOPIC,
     ODOMETRY,
     TF_MESSAGE,
@@ -44,7 +44,7 @@ from omniant.nodes.messages import (
     TOPICS,
     cdr,
 )
-from omniant.nodes.record import RUN_METADATA, McapRecorder, read_recording, run_metadata, trial_observer
+from omniant.rosio.record import RUN_METADATA, McapRecorder, read_recording, run_metadata, trial_observer
 
 ALL_TOPICS = {**TOPICS, GROUND_TRUTH_TOPIC: ODOMETRY, TF_TOPIC: TF_MESSAGE, TF_STATIC_TOPIC: TF_MESSAGE}
 CORRUPTIONS = 120
@@ -325,8 +325,8 @@ def test_a_full_disk_stops_the_recording_and_keeps_what_was_written(tmp_path: Pa
         f"""
         import resource, signal
         import numpy as np
-        from omniant.nodes.messages import TWIST, twist_to_msg
-        from omniant.nodes.record import RUN_METADATA, McapRecorder, RecordError
+        from omniant.rosio.messages import TWIST, twist_to_msg
+        from omniant.rosio.record import RUN_METADATA, McapRecorder, RecordError
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (40_000, 40_000))
         rec = McapRecorder({str(target)!r}, compression="none", chunk_size=4096).open()

@@ -12,9 +12,9 @@ from omniant.cli import main
 from omniant.control.factory import build_controller
 from omniant.control.pipeline import Controller
 from omniant.core.config import apply_overrides
-from omniant.nodes.messages import TWIST, twist_to_msg
-from omniant.nodes.record import RUN_METADATA, McapRecorder
-from omniant.nodes.replay import ReplayError, replay
+from omniant.logs.replay import ReplayError, replay
+from omniant.rosio.messages import TWIST, twist_to_msg
+from omniant.rosio.record import RUN_METADATA, McapRecorder
 from omniant.sim.course import load_course
 from omniant.sim.lidar import LidarModel
 from omniant.trials.config import TrialConfig, control_config, resolve_config
@@ -136,7 +136,7 @@ def test_replay_re_decides_the_omniant_preset_bit_for_bit(tmp_path: Path) -> Non
     # the grid each cycle planned on is recorded as /map: at the end it holds the U's bottom wall
     from mcap.reader import make_reader
 
-    from omniant.nodes.messages import MAP_TOPIC, OCCUPANCY_GRID, from_cdr, occupancy_grid_from_msg
+    from omniant.rosio.messages import MAP_TOPIC, OCCUPANCY_GRID, from_cdr, occupancy_grid_from_msg
 
     with path.open("rb") as f:
         maps = [m for _, _, m in make_reader(f).iter_messages(topics=[MAP_TOPIC])]
@@ -152,7 +152,7 @@ def test_an_omniant_recording_carries_tracks_that_follow_a_mover(tmp_path: Path)
     stays within 0.15 m of the crossing bin's true centre while the LIDAR sees it."""
     from mcap.reader import make_reader
 
-    from omniant.nodes.messages import MARKER_ARRAY, TRACKS_TOPIC, from_cdr
+    from omniant.rosio.messages import MARKER_ARRAY, TRACKS_TOPIC, from_cdr
 
     path, out = tmp_path / "c1.mcap", tmp_path / "out"
     argv = ["run", "course1", "--moving", "--set", "navigation.planner=omniant", "--set", "loop.timeout_s=10"]

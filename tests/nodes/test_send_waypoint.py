@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from omniant.cli import main
-from omniant.nodes.goal import (
+from omniant.graph.goal import (
     GOAL_TOPIC,
     PATH,
     POSE_STAMPED,
@@ -19,7 +19,7 @@ from omniant.nodes.goal import (
     GoalInbox,
     wait_for_subscribers,
 )
-from omniant.nodes.transport import InProcessTransport, TransportError
+from omniant.rosio.transport import InProcessTransport, TransportError
 
 DDS_DOMAIN = 211  # no other test uses it: a subscriber left over elsewhere cannot answer here
 
@@ -107,7 +107,7 @@ def test_a_bad_timeout_is_bad_input(value: str, capsys: pytest.CaptureFixture[st
 def zenoh_listener() -> Iterator[tuple[str, GoalInbox]]:
     """A router on a free loopback port whose node ``/goal_listener`` takes goals (as a robot does)."""
     pytest.importorskip("zenoh", reason="eclipse-zenoh not installed")
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.rosio.zenoh_transport import ZenohTransport
 
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     hub = ZenohTransport(mode="router", listen=[endpoint], connect=[], node_name="goal_listener")
@@ -154,7 +154,7 @@ def test_zenoh_waits_for_as_many_subscribers_as_asked(
     zenoh_listener: tuple[str, GoalInbox], capsys: pytest.CaptureFixture[str]
 ) -> None:
     """A recording launch's recorder subscribes to goals too: --subscribers 2 waits for the planner."""
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.rosio.zenoh_transport import ZenohTransport
 
     endpoint, inbox = zenoh_listener
     argv = ["send-waypoint", "1.0", "0.5", "--connect", endpoint, "--subscribers", "2", "--repeat", "1"]
@@ -190,7 +190,7 @@ def test_zenoh_a_route_needs_a_subscriber_on_waypoints(
 def test_zenoh_a_subscriber_of_another_topic_is_not_a_listener(capsys: pytest.CaptureFixture[str]) -> None:
     """Only /waypoints is subscribed: a single goal (/goal_pose) has nobody to go to."""
     pytest.importorskip("zenoh", reason="eclipse-zenoh not installed")
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.rosio.zenoh_transport import ZenohTransport
 
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     with ZenohTransport(mode="router", listen=[endpoint], connect=[], node_name="routes_only") as hub:
@@ -205,7 +205,7 @@ def test_zenoh_a_subscriber_of_another_topic_is_not_a_listener(capsys: pytest.Ca
 
 def test_dds_both_outcomes(capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("cyclonedds", reason="cyclonedds not installed (pip install 'omniant[dds]')")
-    from omniant.nodes.dds_transport import DdsTransport
+    from omniant.rosio.dds_transport import DdsTransport
 
     argv = ["send-waypoint", "1.0", "0.5", "--transport", "dds", "--domain", str(DDS_DOMAIN)]
     assert main([*argv, "--timeout", "0.5"]) == 1

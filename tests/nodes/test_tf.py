@@ -18,8 +18,9 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from omniant.nodes.graph import OdometryNode, publish_static_tf
-from omniant.nodes.messages import (
+from omniant.graph.nodes import OdometryNode, publish_static_tf
+from omniant.robot.params import RobotParams
+from omniant.rosio.messages import (
     JOINT_STATE,
     LASER_SCAN,
     ODOMETRY,
@@ -36,9 +37,8 @@ from omniant.nodes.messages import (
     transforms_from_msg,
     transforms_to_msg,
 )
-from omniant.nodes.record import McapRecorder, read_recording, trial_observer
-from omniant.nodes.transport import InProcessTransport
-from omniant.robot.params import RobotParams
+from omniant.rosio.record import McapRecorder, read_recording, trial_observer
+from omniant.rosio.transport import InProcessTransport
 from omniant.sim.course import load_course
 from omniant.trials.config import resolve_config, sensor_layout
 from omniant.trials.runner import CycleRecord, simulate
@@ -101,7 +101,7 @@ def test_a_sensor_ahead_of_a_turned_robot_is_where_geometry_puts_it() -> None:
 
 
 def test_echo_describes_a_tf_message() -> None:
-    from omniant.nodes.live import describe
+    from omniant.graph.live import describe
 
     msg = static_transforms(0.0, np.array([0.08, 0.0, 0.0]), np.array([0.1, 0.0, math.radians(-30)]))
     assert describe(TF_MESSAGE, cdr(msg)) == (
@@ -270,7 +270,7 @@ def test_in_process_tf_static_reaches_a_later_subscriber_and_tf_does_not() -> No
 
 def test_the_graph_controller_describes_the_robot_on_tf_static() -> None:
     from omniant.control.factory import build_controller
-    from omniant.nodes.graph import GraphController
+    from omniant.graph.nodes import GraphController
     from omniant.trials.config import control_config
 
     course = load_course("course1")
@@ -290,7 +290,7 @@ def test_the_graph_controller_describes_the_robot_on_tf_static() -> None:
 _COUNTING_SUBSCRIBER = textwrap.dedent(
     """
     import json, sys, threading, time
-    from omniant.nodes.dds_transport import DdsTransport
+    from omniant.rosio.dds_transport import DdsTransport
     n = {"/scan": 0, "/tf": 0, "/tf_static": 0}
     lock = threading.Lock()
     def counter(topic):
@@ -316,8 +316,8 @@ def test_a_late_dds_subscriber_gets_the_whole_published_run() -> None:
     --publish dds``): every scan arrives (in a burst, its best-effort keep-last-5 reader lost 9 of
     30 here)."""
     pytest.importorskip("cyclonedds", reason="needs cyclonedds (pip install 'omniant[dds]')")
-    from omniant.nodes.dds_transport import DdsTransport
-    from omniant.nodes.live import publishing_observer
+    from omniant.graph.live import publishing_observer
+    from omniant.rosio.dds_transport import DdsTransport
 
     domain = 100 + (os.getpid() + 37) % 120
     course = load_course("course1")
@@ -343,7 +343,7 @@ def test_a_late_dds_subscriber_gets_the_whole_published_run() -> None:
 
 
 def test_with_no_subscriber_the_wait_is_bounded_and_says_so() -> None:
-    from omniant.nodes.live import wait_for_readers
+    from omniant.graph.live import wait_for_readers
 
     clock = iter(np.arange(0.0, 100.0, 0.5))
 

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from omniant.core.types import Clusters, LaserScan, RadarPointCloud
-from omniant.nodes.goal import goal_cdr, path_cdr
-from omniant.nodes.graph import GRAPH_TOPICS as TOPICS
-from omniant.nodes.messages import (
+from omniant.graph.goal import goal_cdr, path_cdr
+from omniant.graph.nodes import GRAPH_TOPICS as TOPICS
+from omniant.rosio.messages import (
     LASER_SCAN,
     MARKER_ARRAY,
     ODOMETRY,
@@ -38,7 +38,8 @@ from omniant.nodes.messages import (
     transforms_to_msg,
     twist_to_msg,
 )
-from omniant.nodes.transport import InProcessTransport, TransportError, open_transport
+from omniant.rosio.transport import InProcessTransport, TransportError
+from omniant.rosio.transport_factory import open_transport
 
 
 def _sample_messages(seed: int) -> dict[str, bytes]:
@@ -153,7 +154,7 @@ def test_open_transport_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(TransportError, match="takes no options"):
         open_transport("inprocess", depth=3)
     monkeypatch.setitem(sys.modules, "zenoh", None)  # makes `import zenoh` raise ImportError
-    monkeypatch.delitem(sys.modules, "omniant.nodes.zenoh_transport", raising=False)
+    monkeypatch.delitem(sys.modules, "omniant.rosio.zenoh_transport", raising=False)
     with pytest.raises(TransportError, match=r"pip install 'omniant\[zenoh\]'") as info:
         open_transport("zenoh")
     assert "\n" not in str(info.value)
@@ -162,7 +163,7 @@ def test_open_transport_errors(monkeypatch: pytest.MonkeyPatch) -> None:
 # --- zenoh: wire rules ----------------------------------------------------------------------------
 
 try:
-    from omniant.nodes import zenoh_transport as zt
+    from omniant.rosio import zenoh_transport as zt
 except ImportError:  # the in-process tests above still run
     zt = None  # type: ignore[assignment]
 
@@ -278,9 +279,9 @@ def test_samples_on_the_wire_carry_key_and_attachment() -> None:
 _ECHO = textwrap.dedent(
     """
     import json, sys
-    from omniant.nodes.graph import GRAPH_TOPICS as TOPICS
-    from omniant.nodes.messages import TWIST
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.graph.nodes import GRAPH_TOPICS as TOPICS
+    from omniant.rosio.messages import TWIST
+    from omniant.rosio.zenoh_transport import ZenohTransport
 
     counts = {}
     bus = ZenohTransport(mode="router", listen=[sys.argv[1]])

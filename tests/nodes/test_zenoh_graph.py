@@ -15,14 +15,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omniant.nodes.messages import LASER_SCAN, ODOMETRY, POINT_CLOUD2, TWIST
-from omniant.nodes.transport import SENSOR_DATA, SYSTEM_DEFAULT, QosProfile, TransportError, open_transport
+from omniant.rosio.messages import LASER_SCAN, ODOMETRY, POINT_CLOUD2, TWIST
+from omniant.rosio.transport import SENSOR_DATA, SYSTEM_DEFAULT, QosProfile, TransportError
+from omniant.rosio.transport_factory import open_transport
 
 pytest.importorskip("zenoh", reason="eclipse-zenoh is not installed (pip install 'omniant[zenoh]')")
 
 import zenoh
 
-from omniant.nodes import zenoh_transport as zt
+from omniant.rosio import zenoh_transport as zt
 
 ZID = "aac3178e146ba6f1fc6e6a4085e77f21"
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -348,7 +349,7 @@ def test_graph_counts_malformed_tokens_and_skips_them() -> None:
 _REMOTE = textwrap.dedent(
     """
     import sys
-    from omniant.nodes.zenoh_transport import ZenohTransport
+    from omniant.rosio.zenoh_transport import ZenohTransport
     bus = ZenohTransport(connect=[sys.argv[1]], node_name="remote", namespace="/far")
     bus.advertise("/odom", "nav_msgs/msg/Odometry")
     bus.subscribe("/goal_pose", "geometry_msgs/msg/PoseStamped", lambda d, s: None)

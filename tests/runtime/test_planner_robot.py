@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from omniant.cli import main
-from omniant.nodes.record import read_recording
+from omniant.rosio.record import read_recording
 from omniant.trials.config import PRESET_DEFAULTS
 
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from omniant.cli import main
-from omniant.nodes.messages import TF_MESSAGE, TF_STATIC_TOPIC, TF_TOPIC
-from omniant.nodes.record import read_recording
+from omniant.rosio.messages import TF_MESSAGE, TF_STATIC_TOPIC, TF_TOPIC
+from omniant.rosio.record import read_recording
 from omniant.runtime.status import StatusThrottle, status_line
 
 STATUS = re.compile(

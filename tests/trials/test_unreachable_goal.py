@@ -25,7 +25,7 @@ from omniant.avoidance.params import AvoidanceParams
 from omniant.cli import main
 from omniant.control.factory import build_controller
 from omniant.core.types import IntArray, LaserScan, Scene
-from omniant.nodes.graph import graph_drive
+from omniant.graph.nodes import graph_drive
 from omniant.runtime.robot import Runtime
 from omniant.sim.course import Course, load_course
 from omniant.sim.lidar import LidarModel

@@ -1,5 +1,5 @@
 """``--foxglove [HOST:PORT]`` on ``run``, ``robot`` and ``launch``: the options, and the server and
-view each command opens (``omniant.nodes.foxglove``, ``omniant.nodes.foxglove_feeds``;
+view each command opens (``omniant.rosio.foxglove``, ``omniant.graph.foxglove_feeds``;
 docs/nodes.md, "Live view in Foxglove").
 
 Wiring: ``add_foxglove_args(p)`` where the command's parser is built (``run`` with
@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any
 from omniant.core.errors import ConfigError
 
 if TYPE_CHECKING:
-    from omniant.nodes.foxglove import FoxgloveServer
-    from omniant.nodes.foxglove_feeds import LaunchView, RuntimeView
-    from omniant.nodes.transport import Transport
+    from omniant.graph.foxglove_feeds import LaunchView, RuntimeView
+    from omniant.rosio.foxglove import FoxgloveServer
+    from omniant.rosio.transport import Transport
     from omniant.sim.course import Course
     from omniant.trials.runner import Observer
 
@@ -79,7 +79,7 @@ def open_foxglove(
     args: argparse.Namespace, command: str, topics: dict[str, str], *, sim_time: bool = False
 ) -> FoxgloveServer:
     """The server of ``--foxglove`` serving ``topics`` (name -> type), announced on stderr."""
-    from omniant.nodes.foxglove import FoxgloveServer, parse_address
+    from omniant.rosio.foxglove import FoxgloveServer, parse_address
 
     host, port = parse_address(args.foxglove, bool(getattr(args, "lan", False)))
     server = FoxgloveServer(host, port, name=f"omniant {command}", sim_time=sim_time, topics=topics)
@@ -101,7 +101,7 @@ def run_view(
     time); the server closes with ``stack`` (an ``ExitStack``)."""
     if args.foxglove is None:
         return None
-    from omniant.nodes.foxglove_feeds import run_observer, served_topics
+    from omniant.graph.foxglove_feeds import run_observer, served_topics
 
     server = open_foxglove(args, "run", served_topics(config, course=True), sim_time=True)
     stack.callback(server.close)
@@ -120,7 +120,7 @@ def runtime_view(args: argparse.Namespace, config: Any, course: Course | None) -
     """``robot --foxglove``: the view whose ``on_cycle`` the runtime calls (``close()`` it)."""
     if getattr(args, "foxglove", None) is None:
         return None
-    from omniant.nodes.foxglove_feeds import RuntimeView, served_topics
+    from omniant.graph.foxglove_feeds import RuntimeView, served_topics
 
     server = open_foxglove(args, "robot", served_topics(config, course=course is not None))
     return RuntimeView(server, course, moving=args.moving)
@@ -133,7 +133,7 @@ def launch_view(
     it; ``on_status`` takes the launch's progress lines)."""
     if getattr(args, "foxglove", None) is None:
         return None
-    from omniant.nodes.foxglove_feeds import LaunchView, served_topics
+    from omniant.graph.foxglove_feeds import LaunchView, served_topics
 
     server = open_foxglove(args, "launch", served_topics(config, course=course is not None, graph=True))
     return LaunchView(server, transport, config, course, args.moving)

@@ -27,7 +27,8 @@ import sys
 from typing import Any, Final
 
 from omniant.core.errors import ConfigError
-from omniant.nodes.transport import Transport, TransportError, open_transport
+from omniant.rosio.transport import Transport, TransportError
+from omniant.rosio.transport_factory import open_transport
 
 __all__ = [
     "add_graph_parser",
@@ -172,7 +173,7 @@ def run_launch(args: argparse.Namespace) -> int:
     import numpy as np
 
     from omniant.commands.robot import run_config
-    from omniant.nodes.launch import launch, make_spec
+    from omniant.graph.launch import launch, make_spec
 
     if args.emulate:
         course, config = run_config(args)
@@ -213,7 +214,7 @@ def run_launch(args: argparse.Namespace) -> int:
             node_names_option=name == "zenoh",
         )
         if args.record:
-            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
+            from omniant.rosio.record import RUN_METADATA, McapRecorder, run_metadata
 
             recorder = McapRecorder(args.record).open()
             meta = run_metadata(
@@ -345,7 +346,7 @@ def run_graph(args: argparse.Namespace) -> int:
     import time
 
     try:
-        from omniant.nodes.zenoh_transport import format_graph, graph
+        from omniant.rosio.zenoh_transport import format_graph, graph
     except ImportError as exc:
         raise TransportError(
             f"omniant graph needs the eclipse-zenoh package ({exc}): pip install 'omniant[zenoh]'"

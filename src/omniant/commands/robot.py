@@ -163,8 +163,8 @@ class _Live:
 
     def __init__(self, args: argparse.Namespace) -> None:
         from omniant.commands.nodes import open_cli_transport
-        from omniant.nodes.goal import GoalInbox, GoalLimits
-        from omniant.nodes.live import runtime_publisher
+        from omniant.graph.goal import GoalInbox, GoalLimits
+        from omniant.graph.live import runtime_publisher
 
         limits = GoalLimits(args.goal_bound)
         args.transport = args.publish
@@ -194,7 +194,7 @@ class _Hooks:
         self.path = args.record
         if args.record:
             from omniant.commands.nodes import route_metadata
-            from omniant.nodes.record import RUN_METADATA, McapRecorder, run_metadata
+            from omniant.rosio.record import RUN_METADATA, McapRecorder, run_metadata
 
             wps, start, tolerance = _waypoints(args), np.zeros(3), args.goal_tolerance
             if course is not None:
@@ -219,7 +219,7 @@ class _Hooks:
             hooks.append(self.live.on_cycle)
         hooks += [] if self.view is None else [self.view.on_cycle]
         if self.recorder is not None:
-            from omniant.nodes.live import runtime_recorder
+            from omniant.graph.live import runtime_recorder
 
             hooks.append(runtime_recorder(self.recorder))
         self.on_cycle = None if not hooks else _chain(hooks)
@@ -247,7 +247,7 @@ class _Hooks:
     def _write_truth(self, pose: FloatArray, twist_world: FloatArray) -> None:
         import time
 
-        from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, ground_truth_to_msg
+        from omniant.rosio.messages import GROUND_TRUTH_TOPIC, ODOMETRY, ground_truth_to_msg
 
         t = time.time()
         self.recorder.write(GROUND_TRUTH_TOPIC, ODOMETRY, ground_truth_to_msg(t, pose, twist_world), t)

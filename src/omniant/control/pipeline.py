@@ -201,7 +201,7 @@ class Controller:
 
         :meth:`observe` (perception) then :meth:`plan` (waypoint direction, avoidance, heading hold,
         inverse kinematics). A replay of a recording calls it with the recorded odometry pose; the
-        node graph runs the two halves in different nodes (``omniant.nodes.graph``)."""
+        node graph runs the two halves in different nodes (``omniant.graph.nodes``)."""
         est = np.asarray(est, dtype=np.float64).copy()
         return self.plan(est, self.observe(est, scan, cloud))
 

@@ -6,7 +6,7 @@ simulator can all implement, so the runtime and the node graph depend on the sha
 - :class:`CloudSource`: the newest RADAR frame (``omniant.runtime.robot.RadarSource`` over the
   AWR1642 driver).
 - :class:`Motors`: the three-wheel base (``omniant.drivers.base.MotorBase`` over two MD25 boards; a
-  simulated plant's motors in ``omniant.nodes.graph.GraphController``).
+  simulated plant's motors in ``omniant.graph.nodes.GraphController``).
 
 Units are the project's: wheel speeds in rad/s, encoder counts cumulative per wheel.
 """

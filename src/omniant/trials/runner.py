@@ -416,7 +416,7 @@ def simulate(
     ``observer``, if given, is called once per control cycle with a ``CycleRecord`` (after the
     decision, outside the timed part of the cycle). ``drive``, if given, is called once as
     ``drive(build, period_s)`` with the factory of this trial's controller and returns what steps
-    the plant instead of the controller (``omniant.nodes.graph.graph_drive``: the node graph over
+    the plant instead of the controller (``omniant.graph.nodes.graph_drive``: the node graph over
     the in-process transport, the plant moving by the wheel speeds its base node applied). ``fault``:
     what fails mid-trial (``trials.faults``), None for nothing."""
     run = TrialRun(

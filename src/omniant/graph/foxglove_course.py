@@ -1,5 +1,5 @@
 """``/course``: a course drawn as a ``visualization_msgs/msg/MarkerArray`` for a live view
-(:mod:`omniant.nodes.foxglove_feeds`).
+(:mod:`omniant.graph.foxglove_feeds`).
 
 Frame ``world`` (the course's frame, ``/ground_truth``'s). Each wall is a CUBE along it (namespace
 ``walls``, one id per wall). Each static obstacle is a CYLINDER (a circle) or a TRIANGLE_LIST prism
@@ -7,7 +7,7 @@ Frame ``world`` (the course's frame, ``/ground_truth``'s). Each wall is a CUBE a
 right), in namespace ``obstacles``. Each moving obstacle is the same in ``movers``, posed where its
 motion puts it at a given time, or a DELETE of its id outside its lifetime. Everything is
 :data:`OBSTACLE_HEIGHT_M` tall (a display choice). The markers are built by the one ``Marker``
-constructor of :mod:`omniant.nodes.messages`.
+constructor of :mod:`omniant.rosio.messages`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any, Final, cast
 import numpy as np
 
 from omniant.core.types import FloatArray
-from omniant.nodes.messages import (
+from omniant.rosio.messages import (
     ColorRGBA,
     Marker,
     MarkerArray,

@@ -2,7 +2,7 @@
 
 Left, the course with four paths (logged ground truth and odometry, simulated true path and
 odometry); top right, the gap between the logged and simulated paths over time; bottom right, the
-odometry error over time. Drawing only: every number comes from :func:`omniant.nodes.compare.compare`.
+odometry error over time. Drawing only: every number comes from :func:`omniant.logs.compare.compare`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from omniant.nodes.compare import Comparison
+    from omniant.logs.comparison import Comparison
 
 __all__ = ["draw_comparison"]
 

@@ -57,8 +57,8 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 from rosbags.interfaces import Nodetype
 
-from omniant.nodes.messages import TYPESTORE
-from omniant.nodes.transport import (
+from omniant.rosio.messages import TYPESTORE
+from omniant.rosio.transport import (
     Callback,
     QosProfile,
     Subscription,
@@ -304,7 +304,7 @@ class DdsTransport:
     ``domain_id`` is ``ROS_DOMAIN_ID`` (0..232). Loopback only (:func:`loopback_config`, whatever
     ``CYCLONEDDS_URI`` says) unless ``allow_remote=True``, which takes Cyclone's defaults (every
     interface, multicast discovery) as amended by ``CYCLONEDDS_URI``: the LAN option. QoS per topic is
-    :func:`omniant.nodes.transport.qos_for`. The stamp is the DDS source timestamp both ways (ROS 2 nodes
+    :func:`omniant.rosio.transport.qos_for`. The stamp is the DDS source timestamp both ways (ROS 2 nodes
     write their publish time there; ``header.stamp`` is in the message). A topic keeps the type of its first
     publisher or subscriber here. Callbacks run on one reader thread per transport, in arrival order;
     invalid samples (a writer gone) are skipped, undecodable ones counted in ``dropped``, and an exception

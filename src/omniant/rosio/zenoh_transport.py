@@ -53,7 +53,7 @@ is kept for late readers.
 
 Over 400 lines because of the notes above: rmw_zenoh's keys, attachments and liveliness tokens, with
 their sources, take about 50 lines. The code is one transport class and the key and attachment helpers
-only it uses; the token grammar itself is in ``omniant.nodes.ros_graph``.
+only it uses; the token grammar itself is in ``omniant.rosio.ros_graph``.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ from typing import Any, Final
 
 import zenoh
 
-from omniant.nodes.ros_graph import (
+from omniant.rosio.ros_graph import (
     ADMIN_SPACE,
     ENTITY_KINDS,
     GraphEntity,
@@ -86,7 +86,7 @@ from omniant.nodes.ros_graph import (
     qos_text,
     type_hash,
 )
-from omniant.nodes.transport import (
+from omniant.rosio.transport import (
     Callback,
     Subscription,
     TransportError,
@@ -221,7 +221,7 @@ class ZenohTransport:
     The transport is one ROS node, ``namespace``/``node_name`` (enclave ``enclave``, ``""`` = unset):
     it declares the node's ``NN`` liveliness token on open, an ``MP`` token per publisher (on
     :meth:`advertise` or the first :meth:`publish` of a topic and type) and an ``MS`` token per
-    :meth:`subscribe`, each with the topic's QoS from :func:`~omniant.nodes.transport.qos_for`, and
+    :meth:`subscribe`, each with the topic's QoS from :func:`~omniant.rosio.transport.qos_for`, and
     undeclares them when the subscription or the transport closes. ``tokens`` lists the live ones.
     """
 

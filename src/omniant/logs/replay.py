@@ -4,7 +4,7 @@ A recording made by ``omniant run --record`` holds, per control cycle, ``/scan``
 ``/radar/points`` (the sensor data the controller used), ``/odom`` (its own pose estimate) and
 ``/cmd_vel`` (the twist it commanded), plus the run's identity as MCAP metadata ``omniant.run``
 (course, sensor set, seed, plant, resolved configuration as JSON; see
-:func:`omniant.nodes.record.run_metadata`). :func:`replay` rebuilds the controller for that sensor
+:func:`omniant.rosio.record.run_metadata`). :func:`replay` rebuilds the controller for that sensor
 set and configuration (with the caller's overrides on top), feeds each cycle's recorded pose and
 newest sensor data to ``Controller.decide`` and compares the replayed twist with the recorded one.
 
@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 
 from omniant.control.pipeline import Controller
-from omniant.core.config import apply_overrides
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, LaserScan, RadarPointCloud
-from omniant.nodes.messages import (
+from omniant.logs.recorded import recorded_config
+from omniant.rosio.messages import (
     LASER_SCAN,
     ODOMETRY,
     POINT_CLOUD2,
@@ -39,7 +39,7 @@ from omniant.nodes.messages import (
     point_cloud_from_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.record import RUN_METADATA, read_recording
+from omniant.rosio.record import RUN_METADATA, read_recording
 
 __all__ = ["DECISION_TOLERANCE", "CycleDiff", "ReplayError", "ReplayReport", "replay"]
 
@@ -120,17 +120,12 @@ def _controller(
     """The controller of the recorded run: its course, sensor set and configuration (+ overrides)."""
     from omniant.control.factory import build_controller
     from omniant.sim.course import load_course
-    from omniant.trials.config import TrialConfig, control_config, override_recorded
+    from omniant.trials.config import control_config
 
     missing = [k for k in ("course", "sensors", "config") if k not in run]
     if missing:
         raise ReplayError(f"{where}: the run metadata lacks {', '.join(missing)}")
-    try:
-        recorded = json.loads(run["config"])
-    except json.JSONDecodeError as exc:
-        raise ReplayError(f"{where}: the recorded configuration is not JSON ({exc})") from None
-    config = apply_overrides(TrialConfig(), recorded, f"{where}: recorded config:")
-    config = override_recorded(config, overrides)  # a new navigation.planner brings its preset
+    config = recorded_config(run, where, overrides, error=ReplayError)
     sensors = run["sensors"]
     if "waypoints" in run:  # a robot or launch recording: its own waypoints and start pose
         try:

@@ -2,12 +2,12 @@
 
 :class:`FoxgloveServer` starts the server of the optional ``foxglove-sdk`` package (``pip install
 'omniant[foxglove]'``; import ``foxglove``) on its own ``foxglove.Context``, and is a
-:class:`omniant.nodes.transport.Transport` that only publishes: every topic becomes one channel with
+:class:`omniant.rosio.transport.Transport` that only publishes: every topic becomes one channel with
 message encoding ``cdr`` and a ``ros2msg`` schema, the type's concatenated ``.msg`` text, the
-same schema an MCAP recording carries (:func:`omniant.nodes.record.schema_text`). Foxglove decodes
-it as it decodes a rosbag2 file. The bytes are the CDR of :mod:`omniant.nodes.messages`, so
+same schema an MCAP recording carries (:func:`omniant.rosio.record.schema_text`). Foxglove decodes
+it as it decodes a rosbag2 file. The bytes are the CDR of :mod:`omniant.rosio.messages`, so
 ``publishing_observer``, ``runtime_publisher`` and the graph's nodes serve it unchanged
-(:mod:`omniant.nodes.foxglove_feeds` wires them up). Each message goes out with ``log_time`` = its stamp.
+(:mod:`omniant.graph.foxglove_feeds` wires them up). Each message goes out with ``log_time`` = its stamp.
 
 The Foxglove protocol keeps nothing for a client that subscribes late. ROS keeps the last
 ``/tf_static`` for late subscribers (transient local), so the server keeps the newest message of each
@@ -36,7 +36,7 @@ from collections.abc import Mapping
 from importlib import resources
 from typing import Any, Final
 
-from omniant.nodes.transport import Callback, Subscription, TransportError, check_msgtype, check_topic
+from omniant.rosio.transport import Callback, Subscription, TransportError, check_msgtype, check_topic
 
 __all__ = [
     "DEFAULT_PORT",
@@ -110,7 +110,7 @@ def _is_loopback(host: str) -> bool:
 def layout_json() -> str:
     """The Foxglove layout that ships with the package (``omniant foxglove-layout > layout.json``;
     in Foxglove: Layouts, Import from file)."""
-    return resources.files(__package__ or "omniant.nodes").joinpath(LAYOUT_FILE).read_text(encoding="utf-8")
+    return resources.files(__package__ or "omniant.rosio").joinpath(LAYOUT_FILE).read_text(encoding="utf-8")
 
 
 class _NoSubscription:
@@ -197,8 +197,8 @@ class FoxgloveServer:
             return known[0]
         if self._closed:
             raise FoxgloveError("foxglove server: used after close()")
-        from omniant.nodes.record import schema_text
-        from omniant.nodes.ros_graph import type_hash
+        from omniant.rosio.record import schema_text
+        from omniant.rosio.ros_graph import type_hash
 
         fg = self._foxglove
         schema = fg.Schema(

@@ -42,10 +42,10 @@ Safety, spread over the graph as the single-process runtime does it in one loop:
 - a message that does not decode, or that a node rejects, is counted in ``rejected[topic]`` and
   dropped; it never raises into the transport's thread.
 
-With :class:`omniant.nodes.transport.InProcessTransport` the graph is synchronous: one
+With :class:`omniant.rosio.transport.InProcessTransport` the graph is synchronous: one
 ``BaseNode.tick`` runs the whole cycle before it returns (:class:`GraphController` drives a
 simulated trial this way). Over Zenoh or DDS each node may be its own process
-(``omniant.nodes.launch``); callbacks then run on the transport's threads and every node guards its
+(``omniant.graph.launch``); callbacks then run on the transport's threads and every node guards its
 state with a lock.
 
 Over 400 lines because the nodes share one contract: the topic table above, the rule that a cycle's
@@ -71,7 +71,7 @@ from omniant.control.pipeline import Controller, ControlOutput
 from omniant.core.devices import CloudSource, Motors, ScanSource
 from omniant.core.errors import OmniantError
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
-from omniant.nodes.goal import (
+from omniant.graph.goal import (
     GOAL_TOPIC,
     PATH,
     PLAN_TOPIC,
@@ -81,7 +81,11 @@ from omniant.nodes.goal import (
     GoalLimits,
     path_to_msg,
 )
-from omniant.nodes.messages import (
+from omniant.perception.tracking import Tracks
+from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
+from omniant.robot.odometry import Odometry
+from omniant.robot.params import RobotParams
+from omniant.rosio.messages import (
     GROUND_TRUTH_TOPIC,
     JOINT_STATE,
     JOINT_STATES_TOPIC,
@@ -118,11 +122,7 @@ from omniant.nodes.messages import (
     twist_to_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.transport import InProcessTransport, Transport
-from omniant.perception.tracking import Tracks
-from omniant.robot.kinematics import forward_kinematics, inverse_kinematics
-from omniant.robot.odometry import Odometry
-from omniant.robot.params import RobotParams
+from omniant.rosio.transport import InProcessTransport, Transport
 
 __all__ = [
     "GRAPH_TOPICS",
@@ -507,7 +507,7 @@ class PlannerNode(Node):
     ``/cmd_vel`` (zero once the last waypoint is reached, or the goal was given up as unreachable:
     ``done`` is then set, and ``gave_up`` says which goal). Goals on
     ``/goal_pose`` and routes on ``/waypoints`` are validated by
-    :class:`omniant.nodes.goal.GoalInbox` and replace the waypoints at the next plan. The route
+    :class:`omniant.graph.goal.GoalInbox` and replace the waypoints at the next plan. The route
     followed is published on ``/plan`` (``nav_msgs/msg/Path``) at the first plan and whenever a goal
     replaced it, stamped with that cycle, so a recording's replay can apply it at the same cycle."""
 
@@ -633,7 +633,7 @@ class PlannerNode(Node):
 
 class RecorderNode(Node):
     """Writes every sample of ``topics`` (name → type) to ``recorder`` (an open
-    :class:`omniant.nodes.record.McapRecorder`) as received: raw CDR, stamped with the sample's
+    :class:`omniant.rosio.record.McapRecorder`) as received: raw CDR, stamped with the sample's
     stamp. Thread-safe."""
 
     def __init__(self, transport: Transport, recorder: Any, topics: dict[str, str] | None = None) -> None:

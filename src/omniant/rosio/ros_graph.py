@@ -1,6 +1,6 @@
 """The ROS 2 graph as rmw_zenoh describes it: liveliness token keys, their QoS text, and views.
 
-Pure string work, no zenoh session (``omniant.nodes.zenoh_transport`` declares the tokens and
+Pure string work, no zenoh session (``omniant.rosio.zenoh_transport`` declares the tokens and
 queries them; see its module docstring for the upstream sources of every rule). Token layout, from
 ros2/rmw_zenoh ``rmw_zenoh_cpp/src/detail/liveliness_utils.cpp``::
 
@@ -17,8 +17,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Final
 
-from omniant.nodes.messages import TYPESTORE
-from omniant.nodes.transport import QosProfile, TransportError, check_msgtype, check_topic
+from omniant.rosio.messages import TYPESTORE
+from omniant.rosio.transport import QosProfile, TransportError, check_msgtype, check_topic
 
 __all__ = [
     "ADMIN_SPACE",

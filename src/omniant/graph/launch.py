@@ -2,7 +2,7 @@
 
 The launcher opens the transport's meeting point (for Zenoh a router on ``tcp/127.0.0.1:7447``, the
 endpoint of ROS 2's ``rmw_zenohd``; if one is already listening there, it joins it), then starts one
-process per node of :mod:`omniant.nodes.graph` (``python -m omniant node NAME SPEC.json``): with
+process per node of :mod:`omniant.graph.nodes` (``python -m omniant node NAME SPEC.json``): with
 ``--emulate`` first the ``emulator`` (the course's world and plant behind pty device emulators,
 publishing ``/ground_truth``), then ``lidar`` and/or ``radar`` (the real drivers on their ports),
 ``base`` (the MD25 driver), ``odometry``, ``perception`` and ``planner``. The run ends when
@@ -50,7 +50,8 @@ import numpy as np
 from omniant.core.config import apply_overrides, to_dict
 from omniant.core.errors import OmniantError
 from omniant.core.sensors import SensorSet
-from omniant.nodes.transport import Transport, open_transport
+from omniant.rosio.transport import Transport
+from omniant.rosio.transport_factory import open_transport
 
 __all__ = ["STATUS_PREFIX", "SUMMARY_PREFIX", "LaunchResult", "launch", "node_names", "run_node"]
 
@@ -142,7 +143,7 @@ def _controller(spec: Mapping[str, Any], config: Any) -> Any:
 
 def _run_emulator(spec: Mapping[str, Any], config: Any, transport: Transport) -> tuple[dict[str, Any], int]:
     from omniant.emulation.robot import EmulatedRobot
-    from omniant.nodes.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, ground_truth_to_msg
+    from omniant.rosio.messages import GROUND_TRUTH_TOPIC, ODOMETRY, cdr, ground_truth_to_msg
     from omniant.sim.course import load_course
 
     course = load_course(spec["course"])
@@ -186,8 +187,8 @@ def _build(
     name: str, spec: Mapping[str, Any], config: Any, transport: Transport
 ) -> tuple[Any, Any, list[Any]]:
     """The node, its periodic tick (or None) and its closers."""
-    from omniant.nodes import graph
-    from omniant.nodes.goal import GoalLimits
+    from omniant.graph import nodes as graph
+    from omniant.graph.goal import GoalLimits
     from omniant.runtime import devices
     from omniant.trials.config import control_config
 
@@ -397,11 +398,11 @@ def launch(
     """Start the graph of ``spec`` (see :func:`run_node`) as processes and supervise it.
 
     ``transport``: the launcher's own session (the meeting point the nodes join; also where
-    ``record``, an open :class:`omniant.nodes.record.McapRecorder`, takes every topic from).
+    ``record``, an open :class:`omniant.rosio.record.McapRecorder`, takes every topic from).
     ``on_status(text)`` is called with progress lines; ``on_progress(statuses, elapsed_s)``, while the
     nodes run, about every 50 ms with each node's newest counters by name (``STATUS_PREFIX``)."""
-    from omniant.nodes.graph import GRAPH_TOPICS, RecorderNode, publish_static_tf
-    from omniant.nodes.messages import TF_MESSAGE, TF_STATIC_TOPIC
+    from omniant.graph.nodes import GRAPH_TOPICS, RecorderNode, publish_static_tf
+    from omniant.rosio.messages import TF_MESSAGE, TF_STATIC_TOPIC
     from omniant.trials.config import sensor_layout
 
     say = on_status or (lambda _text: None)

@@ -19,8 +19,8 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
-from omniant.nodes.goal import PATH, PLAN_TOPIC, POSE_STAMPED, path_to_msg
-from omniant.nodes.messages import (
+from omniant.graph.goal import PATH, PLAN_TOPIC, POSE_STAMPED, path_to_msg
+from omniant.rosio.messages import (
     JOINT_STATE,
     LASER_SCAN,
     MARKER_ARRAY,
@@ -37,8 +37,8 @@ from omniant.nodes.messages import (
     transforms_from_msg,
     yaw_from_quaternion,
 )
-from omniant.nodes.messages import cdr as to_cdr
-from omniant.nodes.transport import MatchingTransport, Transport, TransportError
+from omniant.rosio.messages import cdr as to_cdr
+from omniant.rosio.transport import MatchingTransport, Transport, TransportError
 from omniant.trials.runner import CycleRecord
 
 if TYPE_CHECKING:
@@ -206,7 +206,7 @@ def runtime_recorder(
     recorder: Any, clock: Callable[[], float] = time.time
 ) -> Callable[[Runtime, ControlOutput | None], None]:
     """:func:`runtime_hook` writing to ``recorder`` (an open
-    :class:`omniant.nodes.record.McapRecorder`)."""
+    :class:`omniant.rosio.record.McapRecorder`)."""
     return runtime_hook(recorder.write, clock)
 
 
@@ -249,7 +249,7 @@ def describe(msgtype: str, data: bytes) -> str:
 def echo(transport: Transport, topic: str, *, count: int, timeout_s: float, out: TextIO) -> int:
     """Print up to ``count`` messages of ``topic`` (one line each) within ``timeout_s``; returns how
     many were printed. Messages that do not decode are reported on their line, never raised."""
-    from omniant.nodes.graph import GRAPH_TOPICS
+    from omniant.graph.nodes import GRAPH_TOPICS
 
     msgtype = GRAPH_TOPICS.get(topic)
     if msgtype is None:

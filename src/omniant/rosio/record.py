@@ -5,8 +5,8 @@ rosbag2-style concatenated ``.msg`` text that rosbags generates), each topic one
 encoding ``cdr``) with the metadata rosbag2's MCAP storage writes (ros2/rosbag2
 ``rosbag2_storage_mcap/src/mcap_storage.cpp``, ``MCAPStorage::create_topic``): ``offered_qos_profiles``
 (:func:`offered_qos_text`) and ``topic_type_hash``, the type's REP 2016 ``RIHS01_`` hash as ROS 2
-Iron and later compute it (:func:`omniant.nodes.ros_graph.type_hash`, the one the Zenoh key
-expressions carry). Messages are stored as the CDR bytes of :func:`omniant.nodes.messages.cdr`, with
+Iron and later compute it (:func:`omniant.rosio.ros_graph.type_hash`, the one the Zenoh key
+expressions carry). Messages are stored as the CDR bytes of :func:`omniant.rosio.messages.cdr`, with
 ``log_time = publish_time =`` the stamp in whole nanoseconds.
 
 This is the edge of the system: it writes a file, and is used by the trial loop or a node, never by
@@ -36,8 +36,8 @@ from mcap.writer import CompressionType, Writer
 from omniant.core.config import to_dict
 from omniant.core.errors import OmniantError
 from omniant.core.types import FloatArray, rotation, wrap_angle
-from omniant.nodes.interrupts import held_signals
-from omniant.nodes.messages import (
+from omniant.rosio.interrupts import held_signals
+from omniant.rosio.messages import (
     GROUND_TRUTH_TOPIC,
     ODOMETRY,
     TF_MESSAGE,
@@ -49,8 +49,8 @@ from omniant.nodes.messages import (
     odometry_to_msg,
     static_transforms,
 )
-from omniant.nodes.ros_graph import type_hash
-from omniant.nodes.transport import qos_for
+from omniant.rosio.ros_graph import type_hash
+from omniant.rosio.transport import qos_for
 from omniant.trials.runner import CycleRecord
 
 __all__ = [
@@ -307,7 +307,7 @@ def read_recording(
     """The ``RUN_METADATA`` record (None if absent) and, per topic of ``topics`` (name → ROS 2
     type), ``(log_time ns, decoded message)`` in log-time order, of the MCAP file at ``path``.
 
-    Every CRC the file carries is checked (:mod:`omniant.nodes.mcap_scan`). A damaged file, a
+    Every CRC the file carries is checked (:mod:`omniant.rosio.mcap_scan`). A damaged file, a
     topic carrying another type or encoding than CDR, a message that does not decode, or a file
     that cannot be opened raises ``error`` with a one-line message naming the file and where
     (``noun`` is how it calls it). A file cut short (its writer killed: no summary) gives what it
@@ -315,7 +315,7 @@ def read_recording(
     a warning line on stderr). Shared by ``omniant replay`` and ``omniant compare``."""
     from rosbags.serde import SerdeError
 
-    from omniant.nodes.mcap_scan import scan
+    from omniant.rosio.mcap_scan import scan
 
     p = Path(path)
     try:

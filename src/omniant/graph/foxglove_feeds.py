@@ -2,20 +2,20 @@
 
 Every topic is the graph's own message, made by the code that publishes it elsewhere:
 
-- ``run`` (:func:`run_observer`): :func:`omniant.nodes.live.publishing_observer` on the
-  :class:`~omniant.nodes.foxglove.FoxgloveServer`, paced to ``speed`` times real time (1 by
+- ``run`` (:func:`run_observer`): :func:`omniant.graph.live.publishing_observer` on the
+  :class:`~omniant.rosio.foxglove.FoxgloveServer`, paced to ``speed`` times real time (1 by
   default). That covers ``/scan``, ``/radar/points``, ``/odom``, ``/cmd_vel``, ``/clusters``, ``/tf``,
   ``/tf_static``, and ``/tracks`` and ``/map`` under ``navigation.planner: omniant``. ``/plan`` carries
   the course's route. Before the first cycle the run waits, up to ``wait_s``, for a client to
   subscribe, so a viewer opened after the command sees the run from its start.
-- ``robot`` (:class:`RuntimeView`): :func:`omniant.nodes.live.runtime_publisher`, every runtime
+- ``robot`` (:class:`RuntimeView`): :func:`omniant.graph.live.runtime_publisher`, every runtime
   cycle as ``--publish`` sends it (host-time stamps; ``/plan`` on every route change).
 - ``launch`` (:class:`LaunchView`): a :class:`FoxgloveBridge` node forwards every topic of the graph
   (``GRAPH_TOPICS``, ``/ground_truth`` of the emulator included) from the launcher's session. The
   launcher's ``/tf_static`` goes straight to the server, as it goes straight to a recording.
 
 With a course (``run``, and ``robot``/``launch`` with ``--emulate``), :class:`CourseFeed` adds
-``/course`` (:mod:`omniant.nodes.foxglove_course`). The walls and static obstacles are sent once and
+``/course`` (:mod:`omniant.graph.foxglove_course`). The walls and static obstacles are sent once and
 latched. The moving obstacles are sent at each cycle of a run, at its simulated time, and at 10 Hz on
 a live run. ``/tf_static`` also gets the identity ``world`` -> ``odom``. The odometry starts at the
 course's start pose in course coordinates (every simulated and emulated controller is built that way),
@@ -38,11 +38,11 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
-from omniant.nodes.foxglove_course import COURSE_TOPIC, WORLD_FRAME, course_markers
-from omniant.nodes.goal import PATH, PLAN_TOPIC, path_cdr
-from omniant.nodes.graph import GRAPH_TOPICS, Node, publish_static_tf
-from omniant.nodes.live import RUN_TOPICS, publishing_observer, runtime_publisher
-from omniant.nodes.messages import (
+from omniant.graph.foxglove_course import COURSE_TOPIC, WORLD_FRAME, course_markers
+from omniant.graph.goal import PATH, PLAN_TOPIC, path_cdr
+from omniant.graph.live import RUN_TOPICS, publishing_observer, runtime_publisher
+from omniant.graph.nodes import GRAPH_TOPICS, Node, publish_static_tf
+from omniant.rosio.messages import (
     MAP_TOPIC,
     MARKER_ARRAY,
     OCCUPANCY_GRID,
@@ -53,12 +53,12 @@ from omniant.nodes.messages import (
     cdr,
     transforms_to_msg,
 )
-from omniant.nodes.transport import Transport
+from omniant.rosio.transport import Transport
 from omniant.trials.runner import CycleRecord
 
 if TYPE_CHECKING:
     from omniant.control.pipeline import ControlOutput
-    from omniant.nodes.foxglove import FoxgloveServer
+    from omniant.rosio.foxglove import FoxgloveServer
     from omniant.runtime.robot import Runtime
     from omniant.sim.course import Course
 
@@ -133,8 +133,8 @@ class CourseFeed:
 
 def served_topics(config: Any, *, course: bool, graph: bool = False) -> dict[str, str]:
     """Every topic (name -> type) a view serves, to create before its server starts
-    (:class:`~omniant.nodes.foxglove.FoxgloveServer`): a run's or the runtime's
-    (:data:`~omniant.nodes.live.RUN_TOPICS`, ``/plan``, and ``/tracks`` and ``/map`` when ``config``, a
+    (:class:`~omniant.rosio.foxglove.FoxgloveServer`): a run's or the runtime's
+    (:data:`~omniant.graph.live.RUN_TOPICS`, ``/plan``, and ``/tracks`` and ``/map`` when ``config``, a
     ``TrialConfig``, plans on a map) or with ``graph`` all of ``GRAPH_TOPICS``; ``/course`` with a
     ``course``."""
     topics = dict(GRAPH_TOPICS) if graph else {**RUN_TOPICS, PLAN_TOPIC: PATH}
@@ -188,7 +188,7 @@ def run_observer(
 
 class RuntimeView:
     """``omniant robot --foxglove``: :meth:`on_cycle` is the runtime's hook (every message of
-    :func:`omniant.nodes.live.runtime_publisher`); with a ``course`` (``--emulate``) the course is
+    :func:`omniant.graph.live.runtime_publisher`); with a ``course`` (``--emulate``) the course is
     sent at once and its movers from now on (module docstring: their clock). ``server`` should
     have been made with :func:`served_topics`."""
 

@@ -44,8 +44,8 @@ from rosbags.typesys.stores import ros2_jazzy as _store
 
 from omniant.core.errors import ConfigError
 from omniant.core.types import FloatArray
-from omniant.nodes.messages import Point, Pose, Quaternion, cdr, from_cdr, header
-from omniant.nodes.transport import MatchingTransport, Subscription, Transport, TransportError
+from omniant.rosio.messages import Point, Pose, Quaternion, cdr, from_cdr, header
+from omniant.rosio.transport import MatchingTransport, Subscription, Transport, TransportError
 
 if TYPE_CHECKING:
     from omniant.runtime.robot import Runtime
@@ -133,7 +133,7 @@ def wait_for_subscribers(
     sleep: Callable[[float], None] = time.sleep,
 ) -> tuple[str, ...]:
     """Who would receive ``msgtype`` on ``topic`` from ``transport``: their descriptions
-    (:meth:`~omniant.nodes.transport.MatchingTransport.matched_subscribers`) as soon as there are at
+    (:meth:`~omniant.rosio.transport.MatchingTransport.matched_subscribers`) as soon as there are at
     least ``count``, polled every ``poll_s``; after ``timeout_s``, those there are (maybe fewer, maybe
     none).
 

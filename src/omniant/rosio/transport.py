@@ -1,6 +1,6 @@
 """Transports: how serialised ROS 2 messages travel between nodes, behind one small interface.
 
-A transport moves CDR bytes (``omniant.nodes.messages.cdr``) of a ROS 2 type on a topic, each with a
+A transport moves CDR bytes (``omniant.rosio.messages.cdr``) of a ROS 2 type on a topic, each with a
 source stamp in integer nanoseconds. It does not serialise: nodes hand it bytes, subscribers get
 bytes back, so the same node code runs over any transport.
 
@@ -9,15 +9,15 @@ bytes back, so the same node code runs over any transport.
   made from inside a callback is queued behind the one being delivered), subscribers in the order they
   subscribed. On a transient-local topic (``/tf_static``) it keeps the last ``depth`` samples and
   hands them to a subscriber when it subscribes, as a DDS writer does for a late reader.
-- ``ZenohTransport`` (``"zenoh"``, ``omniant.nodes.zenoh_transport``): rmw_zenoh's key expressions and
+- ``ZenohTransport`` (``"zenoh"``, ``omniant.rosio.zenoh_transport``): rmw_zenoh's key expressions and
   attachments, so ROS 2 nodes on ``rmw_zenoh_cpp`` see the data. Needs the optional ``eclipse-zenoh``
   package (``pip install 'omniant[zenoh]'``).
-- ``DdsTransport`` (``"dds"``, ``omniant.nodes.dds_transport``): Cyclone DDS with rmw_cyclonedds' topic
+- ``DdsTransport`` (``"dds"``, ``omniant.rosio.dds_transport``): Cyclone DDS with rmw_cyclonedds' topic
   and type names (``rt/scan``, ``sensor_msgs::msg::dds_::LaserScan_``) and ROS QoS (:func:`qos_for`).
   Needs the optional ``cyclonedds`` package (``pip install 'omniant[dds]'``; no aarch64 wheel).
 
-``open_transport(name, **options)`` builds one by name; an unknown name or a missing optional package
-raises :class:`TransportError` with a one-line message.
+``omniant.rosio.transport_factory.open_transport(name, **options)`` builds one by name (a module of its
+own so that this one, which the Zenoh and DDS transports build on, imports neither of them).
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final, Protocol, runtime_checkable
 
-from omniant.core.config import suggest
 from omniant.core.errors import OmniantError
 
 __all__ = [
@@ -36,7 +35,6 @@ __all__ = [
     "SYSTEM_DEFAULT",
     "TF_DYNAMIC",
     "TF_STATIC",
-    "TRANSPORTS",
     "Callback",
     "InProcessTransport",
     "MatchingTransport",
@@ -47,7 +45,6 @@ __all__ = [
     "check_msgtype",
     "check_stamp",
     "check_topic",
-    "open_transport",
     "qos_for",
 ]
 
@@ -255,54 +252,3 @@ class InProcessTransport:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
-
-
-def _open_inprocess(**options: object) -> Transport:
-    if options:
-        raise TransportError(f"transport 'inprocess' takes no options, got {sorted(options)}")
-    return InProcessTransport()
-
-
-def _open_zenoh(**options: object) -> Transport:
-    try:
-        from omniant.nodes.zenoh_transport import ZenohTransport
-    except ImportError as exc:
-        raise TransportError(
-            f"transport 'zenoh' needs the eclipse-zenoh package ({exc}): pip install 'omniant[zenoh]'"
-        ) from None
-    try:
-        return ZenohTransport(**options)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise TransportError(f"transport 'zenoh': {exc}") from None
-
-
-def _open_dds(**options: object) -> Transport:
-    try:
-        from omniant.nodes.dds_transport import DdsTransport
-    except ImportError as exc:
-        raise TransportError(
-            f"transport 'dds' needs the cyclonedds package ({exc}): pip install 'omniant[dds]' "
-            "(x86-64 and macOS wheels only; on a Raspberry Pi use --transport zenoh)"
-        ) from None
-    try:
-        return DdsTransport(**options)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise TransportError(f"transport 'dds': {exc}") from None
-
-
-TRANSPORTS: Final[dict[str, Callable[..., Transport]]] = {
-    "inprocess": _open_inprocess,
-    "zenoh": _open_zenoh,
-    "dds": _open_dds,
-}
-"""Transport factories by name; ``open_transport`` looks names up here."""
-
-
-def open_transport(name: str = "inprocess", **options: object) -> Transport:
-    """The transport called ``name`` (``"inprocess"``, ``"zenoh"`` or ``"dds"``) built with ``options``."""
-    factory = TRANSPORTS.get(name)
-    if factory is None:
-        raise TransportError(
-            f"unknown transport {name!r}{suggest(name, TRANSPORTS)}; have {sorted(TRANSPORTS)}"
-        )
-    return factory(**options)
