@@ -510,7 +510,9 @@ def shipped_course_file(name: str) -> Any:
     """The file (a ``Traversable``, on disk for an installed package) of shipped course ``name``."""
     names = _shipped_names()
     if name not in names:
-        raise ConfigError("", f"unknown course {name!r}{suggest(name, names)}; shipped courses: {', '.join(names)}")
+        raise ConfigError(
+            "", f"unknown course {name!r}{suggest(name, names)}; shipped courses: {', '.join(names)}"
+        )
     return _shipped_dir().joinpath(f"{name}.yaml")
 
 
