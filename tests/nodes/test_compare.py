@@ -158,9 +158,17 @@ def test_self_compare_uses_the_recorded_seed_and_configuration(tmp_path: Path) -
 
 
 def test_default_output_is_next_to_the_log(recording: Path, tmp_path: Path) -> None:
+    import matplotlib
+
     log = tmp_path / "copy.mcap"
     log.write_bytes(recording.read_bytes())
-    assert _cli(str(log)) == 0
+    before = matplotlib.get_backend()
+    matplotlib.use("svg")  # a backend the figure must not switch (it drew through pyplot and Agg)
+    try:
+        assert _cli(str(log)) == 0
+        assert matplotlib.get_backend() == "svg"
+    finally:
+        matplotlib.use(before)
     assert (tmp_path / "copy.compare.png").stat().st_size > 0
     assert json.loads((tmp_path / "copy.compare.json").read_text())["log"] == str(log)
 

@@ -24,17 +24,14 @@ def draw_comparison(c: Comparison, path: Path) -> None:
 
     The simulated paths are drawn wide and pale under the logged ones, so where they coincide both
     stay visible."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # not pyplot: the caller's backend stays as it is
     from matplotlib.patches import Circle as CirclePatch
 
     from omniant.trials.plot import MOVING_COLOR, STATIC_COLOR, _draw_shape
 
     f, log, sim = c.figures, c.log, c.sim
     world = c.course.world(c.moving)
-    fig = plt.figure(figsize=(14, 6.6), constrained_layout=True)
+    fig = Figure(figsize=(14, 6.6), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=[1.55, 1.0])
     ax, ax_g, ax_e = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
 
@@ -121,7 +118,6 @@ def draw_comparison(c: Comparison, path: Path) -> None:
     ax_e.grid(alpha=0.3)
 
     fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)
 
 
 # ------------------------------------------------------------------------------------- CLI
