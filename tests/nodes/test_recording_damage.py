@@ -178,8 +178,16 @@ def test_a_cut_short_recording_reads_its_complete_chunks(recording: Path, tmp_pa
     chunks = _chunk_messages(data)
     assert len(chunks) >= 4
     data_end = chunks[-1][0]
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    assert summary is not None and len(summary.metadata_indexes) == 1
+    index = summary.metadata_indexes[0]
+    meta_end = index.offset + index.length  # the whole resolved configuration: a few kB, and growing
+    assert meta_end < chunks[0][0]
     rng = np.random.default_rng(SEED + 2)
-    cuts = sorted({*rng.integers(200, data_end, size=10).tolist(), chunks[1][0], chunks[1][0] + 1, 9})
+    cuts = sorted({
+        *rng.integers(200, data_end, size=10).tolist(), chunks[1][0], chunks[1][0] + 1, 9, meta_end - 1,
+        meta_end,
+    })
     cut_file = tmp_path / ".run.mcap.part"
     for cut in cuts:
         cut_file.write_bytes(data[:cut])
@@ -189,7 +197,7 @@ def test_a_cut_short_recording_reads_its_complete_chunks(recording: Path, tmp_pa
             if end <= cut:
                 expected.update(counts)
         assert {t: len(v) for t, v in msgs.items() if v} == dict(expected), cut
-        assert (meta is not None) == (cut > 500), cut  # the metadata record comes first, after the header
+        assert (meta is not None) == (cut >= meta_end), cut  # the metadata record comes first
         assert len(notes) == 1 and f"read {sum(expected.values())} messages" in notes[0], notes
         assert (
             f"ends mid-record at byte {cut}" in notes[0]
