@@ -586,3 +586,24 @@ def test_the_distance_kernel_breaking_is_seen(monkeypatch: pytest.MonkeyPatch) -
         w.distance(pts, times).tobytes() != w.distance(pts, times, cull=False).tobytes()
         for pts, times in clusters
     )
+
+
+def test_a_point_a_hair_below_a_vertex_line_is_not_inside_the_boxes_beside_it() -> None:
+    # cluttered world 0: boxes [a, a + 0.15] x [-0.15, 0] on the +x ray of a robot at the origin that
+    # drifted 6e-22 m below y = 0. Heights relative to each edge's start (``y - ay``) round that to
+    # 0.15 against the edge from -0.15 but keep it below the edge from 0: one crossing per box, and
+    # the robot read as inside a box 4.8 m away (a collision at 0.1 s). Compared with y itself the
+    # two edges agree; the static box and a moving one (its own frame) alike, kernel and twin alike.
+    corners = ([0.0, -0.15], [0.15, -0.15], [0.15, 0.0], [0.0, 0.0])
+    boxes = [Polygon(np.array(corners) + np.array([a, 0.0])) for a in (1.05, 4.8)]
+    mover = MovingObstacle(
+        Polygon(np.array([[0.0, -0.15], [0.15, -0.15], [0.15, 0.0], [0.0, 0.0]])),
+        PathMotion(np.array([[2.4, 0.0], [2.4, 1.0]]), 0.1, start_time_s=10.0),  # at (2.4, 0) until 10 s
+    )
+    world = World(np.zeros((0, 4)), boxes, [mover])
+    pts = np.array([[1.666e-6, -6.32e-22], [8.265e-6, -3.14e-21], [0.5, -1e-300], [0.5, 1e-300]])
+    for got in (world.distance(pts, 0.0), world.distance(pts, 0.0, cull=False)):
+        assert np.all(got > 0.0), got
+    np.testing.assert_array_equal(world.distance(pts, 0.0), world.distance(pts, 0.0, cull=False))
+    inside = np.array([[1.1, -0.05], [4.9, -1e-20], [2.5, -0.1]])
+    assert np.all(world.distance(inside, 0.0) < 0.0) and np.all(world.distance(inside, 0.0, cull=False) < 0.0)

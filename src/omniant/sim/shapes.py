@@ -231,7 +231,13 @@ def surface_g(
     if n_cross:
         assert starts is not None, "surface_g: n_cross > 0 needs the polygons' starts"
         rxp, ryp = rx[:n_cross], ry[:n_cross]
-        cross = (ryp < 0.0) != (ryp < dy[:n_cross])
+        # the ends' heights against the point's own y, not ``ry < 0`` and ``ry < dy``: ``sy - ay``
+        # rounds a point 6e-22 below a vertex at y = 0 to 0.15 - 0 against the edge from -0.15, so
+        # a box [a, b] x [-0.15, 0] on the ray counted one crossing and a robot at the origin of a
+        # cluttered world read as inside it (a collision at 0.1 s)
+        ayp = ay[:n_cross]
+        syp = sy if np.ndim(sy) < 2 or np.shape(sy)[0] == 1 else sy[:n_cross]
+        cross = (syp < ayp) != (syp < ayp + dy[:n_cross])
         cross &= rxp < ryp * xslope[:n_cross]
         parity = np.bitwise_xor.reduceat(cross.view(np.uint8), starts, axis=0).view(np.bool_)
     t = rx * ux

@@ -54,7 +54,8 @@ def _inside_polygons(rows: np.ndarray, n_edges: int, starts: np.ndarray, x: floa
         for j in range(a, b):
             rx = x - rows[0, j]
             ry = y - rows[1, j]
-            if ((ry < 0.0) != (ry < rows[3, j])) and rx < ry * rows[7, j]:
+            ay = rows[1, j]  # the ends' heights compared with y itself: y - ay can round away
+            if ((y < ay) != (y < ay + rows[3, j])) and rx < ry * rows[7, j]:
                 parity = not parity
         if parity:
             return True
@@ -152,7 +153,8 @@ def distance(
                     for j in range(a, b):
                         rx = rx0 - mrows[0, j]
                         ry = ry0 - mrows[1, j]
-                        if ((ry < 0.0) != (ry < mrows[3, j])) and rx < ry * mrows[7, j]:
+                        ay = mrows[1, j]
+                        if ((ry0 < ay) != (ry0 < ay + mrows[3, j])) and rx < ry * mrows[7, j]:
                             parity = not parity
                     if parity:
                         inside = True
