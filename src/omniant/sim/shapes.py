@@ -236,7 +236,7 @@ def surface_g(
         # a box [a, b] x [-0.15, 0] on the ray counted one crossing and a robot at the origin of a
         # cluttered world read as inside it (a collision at 0.1 s)
         ayp = ay[:n_cross]
-        syp = sy if np.ndim(sy) < 2 or np.shape(sy)[0] == 1 else sy[:n_cross]
+        syp = sy if np.ndim(sy) < 2 or np.shape(sy)[0] == 1 else np.asarray(sy)[:n_cross]
         cross = (syp < ayp) != (syp < ayp + dy[:n_cross])
         cross &= rxp < ryp * xslope[:n_cross]
         parity = np.bitwise_xor.reduceat(cross.view(np.uint8), starts, axis=0).view(np.bool_)
