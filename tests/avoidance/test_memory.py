@@ -361,7 +361,7 @@ def _boundary_limit(rho: float, sensor_x: float, half: float) -> float:
 def test_the_flank_points_narrow_the_covered_directions_to_what_the_body_boundary_shows() -> None:
     # from the sensor 0.08 m ahead, the body's boundary (0.15 m) is in view within phi_max = 92.1° of
     # the heading; with 45° flanks a direction is covered up to phi_max - 45 = 47.1° either side,
-    # without them up to where its points at 0.25 and 0.5 m leave the 119.7° view (113°)
+    # without them up to where its points at 0.25 and 0.5 m leave the 119.7° view (103.5°)
     half = 681 * math.pi / 1024
     phi_max = _boundary_limit(0.15, 0.08, half)
     assert math.degrees(phi_max) == pytest.approx(92.1, abs=0.05)
