@@ -253,6 +253,13 @@ def test_compare_of_a_cut_short_recording_says_how_much_is_lost(
 # ------------------------------------------------------------------------------ processes cut short
 
 
+def _default_sigint() -> None:
+    # A command started with ``&`` by a non-interactive shell (a CI script run in the background)
+    # inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler: the signal this
+    # test sends would do nothing and the run would go on to its end. The child gets the default back.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(argv: list[str], cwd: Path) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "omniant.cli", *argv],
@@ -260,6 +267,7 @@ def _start(argv: list[str], cwd: Path) -> subprocess.Popen[str]:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 
@@ -280,8 +288,11 @@ def _wait_for_chunks(part: Path, proc: subprocess.Popen[str], nbytes: int, withi
 
 def test_run_record_interrupted_by_sigint_is_a_closed_recording(tmp_path: Path) -> None:
     target = tmp_path / "run.mcap"
+    # a crawling robot (0.02 m/s: the 120 s timeout, 1 200 cycles, about 4 s here) so that the run is
+    # still going when the signal comes; at cruise the fused robot reaches the goal in 159 cycles
+    slow = ["--set", "avoidance.cruise_speed_mps=0.02"]
     proc = _start(
-        ["run", "course1", "--sensors", "fusion", "--record", str(target), "--out", "out"], tmp_path
+        ["run", "course1", "--sensors", "fusion", *slow, "--record", str(target), "--out", "out"], tmp_path
     )
     _wait_for_chunks(tmp_path / ".run.mcap.part", proc, 60_000)
     proc.send_signal(signal.SIGINT)
@@ -317,8 +328,11 @@ def test_a_sigkilled_run_leaves_a_readable_prefix_and_the_old_recording(tmp_path
         old.add_metadata(RUN_METADATA, {"course": "an earlier run"})
         old.write_cdr("/cmd_vel", "geometry_msgs/msg/Twist", bytes(4 + 48), 1.0)
     before = target.read_bytes()
+    # a crawling robot (0.02 m/s: the 120 s timeout, 1 200 cycles, about 4 s here) so that the run is
+    # still going when the signal comes; at cruise the fused robot reaches the goal in 159 cycles
+    slow = ["--set", "avoidance.cruise_speed_mps=0.02"]
     proc = _start(
-        ["run", "course1", "--sensors", "fusion", "--record", str(target), "--out", "out"], tmp_path
+        ["run", "course1", "--sensors", "fusion", *slow, "--record", str(target), "--out", "out"], tmp_path
     )
     part = tmp_path / ".run.mcap.part"
     _wait_for_chunks(part, proc, 120_000)
