@@ -81,7 +81,7 @@ class AvoidanceParams:
         },
     )
     ttc_weight_m: float = field(
-        default=1.0,
+        default=3.0,
         metadata={
             "min": 0.0,
             "max": 100.0,
