@@ -8,10 +8,12 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from omniant.control.wheel_judge import (
     MotorPredictor,
     drive_voltage,
+    hold_matrix,
     judge,
     scan_misfit,
 )
@@ -55,6 +57,41 @@ def test_the_predicted_turn_is_the_plants_motor_turn() -> None:
     other = MotorPredictor(dataclasses.replace(motor, a22=-5.0, dead_zone_v=0.0))
     cmd = np.full(3, 3.0)
     assert not np.allclose(other.advance(cmd, 0.1), MotorPredictor(motor).advance(cmd, 0.1))
+
+
+def _uncached_turns(motor: MotorParams, cmds: np.ndarray, dts: list[float]) -> np.ndarray:
+    """The predictor's turns with ``expm`` computed afresh every step (the code before the cache)."""
+    m = np.zeros((4, 4))
+    m[0, :] = (motor.a11, motor.a12, 0.0, motor.b1)
+    m[1, :] = (motor.a21, motor.a22, 0.0, 0.0)
+    m[2, 1] = 1.0
+    state = np.zeros((3, 2))
+    out = []
+    for cmd, dt in zip(cmds, dts, strict=True):
+        e = scipy.linalg.expm(m * dt)
+        v = np.array([drive_voltage(float(w), motor) for w in cmd])
+        i, w = state[:, 0], state[:, 1]
+        out.append(e[2, 0] * i + e[2, 1] * w + e[2, 3] * v)
+        i_next = e[0, 0] * i + e[0, 1] * w + e[0, 3] * v
+        state = np.stack([i_next, e[1, 0] * i + e[1, 1] * w + e[1, 3] * v], axis=1)
+    return np.array(out)
+
+
+def test_the_cached_hold_gives_the_uncached_turns_bit_for_bit() -> None:
+    """``hold_matrix`` caches ``expm`` per exact ``dt``: steps whose ``dt`` differ by an ulp (as the
+    loop's clock differences do) each get their own matrix, so the turns are the uncached code's."""
+    motor = MotorParams()
+    rng = np.random.default_rng(5)
+    cmds = rng.uniform(-8.0, 8.0, (60, 3))
+    dts = [float(np.nextafter(0.1, 1.0)) if k % 3 == 0 else (0.1 if k % 3 == 1 else 0.09999999999999964)
+           for k in range(60)]  # fmt: skip
+    model = MotorPredictor(motor)
+    mine = np.array([model.advance(c, dt) for c, dt in zip(cmds, dts, strict=True)])
+    np.testing.assert_array_equal(mine, _uncached_turns(motor, cmds, dts))
+    # one ulp of dt changes the matrix: a cache keyed by a rounded dt would not give these bits
+    assert not np.array_equal(hold_matrix(motor, 0.1), hold_matrix(motor, float(np.nextafter(0.1, 1.0))))
+    assert hold_matrix(motor, 0.1) is hold_matrix(motor, 0.1)
+    assert not hold_matrix(motor, 0.1).flags.writeable
 
 
 def _scans(seed: int = 0) -> list[CycleRecord]:

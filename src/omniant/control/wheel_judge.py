@@ -35,6 +35,7 @@ numbers out; :class:`MotorPredictor` holds three motor states.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -50,6 +51,7 @@ __all__ = [
     "TRUNCATE_M",
     "MotorPredictor",
     "drive_voltage",
+    "hold_matrix",
     "judge",
     "scan_misfit",
 ]
@@ -82,31 +84,41 @@ def drive_voltage(omega_cmd: float, motor: MotorParams) -> float:
     return 0.0 if abs(vq) < motor.dead_zone_v else vq
 
 
+@functools.lru_cache(maxsize=256)
+def hold_matrix(motor: MotorParams, dt: float) -> FloatArray:
+    """``expm(M dt)`` ``(4, 4)`` of :class:`MotorPredictor`'s augmented model, read-only, cached per
+    ``(motor, dt)``.
+
+    The loop's ``dt`` is a difference of its clock's times, so it takes a handful of values a few ulp
+    around the period (ten distinct ones over a course-1 and a course-2 trial); each is computed once
+    a process, not once a cycle (``scipy.linalg.expm`` costs 15 us alone and 10 ms when OpenBLAS's
+    threads wait for a busy core). The same ``dt`` gives the same matrix as an uncached call, so the
+    cache changes no bit."""
+    m = np.zeros((4, 4))
+    m[0, :] = (motor.a11, motor.a12, 0.0, motor.b1)
+    m[1, :] = (motor.a21, motor.a22, 0.0, 0.0)
+    m[2, 1] = 1.0
+    e: FloatArray = np.asarray(scipy.linalg.expm(m * dt), dtype=np.float64)
+    e.setflags(write=False)
+    return e
+
+
 class MotorPredictor:
     """The nominal EMG30 model of three wheels (thesis eq. 8, state ``[i, omega]`` each), driven by the
     commands sent: :meth:`advance` holds a command ``(3,)`` rad/s for ``dt`` and returns the angle
     each shaft turned (rad). Exact zero-order hold of ``z = [i, omega, phi, V]``,
-    ``z' = [[a11, a12, 0, b1], [a21, a22, 0, 0], [0, 1, 0, 0], [0, 0, 0, 0]] z``, by ``expm`` (cached
-    for the last ``dt``)."""
+    ``z' = [[a11, a12, 0, b1], [a21, a22, 0, 0], [0, 1, 0, 0], [0, 0, 0, 0]] z``, by ``expm``
+    (:func:`hold_matrix`, cached per ``dt``)."""
 
     def __init__(self, motor: MotorParams) -> None:
         self.motor = motor
-        m = np.zeros((4, 4))
-        m[0, :] = (motor.a11, motor.a12, 0.0, motor.b1)
-        m[1, :] = (motor.a21, motor.a22, 0.0, 0.0)
-        m[2, 1] = 1.0
-        self._m = m
-        self._dt = -1.0
-        self._e = np.eye(4)
         self.state = np.zeros((3, 2))  # per wheel [i (A), omega (rad/s)]
 
     def advance(self, omega_cmd: FloatArray, dt: float) -> FloatArray:
         """Hold ``omega_cmd`` ``(3,)`` for ``dt`` s; the angles turned ``(3,)`` rad."""
         if dt <= 0.0:
             return np.zeros(3)
-        if dt != self._dt:
-            self._e, self._dt = scipy.linalg.expm(self._m * dt), dt
-        e = self._e
+        e = hold_matrix(self.motor, dt)
         v = np.array([drive_voltage(float(w), self.motor) for w in np.asarray(omega_cmd).reshape(3)])
         i, w = self.state[:, 0], self.state[:, 1]
         turned: FloatArray = e[2, 0] * i + e[2, 1] * w + e[2, 3] * v
