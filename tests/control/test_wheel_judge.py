@@ -59,8 +59,9 @@ def test_the_predicted_turn_is_the_plants_motor_turn() -> None:
     assert not np.allclose(other.advance(cmd, 0.1), MotorPredictor(motor).advance(cmd, 0.1))
 
 
-def _uncached_turns(motor: MotorParams, cmds: np.ndarray, dts: list[float]) -> np.ndarray:
-    """The predictor's turns with ``expm`` computed afresh every step (the code before the cache)."""
+def _uncached_turns(motor: MotorParams, cmds: np.ndarray, dts: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The predictor's turns and last state with ``expm`` computed afresh every step, row times array
+    (the code before the cache and the scalar arithmetic)."""
     m = np.zeros((4, 4))
     m[0, :] = (motor.a11, motor.a12, 0.0, motor.b1)
     m[1, :] = (motor.a21, motor.a22, 0.0, 0.0)
@@ -74,20 +75,24 @@ def _uncached_turns(motor: MotorParams, cmds: np.ndarray, dts: list[float]) -> n
         out.append(e[2, 0] * i + e[2, 1] * w + e[2, 3] * v)
         i_next = e[0, 0] * i + e[0, 1] * w + e[0, 3] * v
         state = np.stack([i_next, e[1, 0] * i + e[1, 1] * w + e[1, 3] * v], axis=1)
-    return np.array(out)
+    return np.array(out), state
 
 
 def test_the_cached_hold_gives_the_uncached_turns_bit_for_bit() -> None:
     """``hold_matrix`` caches ``expm`` per exact ``dt``: steps whose ``dt`` differ by an ulp (as the
-    loop's clock differences do) each get their own matrix, so the turns are the uncached code's."""
+    loop's clock differences do) each get their own matrix, so the turns (and the motor states) are
+    the uncached array code's, bit for bit, the dead zone and the register included."""
     motor = MotorParams()
     rng = np.random.default_rng(5)
     cmds = rng.uniform(-8.0, 8.0, (60, 3))
     dts = [float(np.nextafter(0.1, 1.0)) if k % 3 == 0 else (0.1 if k % 3 == 1 else 0.09999999999999964)
            for k in range(60)]  # fmt: skip
     model = MotorPredictor(motor)
+    cmds[::7] *= 0.05  # some commands inside the dead zone
     mine = np.array([model.advance(c, dt) for c, dt in zip(cmds, dts, strict=True)])
-    np.testing.assert_array_equal(mine, _uncached_turns(motor, cmds, dts))
+    turns, state = _uncached_turns(motor, cmds, dts)
+    np.testing.assert_array_equal(mine, turns)
+    np.testing.assert_array_equal(model.state, state)
     # one ulp of dt changes the matrix: a cache keyed by a rounded dt would not give these bits
     assert not np.array_equal(hold_matrix(motor, 0.1), hold_matrix(motor, float(np.nextafter(0.1, 1.0))))
     assert hold_matrix(motor, 0.1) is hold_matrix(motor, 0.1)

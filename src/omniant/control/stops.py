@@ -226,9 +226,9 @@ class StopRule:
         self.encoder_stops = 0
         self.wheel_stops = 0
         self.late_frames = {"lidar": 0, "radar": 0}
-        self._sent = np.zeros(3)
-        self._counts: np.ndarray | None = None
-        self._driven = np.zeros(3)  # per wheel: time driven since its count last changed (s)
+        self._sent = [0.0, 0.0, 0.0]  # per wheel: |speed sent| (rad/s)
+        self._counts: list[int] | None = None
+        self._driven = [0.0, 0.0, 0.0]  # per wheel: time driven since its count last changed (s)
         self._prev_now: float | None = None
         self._hold_until = -math.inf
         self._held = ""
@@ -260,7 +260,7 @@ class StopRule:
     def commanded(self, wheel_speeds: np.ndarray) -> None:
         """The wheel speeds ``(3,)`` rad/s the loop sent this cycle (zeros when it stopped them)."""
         self._signed = np.asarray(wheel_speeds, dtype=np.float64).reshape(3).copy()
-        self._sent = np.abs(self._signed)
+        self._sent = [abs(w) for w in self._signed.tolist()]
 
     def stale(self, now: float) -> list[str]:
         """The used sensors whose newest usable data is older than their limit, or who sent none yet."""
@@ -279,12 +279,18 @@ class StopRule:
         if counts is None:
             return []
         c = np.asarray(counts).reshape(3)
+        cl = c.tolist()
         dt = 0.0 if self._prev_now is None else now - self._prev_now
         self._prev_now = now
-        moved = np.ones(3, dtype=bool) if self._counts is None else c != self._counts
-        self._counts = c.copy()
-        self._driven[self._sent >= self.params.wheel_min_speed_rad_s] += dt
-        self._driven[moved] = 0.0
+        before = self._counts
+        moved = [True, True, True] if before is None else [a != b for a, b in zip(cl, before, strict=True)]
+        self._counts = cl
+        driven, least = self._driven, self.params.wheel_min_speed_rad_s
+        for i in range(3):  # per wheel, scalars: the same float sums as the array code before
+            if moved[i]:
+                driven[i] = 0.0
+            elif self._sent[i] >= least:
+                driven[i] += dt
         if self.model is not None:
             turned = self._predictor.advance(self._signed, dt)
             self._angle += turned
@@ -295,8 +301,11 @@ class StopRule:
                     self._resumed(i, int(c[i]))
                 else:
                     self._offset[i] += turned[i] / self._rad_per_count
-            for i in np.flatnonzero(moved).tolist():
-                self._ref[i] = (scan, c.copy(), self._angle.copy())
+            if any(moved):  # one copy shared by the wheels that moved (never written after)
+                seen = (scan, c.copy(), self._angle.copy())
+                for i in range(3):
+                    if moved[i]:
+                        self._ref[i] = seen
         stalled = [i + 1 for i in range(3) if self._driven[i] >= self.params.wheel_stall_s - 1e-9]
         judged = len(stalled) == 1 and self.model is not None and self._degraded in (0, stalled[0])
         if judged and self._encoder_stopped(now, stalled[0], c, scan):
@@ -371,7 +380,7 @@ class StopRule:
         if stalled:
             self._held = "wheel " + "+".join(map(str, stalled)) + " not turning"
             self._hold_until = now + self.params.wheel_hold_s
-            self._driven[:] = 0.0  # the watch starts again when motion is tried again
+            self._driven = [0.0, 0.0, 0.0]  # the watch starts again when motion is tried again
         if now < self._hold_until - 1e-9 or stalled:
             return self._stop(self._held, "wheel", use_lidar, use_radar, given)
         if not stale:

@@ -112,19 +112,40 @@ class MotorPredictor:
 
     def __init__(self, motor: MotorParams) -> None:
         self.motor = motor
-        self.state = np.zeros((3, 2))  # per wheel [i (A), omega (rad/s)]
+        self._i = [0.0, 0.0, 0.0]  # per wheel: armature current (A)
+        self._w = [0.0, 0.0, 0.0]  # per wheel: shaft speed (rad/s)
+
+    @property
+    def state(self) -> FloatArray:
+        """``(3, 2)``: per wheel ``[i (A), omega (rad/s)]``."""
+        return np.array([self._i, self._w], dtype=np.float64).T.copy()
 
     def advance(self, omega_cmd: FloatArray, dt: float) -> FloatArray:
-        """Hold ``omega_cmd`` ``(3,)`` for ``dt`` s; the angles turned ``(3,)`` rad."""
+        """Hold ``omega_cmd`` ``(3,)`` for ``dt`` s; the angles turned ``(3,)`` rad. Scalar arithmetic
+        per wheel, in the order of the matrix rows (``e[2, 0] i + e[2, 1] omega + e[2, 3] V``): the
+        same IEEE operations as the row-times-array code before, so the same bits, at a tenth of its
+        calls (``tests/control/test_wheel_judge.py`` holds it to that code)."""
         if dt <= 0.0:
             return np.zeros(3)
-        e = hold_matrix(self.motor, dt)
-        v = np.array([drive_voltage(float(w), self.motor) for w in np.asarray(omega_cmd).reshape(3)])
-        i, w = self.state[:, 0], self.state[:, 1]
-        turned: FloatArray = e[2, 0] * i + e[2, 1] * w + e[2, 3] * v
-        i_next = e[0, 0] * i + e[0, 1] * w + e[0, 3] * v
-        self.state = np.stack([i_next, e[1, 0] * i + e[1, 1] * w + e[1, 3] * v], axis=1)
-        return turned
+        e00, e01, e03, e10, e11, e13, e20, e21, e23 = _hold_entries(self.motor, dt)
+        motor = self.motor
+        turned = [0.0, 0.0, 0.0]
+        cur, spd = self._i, self._w
+        for j, w_cmd in enumerate(np.asarray(omega_cmd, dtype=np.float64).reshape(3).tolist()):
+            v = drive_voltage(w_cmd, motor)
+            i, w = cur[j], spd[j]
+            turned[j] = e20 * i + e21 * w + e23 * v
+            cur[j] = e00 * i + e01 * w + e03 * v
+            spd[j] = e10 * i + e11 * w + e13 * v
+        return np.array(turned)
+
+
+@functools.lru_cache(maxsize=256)
+def _hold_entries(motor: MotorParams, dt: float) -> tuple[float, ...]:
+    """The nine entries of :func:`hold_matrix` the predictor reads (rows 0-2, columns 0, 1, 3), as
+    Python floats: the same values, read without a numpy scalar each."""
+    e = hold_matrix(motor, dt)
+    return tuple(float(e[r, c]) for r in (0, 1, 2) for c in (0, 1, 3))
 
 
 def _points(scan: LaserScan) -> FloatArray:
