@@ -8,7 +8,11 @@
   engine running them in this process (``--jobs 1``), both timed by this process's CPU time
   (``time.process_time``: another process's load on the shared machine does not count): the
   engine's share (planning, keys, the configuration check, rows, the SQLite store) and the exports'
-  (statistics, CSV/JSON, the report's charts and page), each as a percentage of the trials' own;
+  (statistics, CSV/JSON, the report's charts and page), each as a percentage of the trials' own. A
+  two-trial campaign runs first, untimed, so that both timed campaigns find the exports warm
+  (matplotlib's fonts and the report's templates are loaded at a process's first export: before,
+  that first-use cost, paid inside the timed campaign but not by the export timed after it, was
+  counted as the engine's);
 - **memory** (``--memory``, about 3 minutes of CPU): the peak resident memory (``VmHWM``) of a
   coordinator that runs 1000 and then 10 000 short trials (``loop.timeout_s: 0.1``, one control
   cycle each) on 2 worker processes, each in a fresh process.
@@ -63,6 +67,8 @@ def overhead(n: int = 40) -> list[Row]:
     run_trial(
         plan[0].course, sensors="lidar", seed=0, plant_preset="ideal", overrides=plan[0].overrides
     )  # warm
+    with tempfile.TemporaryDirectory() as tmp:  # warm: the store, a first export (fonts, templates)
+        run_campaign(_spec(2), Path(tmp) / "w", LocalExecutor(1))  # type: ignore[arg-type]
     c0 = time.process_time()
     for t in plan:
         run_trial(t.course, sensors=t.sensors, moving=t.moving, seed=t.seed, plant_preset=t.plant,

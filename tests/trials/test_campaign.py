@@ -496,3 +496,36 @@ def test_the_local_executor_gives_every_result_once_whatever_the_jobs() -> None:
         got = sorted(LocalExecutor(jobs).map_unordered(abs, [-w for w in work]))
         assert got == [(i, i) for i in work]
     assert executor_for("local", 2).description == "local, 2 worker processes"
+
+
+def test_the_cached_config_documents_are_the_uncached_ones(tmp_path: Path) -> None:
+    """``config_document`` (one ``to_dict`` and digest per configuration a process) and the store's
+    text per digest give every row the configuration and digest its own trial would; a second
+    configuration gets its own document, digest and stored text, not the first one's."""
+    import hashlib
+
+    from omniant.core.config import to_dict
+    from omniant.trials.campaign import canonical_json, config_document, trial_row
+    from omniant.trials.trial import run_trial, trajectory_gap
+
+    spec = parse_spec(
+        "format: 1\nname: c\ncourses: [course1]\nsensors: [lidar]\nplants: [ideal]\nplanners: [thesis]\n"
+        "figures: false\ngrid: {avoidance.safety_factor: [1.2, 1.4]}\nseeds: 1\nset: {loop.timeout_s: 0.5}\n",
+        source="test",
+    )
+    plan = plan_campaign(spec)
+    assert len({t.config_sha256 for t in plan}) == 2
+    with CampaignStore(tmp_path / DB_NAME) as store:
+        for t in plan:
+            r = run_trial(
+                t.course, sensors=t.sensors, seed=t.seed, plant_preset=t.plant, overrides=t.overrides
+            )
+            doc, digest = config_document(r.config)
+            assert doc == to_dict(r.config) and digest == config_digest(to_dict(r.config)) == t.config_sha256
+            row = trial_row(t, r)
+            assert row["config"] == to_dict(r.config)
+            assert row["nominal_gap_m"] == 0.0 == trajectory_gap(r.trace, dataclasses.replace(r.trace))
+            store.insert(t.key, row)
+        texts = dict(sqlite3.connect(tmp_path / DB_NAME).execute("SELECT config_sha256, config FROM trials"))
+    for digest, text in texts.items():  # each row's stored text is its own configuration's
+        assert hashlib.sha256(canonical_json(json.loads(text)).encode()).hexdigest() == digest

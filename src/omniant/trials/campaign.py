@@ -30,6 +30,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import fcntl
+import functools
 import hashlib
 import itertools
 import json
@@ -57,6 +58,7 @@ from omniant.trials.spec import CampaignSpec
 from omniant.trials.store import DB_NAME, IDENTITY, METRICS, CampaignStore
 
 if TYPE_CHECKING:
+    from omniant.trials.config import TrialConfig
     from omniant.trials.trial import TrialResult
 
 __all__ = [
@@ -253,6 +255,16 @@ def _nested(point: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def config_document(config: TrialConfig) -> tuple[dict[str, Any], str]:
+    """``(to_dict(config), config_digest of it)``, made once per resolved configuration a process
+    (the configuration is frozen and hashable; a worker runs many trials of a cell, whose
+    configurations are equal). Read-only by convention: the mapping is shared by every row of that
+    configuration (``trial_row``) and must not be changed."""
+    doc = to_dict(config)
+    return doc, config_digest(doc)
+
+
 def simulate_planned_trial(trial: PlannedTrial) -> TrialResult:
     """Run one trial (in whichever process the executor chose) and check that the configuration it
     ran is the one planned (by its digest); the whole result, traces included."""
@@ -262,7 +274,7 @@ def simulate_planned_trial(trial: PlannedTrial) -> TrialResult:
         trial.course, sensors=trial.sensors, moving=trial.moving, seed=trial.seed, plant_preset=trial.plant,
         overrides=trial.overrides, fault=trial.fault, twin=trial.twin,
     )  # fmt: skip
-    if config_digest(to_dict(result.config)) != trial.config_sha256:  # resolution is deterministic
+    if config_document(result.config)[1] != trial.config_sha256:  # resolution is deterministic
         raise RuntimeError(f"trial {trial.key}: the configuration run is not the one planned")
     return result
 
@@ -270,7 +282,8 @@ def simulate_planned_trial(trial: PlannedTrial) -> TrialResult:
 def trial_row(trial: PlannedTrial, result: TrialResult) -> dict[str, Any]:
     """The store's row of ``trial`` run as ``result``: what was run, every metric, ``params`` and the
     resolved ``config``."""
-    doc = result.to_json()
+    config, _ = config_document(result.config)
+    doc = result.to_json(config=config)
     row = {k: doc[k] for k in doc if k not in ("config",)}
     row.update(cell=trial.cell, planner=trial.planner, params=trial.params)
     row.update(config_sha256=trial.config_sha256, config=doc["config"])

@@ -107,6 +107,7 @@ class CampaignStore:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self._config_text: dict[str, str] = {}  # config_sha256 -> its stored JSON (one per cell)
         try:
             self._db = sqlite3.connect(path, isolation_level=None)  # autocommit: one transaction per row
             self._db.execute("PRAGMA journal_mode = WAL")
@@ -178,7 +179,7 @@ class CampaignStore:
             _json(row.get("params", {})),
             *(_encode(row.get(n), k) for n, k in METRICS.items()),
             str(row["config_sha256"]),
-            _json(row["config"]),
+            self._config_json(str(row["config_sha256"]), row["config"]),
         ]
         try:
             self._db.execute(
@@ -186,6 +187,14 @@ class CampaignStore:
             )
         except sqlite3.IntegrityError:
             raise DuplicateTrialError(f"trial {key} is already in {self.path}") from None
+
+    def _config_json(self, digest: str, config: Any) -> str:
+        """The stored text of ``config``, serialised once per digest (equal digests: equal
+        configurations, ``trials.campaign.config_digest``, so the same text)."""
+        text = self._config_text.get(digest)
+        if text is None:
+            text = self._config_text[digest] = _json(config)
+        return text
 
     def rows(self, keys: Sequence[str] | None = None, *, with_config: bool = False) -> list[dict[str, Any]]:
         """The stored rows (``key``, what was run, ``params``, metrics, ``config_sha256``, and with

@@ -44,9 +44,11 @@ class TrialResult:
     nominal: TrialTrace | None
     fault: Fault | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self, *, config: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The ``result.json`` document (as numbers: ``min_distance_m`` is ``inf`` when the course has
-        nothing to be near; :func:`write_result` writes such a value as ``null``)."""
+        nothing to be near; :func:`write_result` writes such a value as ``null``). ``config``:
+        ``to_dict(self.config)`` when the caller has it already (``trials.campaign.config_document``),
+        used as it is."""
         nominal = self.nominal
         return {
             "omniant_version": __version__,
@@ -60,7 +62,7 @@ class TrialResult:
             "fault": self.fault.label if self.fault is not None else None,
             "nominal_success": nominal.end_reason == "goal" if nominal is not None else None,
             "nominal_gap_m": trajectory_gap(self.trace, nominal) if nominal is not None else None,
-            "config": to_dict(self.config),
+            "config": to_dict(self.config) if config is None else config,
         }
 
 
@@ -69,6 +71,8 @@ def trajectory_gap(a: TrialTrace, b: TrialTrace) -> float:
     pa, pb = a.pose_true[:, :2], b.pose_true[:, :2]
     if pa.shape[0] == 0 or pb.shape[0] == 0:
         return 0.0
+    if a is b and np.isfinite(pa).all():
+        return 0.0  # a trace against itself (the ideal plant's nominal run is its run): every minimum is 0
     d = np.hypot(pa[:, None, 0] - pb[None, :, 0], pa[:, None, 1] - pb[None, :, 1])
     return float(d.min(axis=1).mean())
 
