@@ -5,7 +5,8 @@
   twin (never run on the ideal plant anyway), on 2 worker processes; trials per hour of wall time,
   the exports included;
 - **overhead**: the same trials run by ``run_trial`` in a loop in this process against the campaign
-  engine running them in this process (``--jobs 1``), both timed by this process's CPU time
+  engine running them in this process (``--jobs 1``), in three rounds of the two in turn (the
+  medians of the rounds), both timed by this process's CPU time
   (``time.process_time``: another process's load on the shared machine does not count): the
   engine's share (planning, keys, the configuration check, rows, the SQLite store) and the exports'
   (statistics, CSV/JSON, the report's charts and page), each as a percentage of the trials' own. A
@@ -50,8 +51,12 @@ def _spec(seeds: int, extra: str = "") -> object:
     return parse_spec(SPEC.format(seeds=seeds, extra=extra), source="campaign_bench")
 
 
-def overhead(n: int = 40) -> list[Row]:
-    """The engine's and the exports' CPU time against ``run_trial`` in a loop, ``n`` trials."""
+def overhead(n: int = 40, rounds: int = 3) -> list[Row]:
+    """The engine's and the exports' CPU time against ``run_trial`` in a loop, ``n`` trials, in
+    ``rounds`` rounds of (loop, campaign, export) in turn; the medians (a load that comes and goes
+    slows a loop and the campaign after it alike, so each round's overhead is a paired figure)."""
+    import statistics
+
     import jinja2  # noqa: F401  (imports the exports need, outside the timed part)
     import matplotlib.figure  # noqa: F401
     import scipy.stats  # noqa: F401
@@ -69,33 +74,35 @@ def overhead(n: int = 40) -> list[Row]:
     )  # warm
     with tempfile.TemporaryDirectory() as tmp:  # warm: the store, a first export (fonts, templates)
         run_campaign(_spec(2), Path(tmp) / "w", LocalExecutor(1))  # type: ignore[arg-type]
-    c0 = time.process_time()
-    for t in plan:
-        run_trial(t.course, sensors=t.sensors, moving=t.moving, seed=t.seed, plant_preset=t.plant,
-                  overrides=t.overrides, fault=t.fault, twin=t.twin)  # fmt: skip
-    loop = time.process_time() - c0
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "c"
+    loops, campaigns, engines, exports = [], [], [], []
+    for _ in range(rounds):
         c0 = time.process_time()
-        run = run_campaign(spec, out, LocalExecutor(1))  # type: ignore[arg-type]
-        campaign = time.process_time() - c0
-        with CampaignStore(out / DB_NAME) as store:
-            rows = store.rows([t.key for t in plan])
-            configs = store.configs(r["config_sha256"] for r in rows)
-        c0 = time.process_time()
-        export_rows(rows, configs, out, spec, plan=plan)  # type: ignore[arg-type]
-        export = time.process_time() - c0
-    assert run.ran == n
-    engine = campaign - export - loop
+        for t in plan:
+            run_trial(t.course, sensors=t.sensors, moving=t.moving, seed=t.seed, plant_preset=t.plant,
+                      overrides=t.overrides, fault=t.fault, twin=t.twin)  # fmt: skip
+        loop = time.process_time() - c0
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "c"
+            c0 = time.process_time()
+            run = run_campaign(spec, out, LocalExecutor(1))  # type: ignore[arg-type]
+            campaign = time.process_time() - c0
+            with CampaignStore(out / DB_NAME) as store:
+                rows = store.rows([t.key for t in plan])
+                configs = store.configs(r["config_sha256"] for r in rows)
+            c0 = time.process_time()
+            export_rows(rows, configs, out, spec, plan=plan)  # type: ignore[arg-type]
+            export = time.process_time() - c0
+        assert run.ran == n
+        loops.append(loop)
+        campaigns.append(campaign)
+        engines.append(100 * (campaign - export - loop) / loop)
+        exports.append(100 * export / loop)
+    med = statistics.median
     return [
-        (f"campaign: {n} trials by run_trial in a loop (CPU)", loop, "s"),
-        (f"campaign: the same {n} trials by the campaign engine, exports included (CPU)", campaign, "s"),
-        ("campaign engine overhead (plan, keys, store) over the trials' own CPU", 100 * engine / loop, "%"),
-        (
-            "campaign exports (statistics, CSV/JSON, report) over the trials' own CPU",
-            100 * export / loop,
-            "%",
-        ),
+        (f"campaign: {n} trials by run_trial in a loop (CPU, median of {rounds})", med(loops), "s"),
+        (f"campaign: the same {n} trials by the engine, exports included (CPU)", med(campaigns), "s"),
+        ("campaign engine overhead (plan, keys, store) over the trials' own CPU", med(engines), "%"),
+        ("campaign exports (statistics, CSV/JSON, report) over the trials' own CPU", med(exports), "%"),
     ]
 
 
