@@ -195,7 +195,7 @@ def test_median_kernel_equals_scipy_median_filter_on_seeded_scans(window: int) -
     from scipy.ndimage import median_filter
 
     rng = np.random.default_rng(window)
-    for n in (1, 2, 7, 682):
+    for n in (1, 2, 4, 5, 6, 7, 682):  # a window of 5 over 5 beams or more: the kernel's network
         r = rng.uniform(0.02, 5.0, n)
         r[rng.random(n) < 0.1] = np.inf
         r[rng.random(n) < 0.05] = np.nan

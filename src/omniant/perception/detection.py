@@ -177,8 +177,10 @@ def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParam
     from omniant.perception import detection_kernels  # first use: compiles or loads numba's cache
 
     r = np.ascontiguousarray(scan.ranges, dtype=np.float64)
-    if params.median_beams > 1:
-        r = median_ranges(r, params.median_beams)
+    if params.median_beams > 1:  # median_ranges, its kernel called here directly
+        med: FloatArray = np.empty_like(r)
+        detection_kernels.median_ranges(r, int(params.median_beams), med)
+        r = med
     cos_a, sin_a = beam_trig(scan)
     x, y, yaw = float(mount_pose[0]), float(mount_pose[1]), float(mount_pose[2])
     turn = yaw != 0.0  # the usual mounting (yaw 0) only shifts

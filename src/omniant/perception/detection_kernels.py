@@ -59,8 +59,12 @@ def detect_points(
 def median_ranges(r: np.ndarray, window: int, out: np.ndarray) -> None:
     """``out[i]``: the median of ``r[i - h .. i + h]`` (``h = window // 2``, ``window`` odd), indices
     clamped to the scan's ends (``scipy.ndimage.median_filter`` with mode ``nearest``), ``nan``
-    counting as ``inf``. An insertion sort of the window, which holds at most 15 values."""
+    counting as ``inf``. An insertion sort of the window, which holds at most 15 values; a window of
+    5 (the ``omniant`` preset's) by :func:`_median5` instead."""
     n = r.shape[0]
+    if window == 5 and n >= 5:
+        _median5(r, out)
+        return
     h = window // 2
     buf = np.empty(window)
     for i in range(n):
@@ -75,6 +79,39 @@ def median_ranges(r: np.ndarray, window: int, out: np.ndarray) -> None:
                 m -= 1
             buf[m] = v
         out[i] = buf[h]
+
+
+@njit
+def _median5(r: np.ndarray, out: np.ndarray) -> None:
+    """:func:`median_ranges` with a window of 5 over ``n >= 5`` beams: ``nan`` made ``inf`` once, then
+    each window's median by the seven compare-exchanges of the median-of-5 network (Paeth's
+    ``opt_med5``; each exchange ``if a > b: a, b = b, a``). The median is a value of the window, the
+    same one an insertion sort leaves in the middle: the same bits (a ``-0.0`` beside a ``0.0`` could
+    come out with the other's sign; a range is never ``-0.0``)."""
+    n = r.shape[0]
+    v = np.empty(n + 4)
+    for i in range(n):
+        x = r[i]
+        v[i + 2] = math.inf if x != x else x
+    v[0] = v[1] = v[2]  # the ends repeated (mode "nearest")
+    v[n + 2] = v[n + 3] = v[n + 1]
+    for i in range(n):
+        p0, p1, p2, p3, p4 = v[i], v[i + 1], v[i + 2], v[i + 3], v[i + 4]
+        if p0 > p1:
+            p0, p1 = p1, p0
+        if p3 > p4:
+            p3, p4 = p4, p3
+        if p0 > p3:
+            p0, p3 = p3, p0
+        if p1 > p4:
+            p1, p4 = p4, p1
+        if p1 > p2:
+            p1, p2 = p2, p1
+        if p2 > p3:
+            p2, p3 = p3, p2
+        if p1 > p2:
+            p1, p2 = p2, p1
+        out[i] = p2
 
 
 @njit
