@@ -1,4 +1,5 @@
-"""The campaign engine's cost (issue 12 item 7): ``python benchmarks/campaign_bench.py [--memory]``.
+"""The campaign engine's cost (issue 12 item 7): ``python benchmarks/campaign_bench.py [--memory]``
+(``--against REV [--rounds N]``: git revision ``REV`` and this tree in turn, ``benchmarks/_against.py``).
 
 - **throughput**: a campaign of course-1 LIDAR trials (ideal plant, the ``thesis`` preset, each to
   its end: the goal at about 23 s of simulated time), without trial figures and without the nominal
@@ -156,15 +157,22 @@ def memory(counts: tuple[int, ...] = (1000, 10_000)) -> list[Row]:
 
 def main(argv: list[str] | None = None) -> list[Row]:
     args = sys.argv[1:] if argv is None else argv
+    if "--against" in args:  # --against REV [--rounds N]: benchmarks/_against.py
+        rev = args[args.index("--against") + 1]
+        rounds = int(args[args.index("--rounds") + 1]) if "--rounds" in args else 2
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _against import against
+
+        return against(__file__, rev, rounds, [])
     rows = overhead() + throughput()
     if "--memory" in args:
         rows += memory()
     for name, value, unit in rows:
         print(f"{name:80s} {value:10.2f} {unit}")
+    if "--json" in args:
+        print(json.dumps(rows))
     return rows
 
 
 if __name__ == "__main__":
-    out = main()
-    if "--json" in sys.argv:
-        print(json.dumps(out))
+    main()

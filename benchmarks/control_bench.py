@@ -1,6 +1,8 @@
 """Control-cycle stages on a 682-beam scan, and whole trials in simulated seconds per wall second.
 
-Run: ``python benchmarks/control_bench.py`` (or everything: ``python benchmarks/run.py``).
+Run: ``python benchmarks/control_bench.py`` (or everything: ``python benchmarks/run.py``);
+``--against REV [--rounds N]``: the control cycles of git revision ``REV`` and of this tree, each in
+its own process, in turn (``benchmarks/_against.py``).
 """
 
 from __future__ import annotations
@@ -128,7 +130,23 @@ def whole_trials() -> list[Row]:
     return rows
 
 
-def main() -> list[Row]:
+def main(argv: list[str] | None = None) -> list[Row]:
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--against", metavar="REV", help="git revision REV and this tree, in turn")
+    parser.add_argument("--rounds", type=int, default=3, help="with --against: rounds of each (3)")
+    parser.add_argument("--json", action="store_true", help="the cycles only, as JSON on the last line")
+    args = parser.parse_args(argv)
+    if args.against:
+        from _against import against
+
+        return against(__file__, args.against, args.rounds, [])
+    if args.json:
+        rows = control_stages() + fused_cycle()
+        print(json.dumps(rows))
+        return rows
     rows = control_stages() + fused_cycle() + whole_trials() + trial_matrix()
     for name, value, unit in rows:
         print(f"{name:60s} {value:10.4f} {unit}")
@@ -136,4 +154,4 @@ def main() -> list[Row]:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

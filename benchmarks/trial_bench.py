@@ -5,7 +5,9 @@ prototype plant, of course 2 with its movers, and of the same fused (LIDAR and R
 trials in simulated seconds per wall second, and against IR-SIM's own ``env.step`` on a scene of
 the same size, same obstacles and the same 682 LIDAR beams, built from a world YAML written here,
 when IR-SIM is installed), or ``python benchmarks/trial_bench.py --cprofile`` (the same trials
-under cProfile, the 25 functions with the most own time).
+under cProfile, the 25 functions with the most own time), or ``--against REV [--rounds N]`` (the
+whole trials, in wall and in CPU time, of git revision ``REV`` and of this tree, each in its own
+process, in turn: ``benchmarks/_against.py``).
 
 The per-stage timer wraps the bound methods of one :class:`~omniant.trials.runner.TrialRun`'s
 parts (instance attributes shadowing the class's methods; nothing in the package changes) and
@@ -33,6 +35,7 @@ import argparse
 import contextlib
 import cProfile
 import io
+import json
 import math
 import pstats
 import tempfile
@@ -166,21 +169,26 @@ def cprofile_report(top: int = 25) -> str:
     return out.getvalue()
 
 
-def whole_trials(repeat: int = 3) -> list[Row]:
+def whole_trials(repeat: int = 3, cpu: bool = False) -> list[Row]:
     """Simulated seconds per wall second of whole LIDAR trials on the prototype plant (the median of
-    ``repeat`` seeds after a warm-up run), untimed inside."""
+    ``repeat`` seeds after a warm-up run), untimed inside; with ``cpu`` also per CPU second of this
+    process (``time.process_time``: on a shared machine, the wait for a core left out), in rows of
+    unit ``x real time (CPU)``."""
     rows: list[Row] = []
     for name, moving in TRIALS:
         course = load_course(name)
         config = resolve_config(course, "prototype")
         simulate(course, config, moving=moving, seed=0)  # warm caches
-        ratios = []
+        ratios, cpus = [], []
         for seed in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             trace = simulate(course, config, moving=moving, seed=seed)
             ratios.append(trace.end_time_s / (time.perf_counter() - t0))
+            cpus.append(trace.end_time_s / max(time.process_time() - c0, 1e-9))
         label = f"whole trial {name}{' +moving' if moving else ''} (prototype, lidar)"
         rows.append((label, float(np.median(ratios)), "x real time"))
+        if cpu:
+            rows.append((f"{label}, CPU time", float(np.median(cpus)), "x real time (CPU)"))
     return rows
 
 
@@ -295,10 +303,21 @@ def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cprofile", action="store_true", help="the top functions by own time instead")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per trial (default 3)")
+    parser.add_argument("--against", metavar="REV", help="git revision REV and this tree, in turn")
+    parser.add_argument("--rounds", type=int, default=3, help="with --against: rounds of each (3)")
+    parser.add_argument("--json", action="store_true", help="whole trials only, as JSON on the last line")
     args = parser.parse_args(argv)
     if args.cprofile:
         print(cprofile_report())
         return []
+    if args.against:
+        from _against import against
+
+        return against(__file__, args.against, args.rounds, ["--repeat", str(args.repeat)])
+    if args.json:
+        rows = whole_trials(args.repeat, cpu=True)
+        print(json.dumps(rows))
+        return rows
     trials = whole_trials(args.repeat)
     rows = stage_rows(args.repeat) + trials + irsim_rows(trials)
     for label, value, unit in rows:
