@@ -23,7 +23,8 @@ charges each call its own time, less the time of the wrapped calls inside it:
 - avoidance: ``Controller.plan`` (waypoint, avoidance, heading hold, inverse kinematics);
 - control overhead: the rest of ``Controller.step`` (odometry, copies);
 - trace recording and loop: the rest of ``TrialRun.run`` (the trial loop's bookkeeping, the
-  per-cycle records and ``TrialRun.trace``).
+  per-cycle records and ``TrialRun.trace``), the protective stop rule (``StopRule.decide`` and
+  ``commanded``, with the wheel judge's motor model) included: it is not wrapped.
 
 The timer costs about a microsecond a wrapped call (a few per cycle): the shares are of a
 trial that is that much slower than an untimed one.
