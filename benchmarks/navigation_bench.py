@@ -31,16 +31,11 @@ from __future__ import annotations
 import argparse
 import cProfile
 import dataclasses
-import io
 import json
 import math
-import os
 import pstats
 import statistics
-import subprocess
 import sys
-import tarfile
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -285,42 +280,11 @@ def plan_bound_rows(cycles: int = 40) -> list[Row]:
 
 def against(rev: str, rounds: int, scene_args: list[str]) -> list[Row]:
     """The scenes' rows for the code of ``rev`` and for this tree, each run in its own process, in
-    turn ``rounds`` times (module docstring); returns this tree's medians and the median ratios."""
-    root = Path(__file__).resolve().parent.parent
-    tar = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], capture_output=True, check=True)
-    out: list[Row] = []
-    with tempfile.TemporaryDirectory(prefix="navbench-") as tmp:
-        with tarfile.open(fileobj=io.BytesIO(tar.stdout)) as archive:
-            archive.extractall(tmp, filter="data")
-        trees = {rev: Path(tmp) / "src", "this tree": root / "src"}
-        runs: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
-        units: dict[str, str] = {}
-        load0 = os.getloadavg()
-        me = str(Path(__file__).resolve())
-        for k in range(rounds):
-            for name, src in trees.items():
-                env = dict(os.environ, PYTHONPATH=str(src))
-                cmd = [sys.executable, me, *scene_args, "--no-plan-bound", "--json"]
-                done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
-                rows = json.loads(done.stdout.strip().splitlines()[-1])
-                runs[name].append({n: float(v) for n, v, _ in rows})
-                units.update({n: u for n, _, u in rows})
-                medians = ", ".join(f"{n} {v:.3f}" for n, v, _ in rows if "cycle median" in n)
-                print(f"round {k + 1}, {name}: {medians}", flush=True)
-        load1 = os.getloadavg()
-    print(
-        f"load average before {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f},"
-        f" after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; {rounds} rounds of each, in turn"
-    )
-    base, new = runs[rev], runs["this tree"]
-    for name in base[0]:
-        b = statistics.median(r[name] for r in base)
-        n = statistics.median(r[name] for r in new)
-        ratio = statistics.median(y[name] / x[name] for x, y in zip(base, new, strict=True))
-        print(f"  {name:<58} {rev}: {b:7.3f}  this tree: {n:7.3f}  ratio {ratio:.3f}")
-        out.append((name, n, units[name]))
-        out.append((f"{name}: this tree / {rev}", ratio, "x"))
-    return out
+    turn ``rounds`` times (module docstring; ``benchmarks/_against.py``); returns this tree's medians
+    and the median ratios."""
+    from _against import against as in_turn
+
+    return in_turn(__file__, rev, rounds, [*scene_args, "--no-plan-bound"])
 
 
 def profile(title: str, course: Any, moving: bool, sensors: str, passes: int = 5, top: int = 40) -> None:
