@@ -371,9 +371,8 @@ class RefController:
         p = self.params if margin_m is None else self._with_margin(margin_m)
         blind = None if self._coverage is None else self._coverage.blind(px, py, pose)
         unseen = None if self._coverage is None else self._coverage.blind(px, py)
-        if blind is not None and not blind[0] and px >= 0.0:
-            blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
-        behind = blind is not None  # the goal lies behind the robot or out of view: look first
+        ahead = blind is not None and not blind[0] and px >= 0.0  # (the blind mask is kept: the
+        behind = blind is not None and not ahead  # controller's rule since the no-blind-avoid change)
         ch = decide(
             px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows,
             self._offsets, self._abs_offsets, self._cos, self._sin, p, remembered, blind, unseen,

@@ -300,14 +300,14 @@ def test_looking_while_moving_reports_the_deviation_and_keeps_the_motion() -> No
 def test_the_goal_straight_to_the_side_is_not_behind() -> None:
     # 90° off the heading is not "more than 90°": MDVO as the thesis', no turning
     d = step(make(AvoidanceParams(), [LIDAR]), np.array([0.0, 0.2]), may_look=True)
-    assert d.mode == "clear" and d.n_blind == 0
+    assert d.mode == "clear" and d.velocity.tolist() == [0.0, 0.2]  # (the blind candidates are counted)
     assert step(make(AvoidanceParams(), [LIDAR]), unit(90.5), may_look=True).mode == "look"
 
 
 def test_a_goal_ahead_in_view_next_to_a_blind_direction_is_driven_to_directly() -> None:
     radar = SensorFov(0.0, 0.0, 0.0, math.radians(60.0), 2.0)  # covers +-60°
     d = step(make(AvoidanceParams(), [radar]), unit(57.5), may_look=True)  # 5° to its left is not covered
-    assert d.mode == "clear" and d.n_blind == 0
+    assert d.mode == "clear" and deg(d.velocity) == pytest.approx(57.5) and d.look_rad == 0.0
     d = step(make(AvoidanceParams(), [radar]), unit(62.5), may_look=True)
     assert d.mode == "look" and deg(d.velocity) == pytest.approx(57.5)
 
@@ -509,7 +509,7 @@ def test_a_remembered_obstacle_does_not_block_a_direction_in_view() -> None:
     ctl = make(AvoidanceParams(), [LIDAR])
     step(ctl, unit(0.0), cl([[0.4 * math.cos(edge), 0.4 * math.sin(edge)]], [0.08]), np.zeros(3))
     d = step(ctl, unit(80.0), None, np.zeros(3))
-    assert (d.mode, d.n_remembered, d.n_blind) == ("clear", 1, 0)
+    assert (d.mode, d.n_remembered) == ("clear", 1)
     # towards 120°, out of view, the memory blocks it
     d = step(ctl, unit(120.0), None, np.zeros(3))
     assert d.mode == "avoid" and d.n_remembered == 1
@@ -553,3 +553,16 @@ def test_no_blind_reverse_with_the_coverage_rule(monkeypatch: pytest.MonkeyPatch
         assert d.mode in ("evade", "look", "stopped"), d.mode
     monkeypatch.setattr(Coverage, "covers", real)
     reversing_left(AvoidanceParams())  # and with the way back covered it reverses (asserted there)
+
+
+def test_with_the_goal_ahead_the_avoidance_still_keeps_out_of_what_no_sensor_sees() -> None:
+    """The goal ahead and in view, every direction in view blocked by a ring of posts, the way behind
+    free: the thesis' MDVO (no coverage rule) slides away backwards, out of every view; with the rule
+    no candidate out of view is taken even with the goal ahead (course 2 with movers, fusion, seed
+    89 at 9ddcdd8 slid backwards out of view into a pushed bin)."""
+    front = ring(0.35, list(range(-100, 101, 20)))
+    thesis = step(make(THESIS, [LIDAR]), np.array([0.2, 0.0]), front)
+    assert thesis.mode == "avoid" and abs(deg(thesis.velocity)) > 100.0
+    d = step(make(AvoidanceParams(), [LIDAR]), np.array([0.2, 0.0]), front)
+    assert d.mode not in ("avoid", "clear") or abs(deg(d.velocity)) <= 100.0, (d.mode, deg(d.velocity))
+    assert (d.mode != "avoid" and float(np.hypot(*d.velocity)) == 0.0) or d.mode == "evade"

@@ -75,6 +75,7 @@ import pytest
 
 from omniant.avoidance.params import AvoidanceParams
 from omniant.sim.course import Course, load_course
+from omniant.sim.worlds import cluttered_worlds
 from omniant.trials.config import PRESET_DEFAULTS, TrialConfig, resolve_config
 from omniant.trials.faults import parse_fault
 from omniant.trials.runner import CycleRecord, simulate
@@ -239,6 +240,8 @@ SPECIAL: dict[tuple[str, str], str] = {
         for f in dataclasses.fields(TrialConfig().navigation)
         if f.name != "planner"
     },
+    **{("navigation", f): "stuck" for f in ("stuck_s", "stuck_progress_m", "stuck_penalty")},
+    ("radar_evidence", "shadow_db"): "radar_evidence_static",
     **{("navigation", f): "grid_unit" for f in GRID_FIELDS},
     **{("avoidance", f): "walkers" for f in TIMED_FIELDS},
     ("avoidance", "ttc_min_s"): "walkers_hard",
@@ -286,6 +289,14 @@ PROBES: dict[str, dict[str, Any]] = {
     "radar_evidence": {
         "course": "course1", "moving": True, "sensors": "radar", "timeout": 6.0,
         "set": {"radar_evidence": {"window_frames": 6}},
+    },
+    "radar_evidence_static": {  # the RADAR alone on the static course: ghosts behind the bins' faces
+        "course": "course1", "moving": False, "sensors": "radar", "timeout": 10.0,
+        "set": {"radar_evidence": {"window_frames": 6}},
+    },
+    "stuck": {  # a cluttered world with a pocket that holds the robot (bench-nav world 3): the monitor fires
+        "course": cluttered_worlds(4, 0)[3], "moving": False, "sensors": "lidar", "timeout": 25.0,
+        "set": {"navigation": {"planner": "omniant"}},
     },
     "full_static": {
         "course": "course1", "moving": False, "sensors": "fusion", "timeout": 60.0,
@@ -491,7 +502,10 @@ def _fingerprint(tmp: Path, probe: str, overrides: dict[str, dict[str, Any]]) ->
     if probe == "reverse_unit":
         return _reverse_unit(overrides)
     spec = PROBES[probe]
-    course = load_course(spec["course"]) if spec["course"] == "course1" else _course(tmp, spec["course"])
+    if isinstance(spec["course"], Course):  # a generated world
+        course = spec["course"]
+    else:
+        course = load_course(spec["course"]) if spec["course"] == "course1" else _course(tmp, spec["course"])
     layers: dict[str, dict[str, Any]] = {"loop": {"timeout_s": spec["timeout"]}}
     for section, fields in spec.get("set", {}).items():
         layers.setdefault(section, {}).update(fields)

@@ -11,7 +11,8 @@ Modes of a ``Decision``:
 
 - ``"clear"``: the preferred velocity is feasible and is commanded as is.
 - ``"avoid"``: the preferred velocity is blocked (by an obstacle, or it points where no active
-  sensor looks); the feasible candidate of least cost is commanded.
+  sensor looks); the feasible candidate of least cost is commanded, with the coverage rule one that
+  an active sensor covers, the goal ahead or not.
 - ``"look"``: the caller can turn the robot (``may_look``) and should, to face ``look_rad``: either
   the preferred velocity points where no active sensor looks (then the robot meanwhile moves along
   the least-cost feasible candidate that a sensor covers, MDVO as in ``"avoid"``, so an obstacle
@@ -235,9 +236,8 @@ class AvoidanceController:
         blind = unseen = None
         if self._coverage is not None:
             unseen, blind = self._coverage.blind_now_and_recently(px, py, at)
-        if blind is not None and not blind[0] and px >= 0.0:
-            blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
-        behind = blind is not None  # the goal lies behind the robot or out of view: look first
+        ahead = blind is not None and not blind[0] and px >= 0.0  # the goal ahead, in view or just seen
+        behind = blind is not None and not ahead  # the goal lies behind the robot or out of view: look first
         key = g = None
         if goal is not None and at is not None:
             key = (float(goal[0]), float(goal[1]))
