@@ -553,3 +553,67 @@ def test_no_blind_reverse_with_the_coverage_rule(monkeypatch: pytest.MonkeyPatch
         assert d.mode in ("evade", "look", "stopped"), d.mode
     monkeypatch.setattr(Coverage, "covers", real)
     reversing_left(AvoidanceParams())  # and with the way back covered it reverses (asserted there)
+
+
+# --- the RADAR alone: covered directions only (avoidance.radar_covered_only) -------------------------
+
+RADAR = SensorFov(0.0, 0.0, 0.0, math.radians(60.0), 2.0)  # the AWR1642's +-60°
+# posts across the way ahead within the RADAR's view, the sides free
+AHEAD_WALL = ring(0.45, range(-50, 51, 10))
+
+
+def test_with_the_goal_ahead_the_thesis_rule_slides_out_of_view_and_covered_only_does_not() -> None:
+    pref = unit(0.0)
+    d = step(make(AvoidanceParams(), [RADAR]), pref, AHEAD_WALL, may_look=True)
+    assert d.mode == "avoid" and abs(deg(d.velocity)) > 60.0  # MDVO over every direction: out of view
+    ctl = AvoidanceController(AvoidanceParams(), BODY, [RADAR], covered_only=True)
+    d = step(ctl, pref, AHEAD_WALL, may_look=True)
+    assert d.mode != "avoid" and d.mode != "clear"
+    if np.any(d.velocity):
+        assert ctl._coverage is not None and ctl._coverage.covers(d.velocity)
+
+
+def test_covered_only_leaves_a_free_way_ahead_as_it_is() -> None:
+    pref = unit(10.0)
+    a = step(make(AvoidanceParams(), [RADAR]), pref, cl([[0.6, 0.5]], [0.05]), may_look=True)
+    ctl = AvoidanceController(AvoidanceParams(), BODY, [RADAR], covered_only=True)
+    b = step(ctl, pref, cl([[0.6, 0.5]], [0.05]), may_look=True)
+    assert a.mode == b.mode == "clear"
+    np.testing.assert_array_equal(a.velocity, b.velocity)
+
+
+def covered(ctl: AvoidanceController, v: FloatArray, pose: FloatArray) -> bool:
+    """The coverage rule's own test of ``v``'s direction at ``pose`` (in view now, or each point from a
+    pose of the last ``seen_free_s``), as the step that commanded it judged."""
+    assert ctl._coverage is not None
+    _, blind = ctl._coverage.blind_now_and_recently(float(v[0]), float(v[1]), pose)
+    return not bool(blind[0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_covered_only_never_commands_a_direction_no_sensor_covers(seed: int) -> None:
+    """Over seeded random scenes and goals, each run for 30 steps along a random walk of poses: every
+    velocity the controller commands with ``covered_only`` lies in a direction the coverage rule
+    counts as covered (30° flanks, the ``omniant`` preset's), and without the rule some do (so the
+    property is not empty)."""
+    rng = np.random.default_rng(seed)
+    params = AvoidanceParams(flank_angle_deg=30.0)
+    blind_without = 0
+    for _case in range(20):
+        n = int(rng.integers(3, 14))
+        ang, dist = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.3, 1.0, n)
+        centres = np.column_stack((dist * np.cos(ang), dist * np.sin(ang)))
+        scene = cl(centres.tolist(), rng.uniform(0.03, 0.15, n).tolist())
+        goal_deg = float(rng.uniform(-180.0, 180.0))
+        ruled = AvoidanceController(params, BODY, [RADAR], covered_only=True)
+        free = AvoidanceController(params, BODY, [RADAR])
+        pose = np.zeros(3)
+        for _ in range(30):
+            pose = pose + np.array([*rng.normal(0.0, 0.01, 2), rng.normal(0.0, 0.05)])
+            d = step(ruled, unit(goal_deg), scene, pose, may_look=True)
+            if np.any(d.velocity):
+                assert covered(ruled, d.velocity, pose), (d.mode, deg(d.velocity))
+            e = step(free, unit(goal_deg), scene, pose, may_look=True)
+            if np.any(e.velocity) and not covered(free, e.velocity, pose):
+                blind_without += 1
+    assert blind_without > 0

@@ -55,6 +55,8 @@ plant, 6 s. A field whose effect cannot show there is probed where it must (each
   points enter the grid); in 15 s the stuck monitor fires, so its settings show too. The probe also
   fingerprints the navigator's guidance (intermediate goal, clearance, replans) each cycle. The
   grid's own settings (``GRID_FIELDS``) are probed on ``LocalGrid`` itself.
+- the RADAR-alone rules (``avoidance.radar_covered_only``, ``radar_face_motion``) act only with
+  ``--sensors radar``: the ``radar`` probe;
 - ``conditions.obscurant`` says what ``conditions.fog`` is, so it acts only in some fog: the default
   probe with ``fog = 0.5``; ``conditions.ambient_lux`` acts only beyond the URG's 10,000 lx, so it
   is perturbed to 60,000 lx.
@@ -253,6 +255,8 @@ SPECIAL: dict[tuple[str, str], str] = {
     **{("stops", f): "stalled_wheel" for f in ("wheel_stall_s", "wheel_min_speed_rad_s", "wheel_hold_s")},
     ("stops", "degraded_speed_scale"): "frozen_encoder",
     ("conditions", "obscurant"): "fog",
+    ("avoidance", "radar_covered_only"): "radar",
+    ("avoidance", "radar_face_motion"): "radar",
 }
 
 PROBES: dict[str, dict[str, Any]] = {

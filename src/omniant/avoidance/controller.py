@@ -120,6 +120,7 @@ class AvoidanceController:
         fovs: Sequence[SensorFov],
         *,
         period_s: float = 0.1,
+        covered_only: bool = False,
     ) -> None:
         if not (robot_radius_m > 0.0 and math.isfinite(robot_radius_m)):
             raise ConfigError(
@@ -128,6 +129,10 @@ class AvoidanceController:
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ConfigError("AvoidanceController.period_s", f"must be a positive number, got {period_s!r}")
         self.params = params
+        self.covered_only = covered_only
+        """Every candidate must be covered, the goal ahead or not (``Controller`` sets it for the RADAR
+        alone with ``avoidance.radar_covered_only``); False: with the goal ahead and in view, MDVO
+        chooses over every direction."""
         self.robot_radius_m = float(robot_radius_m)
         self.fovs = tuple(fovs)
         self._fov_rows = fov_table(self.fovs).tolist()
@@ -235,9 +240,10 @@ class AvoidanceController:
         blind = unseen = None
         if self._coverage is not None:
             unseen, blind = self._coverage.blind_now_and_recently(px, py, at)
-        if blind is not None and not blind[0] and px >= 0.0:
-            blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
-        behind = blind is not None  # the goal lies behind the robot or out of view: look first
+        ahead = blind is not None and not blind[0] and px >= 0.0  # the goal ahead, in view (or just seen)
+        if ahead and not self.covered_only:
+            blind = None  # MDVO as the thesis'
+        behind = blind is not None and not ahead  # the goal lies behind the robot or out of view: look first
         key = g = None
         if goal is not None and at is not None:
             key = (float(goal[0]), float(goal[1]))

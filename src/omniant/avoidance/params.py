@@ -220,6 +220,20 @@ class AvoidanceParams:
             "pose of the last this many seconds (0: in view now only)",
         },
     )
+    radar_covered_only: bool = field(
+        default=False,
+        metadata={
+            "doc": "the RADAR alone, with the coverage rule: every candidate must be covered, the goal ahead "
+            "or not (off: with the goal ahead and in view MDVO chooses over every direction, as the thesis')",
+        },
+    )
+    radar_face_motion: bool = field(
+        default=False,
+        metadata={
+            "doc": "the RADAR alone: the heading hold turns the robot to face the velocity it commands, so "
+            "its +-60 deg view lies along the way it goes (off: the heading is held, turned only to look)",
+        },
+    )
     memory_s: float = field(
         default=20.0,
         metadata={

@@ -117,9 +117,12 @@ class Controller:
         self.follower = WaypointFollower.from_params(
             np.asarray(waypoints, dtype=np.float64).reshape(-1, 2), params.avoidance
         )
+        radar_alone = self.use_radar and not self.use_lidar
         self.avoidance = AvoidanceController(
-            params.avoidance, params.robot.body_radius_m, fovs, period_s=period_s
-        )
+            params.avoidance, params.robot.body_radius_m, fovs, period_s=period_s,
+            covered_only=radar_alone and params.avoidance.radar_covered_only,
+        )  # fmt: skip
+        self._face_motion = radar_alone and params.avoidance.radar_face_motion
         widest = max(fovs, key=lambda f: f.half_angle_rad, default=None)
         self._gaze = None if widest is None else (float(widest.yaw), float(widest.half_angle_rad))
         self.lidar_mount = np.asarray(lidar_mount, dtype=np.float64)
@@ -288,8 +291,11 @@ class Controller:
         )
         if decision.mode == "look":
             self._theta_ref = float(est[2]) + decision.look_rad
-        elif movers is not None and can_turn:
-            self._gaze_at(est, preferred, decision.velocity, movers)
+        else:
+            if self._face_motion and decision.mode in ("clear", "avoid", "evade"):
+                self._face(est, decision.velocity)  # the RADAR alone: its view along the way it goes
+            if movers is not None and can_turn:
+                self._gaze_at(est, preferred, decision.velocity, movers)
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
         limit = self.params.max_turn_rate_rad_s
         omega = min(max(-self.params.heading_gain_per_s * heading_error, -limit), limit)
@@ -324,6 +330,13 @@ class Controller:
         ways = [math.atan2(float(v[1]), float(v[0])) for v in (preferred, velocity) if math.hypot(*v) > 1e-3]
         rel = float(est[2]) - self._theta_ref - self._gaze[0]
         self._theta_ref += gaze_offset([b + rel for b in ways + threats], len(ways), half)
+
+    def _face(self, est: FloatArray, velocity: FloatArray) -> None:
+        """The heading reference turned to face the commanded ``velocity`` (robot frame), when it is
+        not zero (``avoidance.radar_face_motion``, the RADAR alone: its view along the way it goes)."""
+        vx, vy = float(velocity[0]), float(velocity[1])
+        if math.hypot(vx, vy) > 1e-3:
+            self._theta_ref = float(est[2]) + math.atan2(vy, vx)
 
     def _slowed(self, preferred: FloatArray) -> FloatArray:
         """``preferred`` at ``speed_fraction`` of its speed, not below ``avoidance.min_speed_mps``."""
