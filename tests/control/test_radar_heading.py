@@ -22,22 +22,22 @@ def _controller(sensors: str, **avoidance: bool):  # type: ignore[no-untyped-def
 
 @pytest.mark.parametrize("sensors", ["radar", "lidar", "fusion"])
 def test_the_radar_alone_turns_to_face_its_motion_and_the_others_hold_their_heading(sensors: str) -> None:
-    ctl = _controller(sensors)
+    ctl = _controller(sensors, radar_face_motion=True)
     out = ctl.plan(np.zeros(3), Clusters())
     v = out.decision.velocity
     assert out.decision.mode == "clear"
     assert 10.0 < math.degrees(math.atan2(v[1], v[0])) < 40.0  # the goal at 31°, the plan's way
-    if sensors == "radar":  # the omniant preset's radar_face_motion
+    if sensors == "radar":
         assert float(ctl._theta_ref) == pytest.approx(math.atan2(float(v[1]), float(v[0])), abs=1e-12)
         assert out.twist[2] > 0.0  # turning left, towards the goal
     else:
         assert float(ctl._theta_ref) == 0.0 and out.twist[2] == 0.0
-    off = _controller(sensors, radar_face_motion=False)
+    off = _controller(sensors)  # the omniant preset leaves it off
     off.plan(np.zeros(3), Clusters())
     assert float(off._theta_ref) == 0.0
 
 
 @pytest.mark.parametrize("sensors", ["radar", "lidar", "fusion"])
 def test_covered_only_reaches_the_avoidance_for_the_radar_alone(sensors: str) -> None:
-    assert _controller(sensors).avoidance.covered_only is (sensors == "radar")
-    assert _controller(sensors, radar_covered_only=False).avoidance.covered_only is False
+    assert _controller(sensors, radar_covered_only=True).avoidance.covered_only is (sensors == "radar")
+    assert _controller(sensors).avoidance.covered_only is False  # the omniant preset leaves it off

@@ -102,7 +102,6 @@ PRESET_DEFAULTS: dict[Planner, dict[str, dict[str, Any]]] = {
         "radar_evidence": {"window_frames": 6},
         "avoidance": {
             "ttc_warning_s": 3.0, "time_horizon_s": 1.0, "cruise_speed_mps": 0.3, "flank_angle_deg": 30.0,
-            "radar_covered_only": True, "radar_face_motion": True,
         },
     },
 }
@@ -119,10 +118,10 @@ room for detours); it turns on the time-aware
 avoidance of the tracked movers, ``avoidance.ttc_warning_s = 3``, and the coverage rule's 30° flanks,
 ``avoidance.flank_angle_deg = 30`` (a direction counts as seen only with the body's boundary 30° either
 side of it: the robot slides at most 62° off its heading over ground it has not just seen;
-docs/avoidance.md, "Flanks"); for the RADAR alone (they act on nothing else) it moves only in covered
-directions, the goal ahead or not, and turns to face the way it goes (``avoidance.radar_covered_only``,
-``radar_face_motion``; docs/avoidance.md, "The RADAR alone"). Its simulated LIDAR is the URG-04LX as real
-scans show it: the measured
+docs/avoidance.md, "Flanks"). The RADAR-alone rules (``avoidance.radar_covered_only``,
+``radar_face_motion``) stay off here: over 100 seeds a cell they made course 2 with movers collide more
+(docs/avoidance.md, "The RADAR alone"). Its simulated LIDAR is the URG-04LX as real scans show it: the
+measured
 noise model and the artefacts at depth edges (docs/sensors.md, "The measured model")."""
 assert set(PRESET_DEFAULTS) == set(PLANNERS)
 
