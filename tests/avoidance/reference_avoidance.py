@@ -266,6 +266,7 @@ class RefController:
         fovs: Sequence[SensorFov],
         *,
         period_s: float = 0.1,
+        covered_only: bool = False,
     ) -> None:
         if not (robot_radius_m > 0.0 and math.isfinite(robot_radius_m)):
             raise ConfigError(
@@ -274,6 +275,7 @@ class RefController:
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ConfigError("AvoidanceController.period_s", f"must be a positive number, got {period_s!r}")
         self.params = params
+        self.covered_only = covered_only  # the RADAR alone's rule (added with it: two lines in step)
         self.robot_radius_m = float(robot_radius_m)
         self.fovs = tuple(fovs)
         self._fov_rows = fov_table(self.fovs).tolist()
@@ -371,9 +373,10 @@ class RefController:
         p = self.params if margin_m is None else self._with_margin(margin_m)
         blind = None if self._coverage is None else self._coverage.blind(px, py, pose)
         unseen = None if self._coverage is None else self._coverage.blind(px, py)
-        if blind is not None and not blind[0] and px >= 0.0:
-            blind = None  # the goal is ahead and in view (or just seen): MDVO as the thesis'
-        behind = blind is not None  # the goal lies behind the robot or out of view: look first
+        ahead = blind is not None and not blind[0] and px >= 0.0  # the goal ahead, in view (or just seen)
+        if ahead and not self.covered_only:
+            blind = None  # MDVO as the thesis'
+        behind = blind is not None and not ahead  # the goal lies behind the robot or out of view: look first
         ch = decide(
             px, py, self._heading, clusters, self.robot_radius_m, self._fov_rows,
             self._offsets, self._abs_offsets, self._cos, self._sin, p, remembered, blind, unseen,

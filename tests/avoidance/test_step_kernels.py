@@ -437,7 +437,9 @@ def test_the_controller_decides_as_the_numpy_controller_step_by_step(
     fovs = [SensorFov(*LIDAR)] if case % 2 == 0 else [SensorFov(*LIDAR), SensorFov(*RADAR)]
     if case == 7:
         fovs = []
-    new, ref = AvoidanceController(params, BODY, fovs), RefController(params, BODY, fovs)
+    only = case in (3, 8)  # the RADAR alone's covered directions only (avoidance.radar_covered_only)
+    new = AvoidanceController(params, BODY, fovs, covered_only=only)
+    ref = RefController(params, BODY, fovs, covered_only=only)
     run = controller_run(300 + case, 400, moving=case % 3 == 1, n_disks=45 if case < 6 else 160)
     args = next(run)
     modes: set[str] = set()
