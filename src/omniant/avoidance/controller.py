@@ -11,8 +11,7 @@ Modes of a ``Decision``:
 
 - ``"clear"``: the preferred velocity is feasible and is commanded as is.
 - ``"avoid"``: the preferred velocity is blocked (by an obstacle, or it points where no active
-  sensor looks); the feasible candidate of least cost is commanded, with the coverage rule one that
-  an active sensor covers, the goal ahead or not.
+  sensor looks); the feasible candidate of least cost is commanded.
 - ``"look"``: the caller can turn the robot (``may_look``) and should, to face ``look_rad``: either
   the preferred velocity points where no active sensor looks (then the robot meanwhile moves along
   the least-cost feasible candidate that a sensor covers, MDVO as in ``"avoid"``, so an obstacle
@@ -121,6 +120,7 @@ class AvoidanceController:
         fovs: Sequence[SensorFov],
         *,
         period_s: float = 0.1,
+        covered_only: bool = False,
     ) -> None:
         if not (robot_radius_m > 0.0 and math.isfinite(robot_radius_m)):
             raise ConfigError(
@@ -129,6 +129,10 @@ class AvoidanceController:
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise ConfigError("AvoidanceController.period_s", f"must be a positive number, got {period_s!r}")
         self.params = params
+        self.covered_only = covered_only
+        """Every candidate must be covered, the goal ahead or not (``Controller`` sets it from
+        ``avoidance.covered_only``, on in the ``omniant`` preset); False: with the goal ahead and in
+        view, MDVO chooses over every direction."""
         self.robot_radius_m = float(robot_radius_m)
         self.fovs = tuple(fovs)
         self._fov_rows = fov_table(self.fovs).tolist()
@@ -236,7 +240,9 @@ class AvoidanceController:
         blind = unseen = None
         if self._coverage is not None:
             unseen, blind = self._coverage.blind_now_and_recently(px, py, at)
-        ahead = blind is not None and not blind[0] and px >= 0.0  # the goal ahead, in view or just seen
+        ahead = blind is not None and not blind[0] and px >= 0.0  # the goal ahead, in view (or just seen)
+        if ahead and not self.covered_only:
+            blind = None  # MDVO as the thesis'
         behind = blind is not None and not ahead  # the goal lies behind the robot or out of view: look first
         key = g = None
         if goal is not None and at is not None:

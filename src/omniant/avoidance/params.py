@@ -220,6 +220,21 @@ class AvoidanceParams:
             "pose of the last this many seconds (0: in view now only)",
         },
     )
+    covered_only: bool = field(
+        default=False,
+        metadata={
+            "doc": "with the coverage rule, every candidate must be covered, the goal ahead or not (on in the "
+            "omniant preset; off: with the goal ahead and in view MDVO chooses over every direction, as the "
+            "thesis')",
+        },
+    )
+    radar_face_motion: bool = field(
+        default=False,
+        metadata={
+            "doc": "the RADAR alone: the heading hold turns the robot to face the velocity it commands, so "
+            "its +-60 deg view lies along the way it goes (off: the heading is held, turned only to look)",
+        },
+    )
     memory_s: float = field(
         default=20.0,
         metadata={

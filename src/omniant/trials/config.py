@@ -102,6 +102,7 @@ PRESET_DEFAULTS: dict[Planner, dict[str, dict[str, Any]]] = {
         "radar_evidence": {"window_frames": 6},
         "avoidance": {
             "ttc_warning_s": 3.0, "time_horizon_s": 1.0, "cruise_speed_mps": 0.3, "flank_angle_deg": 30.0,
+            "covered_only": True, "radar_face_motion": True,
         },
     },
 }
@@ -118,7 +119,12 @@ room for detours); it turns on the time-aware
 avoidance of the tracked movers, ``avoidance.ttc_warning_s = 3``, and the coverage rule's 30° flanks,
 ``avoidance.flank_angle_deg = 30`` (a direction counts as seen only with the body's boundary 30° either
 side of it: the robot slides at most 62° off its heading over ground it has not just seen;
-docs/avoidance.md, "Flanks"). Its simulated LIDAR is the URG-04LX as real scans show it: the measured
+docs/avoidance.md, "Flanks"), and keeps every candidate to what a sensor covers, the goal ahead or not,
+``avoidance.covered_only`` (docs/avoidance.md, "Blind avoidance"), and with the RADAR alone turns the
+heading to face its motion, ``avoidance.radar_face_motion`` (its ±60° then looks where it goes; with
+covered directions only, 100 seeds a cell, it took course 1 with movers from 40 to 55 goals and course
+2 static from 74 to 82: docs/avoidance.md, "The RADAR alone"). Its simulated LIDAR is the URG-04LX as real scans show it: the
+measured
 noise model and the artefacts at depth edges (docs/sensors.md, "The measured model")."""
 assert set(PRESET_DEFAULTS) == set(PLANNERS)
 
