@@ -223,9 +223,9 @@ class AvoidanceParams:
     covered_only: bool = field(
         default=False,
         metadata={
-            "doc": "with the coverage rule, every candidate must be covered, the goal ahead or not (on in the "
-            "omniant preset; off: with the goal ahead and in view MDVO chooses over every direction, as the "
-            "thesis')",
+            "doc": "with the coverage rule, every candidate must be covered, the goal ahead or not (on in "
+            "the omniant preset; off: with the goal ahead and in view MDVO chooses over every direction, "
+            "as the thesis')",
         },
     )
     radar_face_motion: bool = field(
