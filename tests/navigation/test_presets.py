@@ -49,8 +49,9 @@ def test_each_preset_sets_what_it_says() -> None:
         assert getattr(thesis.avoidance, field) == value != getattr(reactive.avoidance, field)
     assert thesis.clustering == reactive.clustering
     timed = replace(
-        reactive.avoidance, ttc_warning_s=3.0, time_horizon_s=1.0, cruise_speed_mps=0.3, flank_angle_deg=30.0
-    )
+        reactive.avoidance, ttc_warning_s=3.0, time_horizon_s=1.0, cruise_speed_mps=0.3, flank_angle_deg=30.0,
+        covered_only=True, radar_face_motion=True,
+    )  # fmt: skip
     assert new.avoidance == timed != reactive.avoidance
     assert new.clustering == replace(reactive.clustering, max_cluster_radius_m=0.01) != reactive.clustering
     rule = {"isolated_jump_m": 0.05, "isolated_jump_per_m": 0.01}

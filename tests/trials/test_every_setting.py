@@ -295,8 +295,10 @@ PROBES: dict[str, dict[str, Any]] = {
         "set": {"radar_evidence": {"window_frames": 6}},
     },
     "radar_evidence_static": {  # the RADAR alone on the static course: ghosts behind the bins' faces
+        # (facing its motion, the preset's, it keeps the shadowed returns out of every course's first
+        # 10-20 s, with or without movers: so here the heading is held)
         "course": "course1", "moving": False, "sensors": "radar", "timeout": 10.0,
-        "set": {"radar_evidence": {"window_frames": 6}},
+        "set": {"radar_evidence": {"window_frames": 6}, "avoidance": {"radar_face_motion": False}},
     },
     "stuck": {  # a cluttered world with a pocket that holds the robot (bench-nav world 3): the monitor fires
         "course": cluttered_worlds(4, 0)[3], "moving": False, "sensors": "lidar", "timeout": 25.0,
