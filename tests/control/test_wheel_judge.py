@@ -12,12 +12,12 @@ import scipy.linalg
 
 from omniant.control.wheel_judge import (
     MotorPredictor,
-    drive_voltage,
     hold_matrix,
     judge,
     scan_misfit,
 )
 from omniant.core.types import LaserScan
+from omniant.robot.drive import drive_voltage
 from omniant.robot.odometry import arc_step
 from omniant.robot.params import MotorParams, RobotParams
 from omniant.robot.sensors import SensorLayout

@@ -11,7 +11,7 @@ silent wheel's is one of two values,
 - a **stall**: ``dphi_i = 0``;
 - a **stopped encoder**: ``dphi_i`` = what its motor turned for the commands sent, by the nominal
   motor model (:class:`MotorPredictor`: thesis eq. 8, exact zero-order hold, the MD25's register
-  and dead zone),
+  and dead zone as ``robot.drive`` states them for the simulator too),
 
 so each hypothesis is one robot motion (the odometry's own arc step, nominal kinematics), and the
 scan taken now, moved back by that motion, must fall on the scan taken at the window's start
@@ -42,6 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from omniant.core.types import FloatArray, LaserScan
+from omniant.robot.drive import quantise, quantiser
 from omniant.robot.params import MotorParams
 
 __all__ = [
@@ -50,7 +51,6 @@ __all__ = [
     "MIN_POINTS",
     "TRUNCATE_M",
     "MotorPredictor",
-    "drive_voltage",
     "hold_matrix",
     "judge",
     "scan_misfit",
@@ -65,23 +65,10 @@ JUDGE_MARGIN_M = 0.005
 """... and at least this much below it (m, mean residual): a window with too little motion to tell the
 two apart (both misfits at the noise floor) is judged a stall."""
 MIN_POINTS = 50
+"""Fewer scan points that fall inside the reference scan than this: no verdict but a stall."""
 NEIGHBOURS = 2
 """A point is compared with the reference beams within this many of its bearing's and the nearest
 range counts: the association's error at edges and on surfaces seen at a grazing angle."""
-"""Fewer scan points that fall inside the reference scan than this: no verdict but a stall."""
-
-
-def drive_voltage(omega_cmd: float, motor: MotorParams) -> float:
-    """The armature voltage the MD25 applies for a wheel speed command ``omega_cmd`` (rad/s): eq. 9
-    (``V = omega / gain``), saturation at the supply, the ``speed_command_bits`` register (nearest
-    code, ties to even), the dead zone (``sim.motor.command_voltage``'s order of operations: the
-    simulator and this model read the same ``MotorParams``; a test compares the two)."""
-    vmax = motor.supply_voltage_v
-    full = float(2 ** (motor.speed_command_bits - 1) - 1)
-    v = float(omega_cmd) / motor.gain_rad_s_per_v
-    v = -vmax if v < -vmax else (vmax if v > vmax else v)
-    vq = float(round(v * (full / vmax))) * (vmax / full)
-    return 0.0 if abs(vq) < motor.dead_zone_v else vq
 
 
 @functools.lru_cache(maxsize=256)
@@ -112,6 +99,7 @@ class MotorPredictor:
 
     def __init__(self, motor: MotorParams) -> None:
         self.motor = motor
+        self._q = quantiser(motor)  # the MD25's command path (robot.drive), the simulator's too
         self._i = [0.0, 0.0, 0.0]  # per wheel: armature current (A)
         self._w = [0.0, 0.0, 0.0]  # per wheel: shaft speed (rad/s)
 
@@ -128,11 +116,11 @@ class MotorPredictor:
         if dt <= 0.0:
             return np.zeros(3)
         e00, e01, e03, e10, e11, e13, e20, e21, e23 = _hold_entries(self.motor, dt)
-        motor = self.motor
+        q = self._q
         turned = [0.0, 0.0, 0.0]
         cur, spd = self._i, self._w
         for j, w_cmd in enumerate(np.asarray(omega_cmd, dtype=np.float64).reshape(3).tolist()):
-            v = drive_voltage(w_cmd, motor)
+            v = quantise(w_cmd, q)
             i, w = cur[j], spd[j]
             turned[j] = e20 * i + e21 * w + e23 * v
             cur[j] = e00 * i + e01 * w + e03 * v

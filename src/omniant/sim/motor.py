@@ -35,6 +35,7 @@ import numpy as np
 import scipy.linalg
 
 from omniant.core.types import FloatArray
+from omniant.robot.drive import quantise, quantiser
 from omniant.sim.params import MotorParams
 
 __all__ = [
@@ -162,32 +163,13 @@ def command_voltage(omega_cmd: FloatArray | float, params: MotorParams) -> Float
     return vq
 
 
-def _quantiser(params: MotorParams) -> tuple[float, float, float, float, float]:
-    """``(gain, vmax, to_code, to_volt, dead_zone)`` of ``command_voltage``'s scalar form."""
-    vmax = params.supply_voltage_v
-    full = float(2 ** (params.speed_command_bits - 1) - 1)
-    return params.gain_rad_s_per_v, vmax, full / vmax, vmax / full, params.dead_zone_v
-
-
-def _quantise(w: float, q: tuple[float, float, float, float, float]) -> float:
-    """One ``command_voltage`` in Python floats: the same IEEE operations in the same order
-    (``round`` is ties-to-even like ``np.rint``); NaN passes through as in the array version."""
-    gain, vmax, to_code, to_volt, dead = q
-    v = float(w) / gain
-    if v != v:
-        return v
-    v = -vmax if v < -vmax else (vmax if v > vmax else v)
-    vq = float(round(v * to_code)) * to_volt
-    return 0.0 if -dead < vq < dead else vq
-
-
 def command_voltage_3(w1: float, w2: float, w3: float, params: MotorParams) -> list[float]:
     """``command_voltage`` of three scalar commands with Python floats (no array overhead).
 
     Equals ``command_voltage(np.array([w1, w2, w3]), params).tolist()`` bit for bit.
     """
-    q = _quantiser(params)
-    return [_quantise(w1, q), _quantise(w2, q), _quantise(w3, q)]
+    q = quantiser(params)
+    return [quantise(w1, q), quantise(w2, q), quantise(w3, q)]
 
 
 class MotorBank:
@@ -204,7 +186,7 @@ class MotorBank:
         # state and held input stacked per motor: rows [i; omega; u], shape (3, n_motors)
         self._z: FloatArray = np.zeros((3, self._m), dtype=np.float64)
         self._last: tuple[float, int, ZohSeries] | None = None  # skips hashing params per call
-        self._q = _quantiser(params)
+        self._q = quantiser(params)
 
     @property
     def state(self) -> FloatArray:
@@ -241,9 +223,9 @@ class MotorBank:
         if self._m != 3:
             raise ValueError(f"MotorBank.set_command_3: the bank has {self._m} motors, not 3")
         q, z = self._q, self._z
-        z[2, 0] = _quantise(w1, q)
-        z[2, 1] = _quantise(w2, q)
-        z[2, 2] = _quantise(w3, q)
+        z[2, 0] = quantise(w1, q)
+        z[2, 1] = quantise(w2, q)
+        z[2, 2] = quantise(w3, q)
 
     def hold(self, n: int, dt: float) -> tuple[ZohSeries, FloatArray, list[float]]:
         """Integrate ``n >= 1`` ZOH steps of ``dt`` without forming any series.
