@@ -153,12 +153,20 @@ def _check_recording(log: Path) -> None:
 
 
 def test_launch_ends_when_the_planner_gives_an_unreachable_goal_up() -> None:
-    """A waypoint 10 cm behind course 1's box 0, where the body fits but not with the safety margin:
-    the planner comes as near as is safe, gives the goal up and exits 4; the launch says so, exit 1."""
+    """A waypoint 5 cm behind course 1's box 0 (its far face is at x = 1.10 m): the body (0.15 m)
+    touching the face would be just within the goal tolerance (0.10 m), but the safety margin keeps
+    its centre at least about 0.13 m from the waypoint, so the planner comes as near as is safe,
+    gives the goal up and exits 4; the launch says so, exit 1.
+
+    Not 10 cm behind, as tests/trials/test_unreachable_goal.py does: the omniant preset may come up
+    to 7 cm into the margin over surface it has not seen yet (its ``INSIDE``), which is within the
+    tolerance of a waypoint 10 cm behind the face; a CI run at 8c55b55 reached it (0.103 m by the
+    odometry; 0.130 m in a run here), so the test failed on chance. At 5 cm it stopped 0.182-0.247 m
+    from the waypoint in three runs here."""
     launch_opts, _ = _transport_argv("zenoh")
     done = subprocess.run(
         _omniant(
-            "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "1.2,0.05",
+            "launch", "--emulate", "--course", "course1", "--sensors", "lidar", "--waypoints", "1.15,0.05",
             *launch_opts, "--timeout", "60",
         ),
         capture_output=True,
@@ -166,9 +174,9 @@ def test_launch_ends_when_the_planner_gives_an_unreachable_goal_up() -> None:
         timeout=120,
     )
     assert done.returncode == 1, done.stdout + done.stderr
-    assert "goal_unreachable after" in done.stdout and "gave up the goal (1.200, 0.050)" in done.stdout
+    assert "goal_unreachable after" in done.stdout and "gave up the goal (1.150, 0.050)" in done.stdout
     assert "no collision" in done.stdout, done.stdout
-    _check_status_lines(done.stderr, (1.2, 0.05))
+    _check_status_lines(done.stderr, (1.15, 0.05))
 
 
 _STATUS = re.compile(
