@@ -1,6 +1,7 @@
 """The numpy twin of ``omniant.perception.tracking.Tracker``: the tracker before its compiled kernels
 (``tracking_kernels``), kept here verbatim as the reference the kernels are held to bit for bit in
-``test_tracking_kernels.py``."""
+``test_tracking_kernels.py``, with the rules added since the same way in both: tracks out of the
+view are coasted (``max_coast_misses``), and a track without a cluster keeps its ``moving``."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from omniant.core.sensors import SensorFov
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 from omniant.perception.radar import RadarDetections
-from omniant.perception.tracking import Source, TrackerParams, Tracks
+from omniant.perception.tracking import Source, TrackerParams, Tracks, in_view
 
 _INFEASIBLE = 1e12
 
@@ -34,6 +36,8 @@ class ReferenceTracker:
         self._hits = np.zeros(0, dtype=np.int64)
         self._misses = np.zeros(0, dtype=np.int64)
         self._age = np.zeros(0, dtype=np.int64)
+        self._moving = np.zeros(0, dtype=np.bool_)
+        self._hit = np.zeros(0, dtype=np.bool_)
         self._t: float | None = None
 
     # ------------------------------------------------------------------ the steps
@@ -84,6 +88,7 @@ class ReferenceTracker:
         detections: RadarDetections | None = None,
         *,
         source: Source = "lidar",
+        view: SensorFov | None = None,
     ) -> Tracks:
         """One cycle at time ``t_s`` (seconds, increasing) and odometry pose ``[x, y, theta]``.
 
@@ -95,6 +100,8 @@ class ReferenceTracker:
             raise ValueError(f"tracker time went back: {t_s} s after {self._t} s")
         self._predict(0.0 if self._t is None else t_s - self._t)
         self._t = t_s
+        n_seen = self._x.shape[0]
+        seen = np.ones(n_seen, dtype=np.bool_) if view is None else in_view(self._x[:, :2], pose, view)
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
         c, s = math.cos(th), math.sin(th)
         rot = np.array([[c, -s], [s, c]])
@@ -121,9 +128,17 @@ class ReferenceTracker:
         self._misses = np.where(hit, 0, self._misses + 1)
         self._confirmed |= self._hits >= p.confirm_hits
         hopeless = ~self._confirmed & (self._age - self._hits > p.confirm_window - p.confirm_hits)
-        lost = self._confirmed & (self._misses >= p.max_misses)
+        coasted = self._misses >= p.max_coast_misses
+        lost = self._confirmed & (self._misses >= p.max_misses) & (seen | coasted)
+        self._hit = hit
         self._keep(~(hopeless | lost))
         self._birth(z[~used], clusters.radius[~used], sigma)
+        v = self._x[:, 2:]
+        pv = self._p[:, 2:, 2:]
+        speed = np.hypot(v[:, 0], v[:, 1])
+        sig = np.einsum("ni,nij,nj->n", v, np.linalg.inv(pv), v) if v.shape[0] else np.zeros(0)
+        fresh = self._confirmed & (speed > self.params.moving_speed_mps) & (sig > self.params.gate_chi2)
+        self._moving = np.where(self._hit, fresh, self._moving)
         return self.tracks()
 
     def _radial(self, det: RadarDetections, rot: FloatArray, origin: FloatArray) -> None:
@@ -169,6 +184,7 @@ class ReferenceTracker:
         self._x, self._p, self._id = self._x[keep], self._p[keep], self._id[keep]
         self._radius, self._confirmed = self._radius[keep], self._confirmed[keep]
         self._hits, self._misses, self._age = self._hits[keep], self._misses[keep], self._age[keep]
+        self._moving, self._hit = self._moving[keep], self._hit[keep]
 
     def _birth(self, z: FloatArray, radius: FloatArray, sigma: float) -> None:
         room = self.params.max_tracks - self._x.shape[0]
@@ -192,22 +208,19 @@ class ReferenceTracker:
         self._hits = np.concatenate((self._hits, one))
         self._misses = np.concatenate((self._misses, np.zeros(m, dtype=np.int64)))
         self._age = np.concatenate((self._age, one))
+        self._moving = np.concatenate((self._moving, np.zeros(m, dtype=np.bool_)))
+        self._hit = np.concatenate((self._hit, np.ones(m, dtype=np.bool_)))
 
     def tracks(self) -> Tracks:
         """The current tracks (copies)."""
-        v = self._x[:, 2:]
-        pv = self._p[:, 2:, 2:]
-        speed = np.hypot(v[:, 0], v[:, 1])
-        sig = np.einsum("ni,nij,nj->n", v, np.linalg.inv(pv), v) if v.shape[0] else np.zeros(0)
-        moving = self._confirmed & (speed > self.params.moving_speed_mps) & (sig > self.params.gate_chi2)
         return Tracks(
             id=self._id.copy(),
             position=self._x[:, :2].copy(),
-            velocity=v.copy(),
+            velocity=self._x[:, 2:].copy(),
             covariance=self._p.copy(),
             radius=self._radius.copy(),
             confirmed=self._confirmed.copy(),
-            moving=moving,
+            moving=self._moving.copy(),
             hits=self._hits.copy(),
             misses=self._misses.copy(),
             age=self._age.copy(),

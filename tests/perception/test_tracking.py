@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from omniant.core.errors import ConfigError
+from omniant.core.sensors import SensorFov
 from omniant.core.types import Clusters
 from omniant.perception.objects import lidar_objects
 from omniant.perception.radar import RadarDetections
-from omniant.perception.tracking import Tracker, TrackerParams
+from omniant.perception.tracking import NO_VIEW, Tracker, TrackerParams, Tracks, in_view
 
 DT = 0.1
 
@@ -130,6 +131,58 @@ def test_a_track_ends_after_its_misses_and_ids_are_never_reused() -> None:
     assert len(tracks) == 0  # three misses in a row
     tracks = tr.update(0.8, pose, observe(post, pose, rng))
     assert tracks.id.tolist() == [1] and not tracks.confirmed[0]
+
+
+LIDAR_VIEW = SensorFov(0.08, 0.0, 0.0, math.radians(120.0), 3.5)  # the URG-04LX's 240 deg, ahead
+
+
+def _walk_out_behind(params: TrackerParams, steps: int = 40) -> list[Tracks]:
+    """A walker at 0.4 m/s passing the standing robot on its left and going on behind it, out of
+    the LIDAR's 240 deg at step 17; seen (3 cm noise) only while in view."""
+    rng = np.random.default_rng(7)
+    tr, pose, out = Tracker(params), np.zeros(3), []
+    for k in range(steps):
+        w = np.array([[0.4 - 0.4 * k * DT, 0.6]])
+        seen = in_view(w, pose, LIDAR_VIEW)[0]
+        cl = observe(w, pose, rng) if seen else Clusters()
+        out.append(tr.update(k * DT, pose, cl, view=LIDAR_VIEW))
+    return out
+
+
+def test_a_track_out_of_view_is_coasted_moving_then_dropped_after_max_coast_misses() -> None:
+    """No cluster where the sensor cannot look is no evidence: the walker that stepped behind the
+    robot keeps its track, its velocity and its moving flag for ``max_coast_misses`` updates."""
+    history = _walk_out_behind(TrackerParams(max_coast_misses=20))
+    first_out = next(k for k, h in enumerate(history) if h.misses.size and h.misses[0] > 0)
+    assert first_out == 17, first_out  # x < 0.08 - 0.6 tan 30 deg
+    for h in history[first_out : first_out + 19]:  # 19 updates out of view: still there, still moving
+        assert len(h) == 1 and h.moving[0] and h.velocity[0, 0] < -0.3, (h.misses, h.velocity)
+    assert len(history[first_out + 19]) == 0  # the 20th miss ends it
+    # the default, 8 coasted updates
+    short = _walk_out_behind(TrackerParams())
+    assert len(short[first_out + 6]) == 1 and short[first_out + 6].moving[0]
+    assert len(short[first_out + 7]) == 0
+    # no view given (None): every track counts as in view, dropped after max_misses = 5
+    tr, rng, pose = Tracker(), np.random.default_rng(7), np.zeros(3)
+    for k in range(12):
+        tracks = tr.update(k * DT, pose, observe(np.array([[1.0, 0.6]]), pose, rng) if k < 6 else Clusters())
+    assert len(tracks) == 0
+
+
+def test_a_track_in_view_without_clusters_is_dropped_after_max_misses_and_no_view_coasts() -> None:
+    rng = np.random.default_rng(4)
+    tr, pose, post = Tracker(TrackerParams(max_misses=3)), np.zeros(3), np.array([[1.0, 0.0]])
+    for k in range(5):
+        tr.update(k * DT, pose, observe(post, pose, rng), view=LIDAR_VIEW)
+    for k in range(5, 8):
+        tracks = tr.update(k * DT, pose, Clusters(), view=LIDAR_VIEW)
+    assert len(tracks) == 0  # in view, three misses
+    tr = Tracker(TrackerParams(max_misses=3))
+    for k in range(5):
+        tr.update(k * DT, pose, observe(post, pose, rng), view=LIDAR_VIEW)
+    for k in range(5, 12):  # the LIDAR gave nothing: nothing was in view
+        tracks = tr.update(k * DT, pose, Clusters(), view=NO_VIEW)
+    assert len(tracks) == 1 and tracks.misses[0] == 7
 
 
 def test_radar_radial_velocities_speed_up_the_velocity_estimate() -> None:

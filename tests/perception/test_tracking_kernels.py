@@ -14,15 +14,17 @@ The last tests show the checks are sharp: a kernel off by one ulp, or summing in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from tests.perception.reference_tracking import ReferenceTracker
 
+from omniant.core.sensors import SensorFov
 from omniant.core.types import Clusters
 from omniant.perception.radar import RadarDetections
-from omniant.perception.tracking import Tracker, TrackerParams, Tracks
+from omniant.perception.tracking import NO_VIEW, Tracker, TrackerParams, Tracks
 
 RTOL = 1e-9
 FIELDS = (
@@ -128,7 +130,10 @@ def run(seed: int, cycles: int = 60, tracker: Tracker | None = None, check: bool
     """A random run on a Tracker and a ReferenceTracker side by side; returns coverage counts (or
     raises on the first difference); ``check=False``: returns {"differ": 1} at the first instead."""
     rng = np.random.default_rng(seed)
+    vrng = np.random.default_rng(seed + 10_000)  # the views (apart, so the other draws stay as they were)
     params = random_params(rng)
+    if tracker is None:
+        params = dataclasses.replace(params, max_coast_misses=int(vrng.integers(params.max_misses, 25)))
     ours, ref = tracker or Tracker(params), ReferenceTracker(tracker.params if tracker else params)
     n_obj = 1 if rng.random() < 0.3 else int(rng.integers(1, 7))  # a lone walker: one track, one cluster
     pos = [rng.uniform(-3.0, 3.0, 2) for _ in range(n_obj)]
@@ -144,6 +149,8 @@ def run(seed: int, cycles: int = 60, tracker: Tracker | None = None, check: bool
         "radar": 0,
         "confirmed": 0,
         "moving": 0,
+        "coasted": 0,
+        "held": 0,
     }
     t = 0.0
     for k in range(cycles):
@@ -175,8 +182,12 @@ def run(seed: int, cycles: int = 60, tracker: Tracker | None = None, check: bool
         det = detections(rng, rel, rvel, float(pose[2])) if radar and rng.random() < 0.7 else None
         src = source if rng.random() < 0.9 else "radar"
         n_before = len(ours._x)
-        got = ours.update(t, pose.copy(), cl, det, source=src)  # type: ignore[arg-type]
-        want = ref.update(t, pose.copy(), cl, det, source=src)  # type: ignore[arg-type]
+        u = vrng.random()
+        x0, yaw = float(vrng.uniform(-0.1, 0.1)), float(vrng.uniform(-3.0, 3.0))
+        half, reach = float(vrng.uniform(0.3, 2.5)), float(vrng.uniform(1.0, 5.0))
+        view = None if u < 0.3 else NO_VIEW if u < 0.4 else SensorFov(x0, 0.0, yaw, half, reach)
+        got = ours.update(t, pose.copy(), cl, det, source=src, view=view)  # type: ignore[arg-type]
+        want = ref.update(t, pose.copy(), cl, det, source=src, view=view)  # type: ignore[arg-type]
         if not check:
             if not all(same(getattr(got, f), getattr(want, f)) for f in FIELDS):
                 return {"differ": 1}
@@ -189,6 +200,8 @@ def run(seed: int, cycles: int = 60, tracker: Tracker | None = None, check: bool
         seen["radar"] += det is not None and len(det) > 0 and n_before > 0
         seen["confirmed"] += int(want.confirmed.sum())
         seen["moving"] += int(want.moving.sum())
+        seen["coasted"] += int((want.confirmed & (want.misses >= ref.params.max_misses)).sum())
+        seen["held"] += int((want.moving & (want.misses > 0)).sum())
     return seen if check else {}
 
 
@@ -206,6 +219,7 @@ def test_the_runs_cover_every_case() -> None:
             total[k] = total.get(k, 0) + v
     assert total["one_one"] > 50 and total["two_clusters"] > 20 and total["radar"] > 200
     assert total["confirmed"] > 1000 and total["moving"] > 300 and total["tracks"] > 2000
+    assert total["coasted"] > 100 and total["held"] > 100  # out of view; moving kept without a cluster
 
 
 def test_the_primitives_equal_numpys_products() -> None:
@@ -259,7 +273,7 @@ def test_a_kernel_off_by_one_ulp_is_seen(monkeypatch: pytest.MonkeyPatch) -> Non
 
     def off(*a: object) -> bool:
         b = list(a)
-        b[29] = float(np.nextafter(float(b[29]), np.inf))  # type: ignore[arg-type]  # the variance, one ulp up
+        b[30] = float(np.nextafter(float(b[30]), np.inf))  # type: ignore[arg-type]  # the variance, one ulp up
         return bool(real(*b))
 
     monkeypatch.setattr(tracking_kernels, "back", off)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from omniant.perception.radar import (
     detect_radar,
 )
 from omniant.perception.radar_evidence import RadarEvidence
-from omniant.perception.tracking import Tracker, Tracks
+from omniant.perception.tracking import NO_VIEW, Tracker, Tracks
 from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
@@ -136,6 +136,14 @@ class Controller:
             Navigator(nav, params.robot.body_radius_m, start, period_s) if nav.uses_map else None
         )
         self.tracker = Tracker() if nav.uses_map else None
+        self._track_view = NO_VIEW
+        """Where the tracker's clusters come from: the widest active sensor's field of view (the
+        LIDAR's when it is active), out to the range the LIDAR's objects are made within."""
+        if widest is not None and self.tracker is not None:
+            reach = widest.range_m
+            if self.use_lidar:
+                reach = min(reach, self.tracker.params.object_range_m)
+            self._track_view = replace(widest, range_m=reach)
         self.tracks: Tracks | None = None
         """The tracks after the newest :meth:`perceive` (None without a tracker)."""
         ev = params.radar_evidence
@@ -213,9 +221,11 @@ class Controller:
             if self.use_lidar:
                 tp = self.tracker.params
                 objects = Clusters() if scan is None else lidar_objects(scan, self.lidar_mount, tp)
-                self.tracks = self.tracker.update(t, est, objects, det)
+                view = NO_VIEW if scan is None else self._track_view
+                self.tracks = self.tracker.update(t, est, objects, det, view=view)
             else:
-                self.tracks = self.tracker.update(t, est, clusters, det, source="radar")
+                view = NO_VIEW if cloud is None else self._track_view
+                self.tracks = self.tracker.update(t, est, clusters, det, source="radar", view=view)
         return clusters
 
     def step(

@@ -31,9 +31,17 @@ time (docs/perception.md, "Tracking"):
   velocity and a velocity spread ``init_speed_sigma_mps``; it is *confirmed* after ``confirm_hits``
   hits within its first ``confirm_window`` updates, and dropped as soon as that can no longer happen
   (M of N: a ghost or a clutter point that does not persist never becomes a track). A confirmed
-  track is dropped after ``max_misses`` updates in a row without a cluster.
+  track is dropped after ``max_misses`` updates in a row without a cluster while its predicted
+  centre lies in the sensor's **view** (``update(view=...)``: the field of view, out to the range
+  objects are made within), or after ``max_coast_misses`` in a row wherever it lies: a walker that
+  steps out of the 240° of the LIDAR, behind the robot, is coasted at its velocity for up to 0.8 s,
+  not forgotten after 0.5 s (no cluster where the sensor cannot look is no evidence of absence;
+  the probability of detecting it there is zero).
 - A confirmed track is **moving** when its speed is both above ``moving_speed_mps`` and significant,
-  ``v' P_v⁻¹ v > gate_chi2``; else it is reported as static (velocity zero for the avoidance).
+  ``v' P_v⁻¹ v > gate_chi2``; else it is reported as static (velocity zero for the avoidance). This is
+  decided on each update with a cluster; without one a track keeps the last decision (a coasting
+  walker's velocity spread grows with every prediction, and judged on it, it turned static the cycle
+  after it left the view; docs/avoidance.md, "Crowds").
 
 Every random choice is the caller's (the tracker draws nothing); the same inputs give the same tracks.
 """
@@ -49,10 +57,11 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from omniant.core.config import check_fields, check_order
+from omniant.core.sensors import SensorFov
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 from omniant.perception.radar import RadarDetections
 
-__all__ = ["Tracker", "TrackerParams", "Tracks"]
+__all__ = ["NO_VIEW", "Tracker", "TrackerParams", "Tracks", "in_view"]
 
 Source = Literal["lidar", "radar"]
 
@@ -90,6 +99,14 @@ class TrackerParams:
       clutter confirm.
     - ``confirm_hits = 3`` of ``confirm_window = 4`` updates (0.3 of 0.4 s at 10 Hz); ``max_misses =
       5`` (0.5 s: a walker hidden for longer is a new track).
+    - ``max_coast_misses = 8``: **assumption**, a track out of the sensor's view is kept 0.8 s at
+      10 Hz. Walkers that overtook the robot from behind at 0.3-0.5 m/s while it drove at 0.2-0.3
+      m/s left the LIDAR's 240° 1-2 s before they touched it (crowd scenes 8 and 22 at 0.3-0.5
+      m/s), and at 5 they were forgotten. On the crowd scenes (36 × 6 at 0.3-0.5 m/s, 36 × 3 at
+      1.2-1.4 m/s; docs/avoidance.md, "Crowds"), 5 (no coasting) reached the goal in 198/216 and
+      88/108 runs; 8 in 200/216 and 88/108, with no collision ``towards`` a walker at 1.2-1.4 m/s;
+      20 in 201/216 and 82/108 (25 collisions, 2 towards: a walker at 1.3 m/s coasted 2 s is a
+      phantom 2.6 m on). At most ``max_misses``: no coasting.
     - ``moving_speed_mps = 0.05``: below this a track is static (the course's slowest mover is
       0.06 m/s).
     - ``max_object_radius_m = 0.4``: **assumption**. A person seen by a LIDAR at leg or hip height is
@@ -153,7 +170,12 @@ class TrackerParams:
         default=4, metadata={"min": 1, "max": 100, "doc": "updates in which the M hits must come (N)"}
     )
     max_misses: int = field(
-        default=5, metadata={"min": 1, "max": 1000, "doc": "updates in a row without a hit that end a track"}
+        default=5,
+        metadata={"min": 1, "max": 1000, "doc": "updates in a row without a hit, in view, that end a track"},
+    )
+    max_coast_misses: int = field(
+        default=8,
+        metadata={"min": 1, "max": 100_000, "doc": "updates in a row without a hit that end a track anyway"},
     )
     moving_speed_mps: float = field(
         default=0.05, metadata={"min": 0.0, "max": 10.0, "doc": "a track below this speed is static"}
@@ -187,6 +209,7 @@ class TrackerParams:
     def __post_init__(self) -> None:
         check_fields(self)
         check_order(self, "confirm_hits", "confirm_window")
+        check_order(self, "max_misses", "max_coast_misses")
 
 
 @dataclass(frozen=True, slots=True)
@@ -196,7 +219,8 @@ class Tracks:
     ``id`` (K,) unique and never reused; ``position`` / ``velocity`` (K, 2); ``covariance`` (K, 4, 4)
     of ``[px, py, vx, vy]``; ``radius`` (K,) of the newest cluster; ``confirmed`` / ``moving`` (K,);
     ``hits`` (K,) updates with a cluster; ``misses`` (K,) updates in a row without one; ``age`` (K,)
-    updates since birth (1 at birth).
+    updates since birth (1 at birth). ``moving`` is decided on an update with a cluster and kept
+    through updates without one.
     """
 
     id: IntArray
@@ -262,13 +286,16 @@ class Tracker:
         detections: RadarDetections | None = None,
         *,
         source: Source = "lidar",
+        view: SensorFov | None = None,
     ) -> Tracks:
         """One cycle at time ``t_s`` (seconds, increasing) and odometry pose ``[x, y, theta]``.
 
         ``clusters`` (robot frame) are position measurements from ``source``; ``detections`` (robot
         frame, ``omniant.perception.radar.detect_radar``), if given, add their radial velocities to
-        the tracks whose gate they fall in. Returns every track after the update. A singular
-        innovation covariance raises ``numpy.linalg.LinAlgError``."""
+        the tracks whose gate they fall in. ``view``: where the clusters came from (:func:`in_view`;
+        ``NO_VIEW`` when the sensor gave nothing this cycle); a track predicted outside it is
+        coasted up to ``max_coast_misses``; None: every track is in view. Returns every track after
+        the update. A singular innovation covariance raises ``numpy.linalg.LinAlgError``."""
         p = self.params
         if self._t is not None and t_s < self._t:
             raise ValueError(f"tracker time went back: {t_s} s after {self._t} s")
@@ -292,6 +319,7 @@ class Tracker:
             ox, oy, var, float(p.gate_chi2), _INFEASIBLE,
         )  # fmt: skip
         _check(ok)
+        seen = np.ones(n_tracks, dtype=np.bool_) if view is None else in_view(self._x[:, :2], pose, view)
         ti, zi = linear_sum_assignment(cost) if n_tracks and n_z else (_NO_INT, _NO_INT)
         points, los, rv, pts, d2, acc, tgt = _NO_2D, _NO_2D, _NO_1D, _NO_2D, _NO_2D, _NO_2D, _NO_INT
         if detections is not None and len(detections) and n_tracks:
@@ -300,13 +328,14 @@ class Tracker:
             rv, pts = np.ascontiguousarray(d.radial_velocity, dtype=f64), np.empty((n_d, 2))
             d2, acc, tgt = np.empty((n_tracks, n_d)), np.empty((n_tracks, 4)), np.empty(n_d, dtype=np.int64)
         hit, used = np.zeros(n_tracks, dtype=np.bool_), np.zeros(n_z, dtype=np.bool_)
-        keep, moving = np.empty(n_tracks, dtype=np.bool_), np.zeros(n_tracks, dtype=np.bool_)
+        keep, moving = np.empty(n_tracks, dtype=np.bool_), self._moving.copy()
         ok = kern.back(
             self._x, self._p, self._radius, self._confirmed, self._hits, self._misses, self._age, self._work,
-            self._counts, ti, zi, cost, z, radius, hit, used, keep, moving, points, los, rv, pts, d2, acc,
-            tgt, c, sn, ox, oy, var, float(p.radar_sigma_m**2), float(p.gate_chi2), _INFEASIBLE,
+            self._counts, ti, zi, cost, z, radius, hit, used, keep, moving, seen, points, los, rv, pts, d2,
+            acc, tgt, c, sn, ox, oy, var, float(p.radar_sigma_m**2), float(p.gate_chi2), _INFEASIBLE,
             float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2), float(p.radial_gate_chi2),
-            float(p.moving_speed_mps), p.confirm_hits, p.confirm_window, p.max_misses, p.max_tracks,
+            float(p.moving_speed_mps), p.confirm_hits, p.confirm_window, p.max_misses, p.max_coast_misses,
+            p.max_tracks,
         )  # fmt: skip
         _check(ok)
         n_used, kept = int(self._counts[0]), int(self._counts[1])
@@ -358,6 +387,23 @@ class Tracker:
             misses=self._misses.copy(),
             age=self._age.copy(),
         )
+
+
+NO_VIEW = SensorFov(0.0, 0.0, 0.0, 0.0, 0.0)
+"""The view of a cycle in which the sensor gave nothing: no track is in it."""
+
+def in_view(position: FloatArray, pose: FloatArray, view: SensorFov) -> BoolArray:
+    """Which odometry-frame points ``position`` ``(K, 2)`` lie in ``view`` (a robot-frame field of
+    view) from pose ``[x, y, theta]``: within ``view.range_m`` of the sensor and at most
+    ``view.half_angle_rad`` off its boresight."""
+    th = float(pose[2])
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = position[:, 0] - float(pose[0]), position[:, 1] - float(pose[1])
+    fx, fy = c * dx + s * dy - view.x, -s * dx + c * dy - view.y
+    off = np.arctan2(fy, fx) - view.yaw
+    off = np.abs((off + math.pi) % (2.0 * math.pi) - math.pi)
+    inside: BoolArray = (np.hypot(fx, fy) <= view.range_m) & (off <= view.half_angle_rad)
+    return inside
 
 
 _KERNELS: list[ModuleType] = []

@@ -207,11 +207,12 @@ def back(
     x: np.ndarray, p: np.ndarray, radius: np.ndarray, confirmed: np.ndarray, hits: np.ndarray,
     misses: np.ndarray, age: np.ndarray, work: np.ndarray, counts: np.ndarray, rows: np.ndarray,
     cols: np.ndarray, cost: np.ndarray, z: np.ndarray, z_radius: np.ndarray, hit: np.ndarray,
-    used: np.ndarray, keep: np.ndarray, moving: np.ndarray, points: np.ndarray, los: np.ndarray,
+    used: np.ndarray, keep: np.ndarray, moving: np.ndarray, seen: np.ndarray, points: np.ndarray,
+    los: np.ndarray,
     rv: np.ndarray, pts: np.ndarray, d2: np.ndarray, acc: np.ndarray, tgt: np.ndarray, c: float,
     s: float, ox: float, oy: float, var: float, radar_var: float, gate_chi2: float, infeasible: float,
     unambiguous: float, radial_var: float, radial_gate: float, min_speed: float, confirm_hits: int,
-    confirm_window: int, max_misses: int, max_tracks: int,
+    confirm_window: int, max_misses: int, max_coast_misses: int, max_tracks: int,
 ) -> bool:  # fmt: skip
     """``Tracker.update`` after the assignment, on the tracks ``x``, ``p`` (in place); False if a
     covariance on the way is singular (numpy's ``LinAlgError``).
@@ -227,10 +228,12 @@ def back(
        = [0 0 ux uy]``, ``R = radial_var``, Joseph form. Scratch: ``pts`` ``(D, 2)``, ``d2`` ``(T,
        D)``, ``acc`` ``(T, 4)``, ``tgt`` ``(D,)``.
     3. Every track's counts (``hit``: it had a cluster); ``keep``: neither hopeless (too few updates
-       left to confirm) nor lost (``max_misses`` in a row once confirmed), ``counts[1]`` of them.
-    4. ``moving`` of the kept tracks, ``Tracks.moving``: confirmed, faster than ``min_speed`` and
-       ``v' P_v⁻¹ v > gate_chi2``, as numpy sums it over the tracks there will be after the births
-       (up to ``max_tracks``; a new track is at rest).
+       left to confirm) nor lost (once confirmed, ``max_misses`` in a row and ``seen``: predicted in
+       the view, or ``max_coast_misses`` in a row), ``counts[1]`` of them.
+    4. ``moving`` of the kept tracks that were hit, ``Tracks.moving``: confirmed, faster than
+       ``min_speed`` and ``v' P_v⁻¹ v > gate_chi2``, as numpy sums it over the tracks there will be
+       after the births (up to ``max_tracks``; a new track is at rest); the others keep the value
+       ``moving`` came in with.
     """
     nt = x.shape[0]
     four = work.shape[1]  # 4: see the module docstring
@@ -355,7 +358,8 @@ def back(
             misses[t] += 1
         confirmed[t] = confirmed[t] | (hits[t] >= confirm_hits)
         hopeless = (not confirmed[t]) & (age[t] - hits[t] > confirm_window - confirm_hits)
-        keep[t] = not (hopeless | (confirmed[t] & (misses[t] >= max_misses)))
+        lost = confirmed[t] & (misses[t] >= max_misses) & (seen[t] | (misses[t] >= max_coast_misses))
+        keep[t] = not (hopeless | lost)
         kept += keep[t]
     born = used.shape[0] - n_used  # the unused clusters, tracks if there is room
     room = max_tracks - kept
@@ -369,6 +373,7 @@ def back(
         v0, v1 = x[t, 2], x[t, 3]
         i00, i01, i10, i11 = work[sinv, 0, 0], work[sinv, 0, 1], work[sinv, 1, 0], work[sinv, 1, 1]
         sig = quad(v0, v1, i00, i01, i10, i11, v0, v1, n_after == 1)
-        moving[t] = confirmed[t] & (hypot(v0, v1) > min_speed) & (sig > gate_chi2)
+        if hit[t]:
+            moving[t] = confirmed[t] & (hypot(v0, v1) > min_speed) & (sig > gate_chi2)
     counts[0], counts[1] = n_used, kept
     return ok
