@@ -219,6 +219,11 @@ SPECIAL: dict[tuple[str, str], str] = {
     ("avoidance", "path_weight"): "full_static",
     ("fusion", "unmatched_range_m"): "fuse_receding",
     **{
+        ("fusion", f.name): "glass"  # what the LIDAR sees through
+        for f in dataclasses.fields(TrialConfig().fusion)
+        if f.name.startswith("see_")
+    },
+    **{
         ("radar_evidence", f.name): "radar_evidence"
         for f in dataclasses.fields(TrialConfig().radar_evidence)
     },
@@ -286,6 +291,7 @@ PROBES: dict[str, dict[str, Any]] = {
         "set": {"conditions": {"fog": 0.5}},
     },
     "movers": {"course": "course1", "moving": True, "sensors": "fusion", "timeout": 12.0},
+    "glass": {"course": load_course("glass_panel"), "moving": True, "sensors": "fusion", "timeout": 12.0},
     "radar_fit": {
         "course": "course1", "moving": True, "sensors": "radar", "timeout": 6.0,
         "set": {"radar_detection": {"ego_fit": True, "doppler_sigma_k": 2.0}},
@@ -350,6 +356,9 @@ PROBES: dict[str, dict[str, Any]] = {
 
 # values a perturbation would pick that break a relation with another field, or need a larger step
 PERTURB: dict[tuple[str, str], Any] = {
+    ("fusion", "see_through_margin_m"): 0.6,  # a 50 % step moves no LIDAR-seen surface across it
+    ("fusion", "see_through_range_m"): 0.8,  # farther points do not steer the avoidance
+    ("fusion", "see_through_keep_s"): 0.2,  # longer ones keep what 5 s keeps in the probe's 12 s
     ("conditions", "ambient_lux"): 60_000.0,  # within the URG's 10,000 lx nothing changes
     ("conditions", "obscurant"): "smoke",
     ("avoidance", "flank_angle_deg"): 45.0,  # the omniant preset's; 0.05° changes no candidate

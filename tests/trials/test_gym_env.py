@@ -153,7 +153,7 @@ def test_the_controller_as_policy_is_the_trial_omniant_run_runs(course1_run: omn
         == (True, False, "goal")
         == (True, False, trial.end_reason)
     )
-    assert len(steps) - 1 == trial.t.shape[0] - 1 == 154  # a step per cycle but the last (the goal's)
+    assert len(steps) - 1 == trial.t.shape[0] - 1 == 159  # a step per cycle but the last (the goal's)
     assert math.isclose(info["t"], course1_run.metrics["time_s"])
     trace = env.run.trace()
     for name in (*CONTROL_ARRAYS, *PHYSICS_ARRAYS):

@@ -5,6 +5,11 @@ control period: odometry from the encoder counts, then ``Controller.decide`` (al
 replay of a recording, which has the pose already): the waypoint direction, detection and clustering
 of the active sensors (LIDAR, RADAR or their fusion), the minimal-deviation velocity obstacles, a
 heading hold, and the nominal inverse kinematics. It knows nothing of where its data came from.
+
+Over 400 lines because one cycle's parts meet here and nowhere else: perception of each sensor set
+(fusion's surfaces the LIDAR sees through, the tracker's view), the map and plan, the movers, the
+avoidance and the heading (the gaze, the look, facing the motion); each part's arithmetic lives in
+its own module.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from omniant.navigation.params import NavigationParams
 from omniant.navigation.planner import Guidance, Navigator
 from omniant.perception.clustering import cluster_points
 from omniant.perception.detection import clean_scan, detect_lidar
-from omniant.perception.fusion import FusionParams, fuse
+from omniant.perception.fusion import FusionParams, SeeThrough, fuse, lidar_sees_through
 from omniant.perception.objects import lidar_objects
 from omniant.perception.params import ClusteringParams, DetectionParams, RadarEvidenceParams
 from omniant.perception.radar import (
@@ -136,6 +141,18 @@ class Controller:
             Navigator(nav, params.robot.body_radius_m, start, period_s) if nav.uses_map else None
         )
         self.tracker = Tracker() if nav.uses_map else None
+        fp = params.fusion
+        self.see_through = (
+            SeeThrough(
+                self.radar_mount, radar_half_fov_rad, fp.see_through_range_m,
+                round(fp.see_through_keep_s / period_s), fp.match_distance_m, fp.see_through_misses,
+                fp.see_through_confirm,
+            )
+            if fp.see_through and self.use_lidar and self.use_radar
+            else None
+        )  # fmt: skip
+        """Fusion's surfaces the LIDAR sees through (``fusion.see_through``), kept while the RADAR
+        does not look at them again; None without."""
         self._track_view = NO_VIEW
         """Where the tracker's clusters come from: the widest active sensor's field of view (the
         LIDAR's when it is active), out to the range the LIDAR's objects are made within."""
@@ -213,6 +230,20 @@ class Controller:
                 clusters = fuse(clusters, det, self.params.fusion).clusters
             else:
                 clusters = cluster_radar(evidence, self.params.radar_clustering, extent)
+        if self.see_through is not None:  # surfaces the LIDAR sees through: static disks of the RADAR's
+            fp, fresh = self.params.fusion, None
+            if det is not None and scan is not None:
+                still = det.points[~det.moving]
+                fresh = still[lidar_sees_through(still, scan, self.lidar_mount, fp)]
+            glass = self.see_through.update(est, fresh)
+            if len(glass):
+                k = glass.shape[0]
+                clusters = Clusters(
+                    np.concatenate((clusters.centroid, glass)),
+                    np.concatenate((clusters.radius, np.full(k, fp.unmatched_radius_m))),
+                    np.concatenate((clusters.velocity, np.zeros((k, 2)))),
+                    np.concatenate((clusters.has_velocity, np.zeros(k, dtype=np.bool_))),
+                )
         if self.navigator is not None:
             self.navigator.observe(est, scan if self.use_lidar else None, self.lidar_mount, static)
         if self.tracker is not None:  # whole objects, a cycle's period apart (objects.py)

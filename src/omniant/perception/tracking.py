@@ -44,6 +44,10 @@ time (docs/perception.md, "Tracking"):
   after it left the view; docs/avoidance.md, "Crowds").
 
 Every random choice is the caller's (the tracker draws nothing); the same inputs give the same tracks.
+
+Over 400 lines because the parameters carry their sources and measurements (a tracker's noise,
+gates and track management are assumptions that must say what they rest on), and the update's
+arithmetic, in ``tracking_kernels``, is held to a numpy twin through this one entry point.
 """
 
 from __future__ import annotations

@@ -100,6 +100,7 @@ PRESET_DEFAULTS: dict[Planner, dict[str, dict[str, Any]]] = {
         "detection": {"median_beams": 5, "isolated_jump_m": 0.05, "isolated_jump_per_m": 0.01},
         "clustering": {"max_cluster_radius_m": 0.01},
         "radar_evidence": {"window_frames": 6},
+        "fusion": {"see_through": True},
         "avoidance": {
             "ttc_warning_s": 3.0, "time_horizon_s": 1.0, "cruise_speed_mps": 0.3, "flank_angle_deg": 30.0,
             "covered_only": True, "radar_face_motion": True,
