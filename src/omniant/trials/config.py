@@ -124,7 +124,9 @@ docs/avoidance.md, "Flanks"), and keeps every candidate to what a sensor covers,
 ``avoidance.covered_only`` (docs/avoidance.md, "Blind avoidance"), and with the RADAR alone turns the
 heading to face its motion, ``avoidance.radar_face_motion`` (its ±60° then looks where it goes; with
 covered directions only, 100 seeds a cell, it took course 1 with movers from 40 to 55 goals and course
-2 static from 74 to 82: docs/avoidance.md, "The RADAR alone"). Its simulated LIDAR is the URG-04LX
+2 static from 74 to 82: docs/avoidance.md, "The RADAR alone"), and lets fusion take the static RADAR
+returns the LIDAR sees through as obstacles, ``fusion.see_through`` (glass: docs/perception.md,
+"Surfaces the LIDAR sees through"). Its simulated LIDAR is the URG-04LX
 as real scans show it: the measured noise model and the artefacts at depth edges (docs/sensors.md,
 "The measured model")."""
 assert set(PRESET_DEFAULTS) == set(PLANNERS)
