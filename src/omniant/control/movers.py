@@ -55,15 +55,16 @@ def split_movers(
     is within ``near_m`` of the robot and whose estimated velocity closes on it at ``closing_mps`` or
     more is a mover too (a bin pushed at 0.07 m/s, too slow to test significant, into a robot that
     stands to look; the shifting faces of static things slide across the line of sight instead)."""
-    fast = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1]) >= min_speed_mps
-    rel = np.asarray(est[:2]) - tracks.position
-    dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
-    closing = np.einsum("ij,ij->i", tracks.velocity, rel) / dist >= closing_mps
-    fast |= closing & (dist - tracks.radius <= near_m)
-    keep = tracks.confirmed & (tracks.moving | fast)
-    if not bool(np.any(keep)):
-        return Clusters(), clusters
+    from omniant.control import movers_kernels  # first use: compiles or loads numba's cache
+
     x, y, th = float(est[0]), float(est[1]), float(est[2])
+    keep = np.empty(len(tracks), dtype=np.bool_)
+    n = movers_kernels.mover_mask(
+        _f64(tracks.position), _f64(tracks.velocity), _f64(tracks.radius), _bool(tracks.confirmed),
+        _bool(tracks.moving), x, y, float(min_speed_mps), float(closing_mps), float(near_m), keep,
+    )  # fmt: skip
+    if n == 0:
+        return Clusters(), clusters
     c, s = math.cos(th), math.sin(th)
     d = tracks.position[keep] - np.array([x, y])
     v = tracks.velocity[keep]
@@ -87,6 +88,14 @@ def split_movers(
         clusters.centroid[rest], clusters.radius[rest], clusters.velocity[rest], clusters.has_velocity[rest]
     )
     return movers, static
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64)
+
+
+def _bool(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=np.bool_)
 
 
 _GAZE_STEPS = np.radians(np.arange(-180.0, 180.0))
