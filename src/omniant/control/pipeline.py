@@ -185,11 +185,12 @@ class Controller:
 
     def perceive(self, scan: LaserScan | None, cloud: RadarPointCloud | None, est: FloatArray) -> Clusters:
         """Obstacle clusters in the robot frame from the active sensors' newest data."""
-        clusters = Clusters()
         if self.use_lidar and scan is not None:
             scan = clean_scan(scan, self.params.detection)  # body mask, isolated beams: for every reader
             points = detect_lidar(scan, self.lidar_mount, self.params.detection)
             clusters = cluster_points(points, self.params.clustering, ordered=True)
+        else:
+            clusters = Clusters()
         static = det = None
         if self.use_radar and cloud is not None:
             det = detect_radar(cloud, self.radar_mount, self.ego_twist(est), self.params.radar_detection)
@@ -359,7 +360,7 @@ class Controller:
         nav, full = self.params.navigation, self.params.avoidance.safety_margin_m
         speed = math.hypot(float(preferred[0]), float(preferred[1]))
         margin = None
-        if math.isfinite(guidance.clearance_m) and not bool(np.any(clusters.has_velocity)):
+        if math.isfinite(guidance.clearance_m) and not clusters.has_velocity.any():
             spare = guidance.clearance_m - self.params.robot.body_radius_m
             m = round(min(full, max(nav.min_margin_m, spare)), 2)
             if m < full:
