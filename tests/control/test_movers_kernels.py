@@ -1,6 +1,8 @@
-"""``movers_kernels.mover_mask`` against its numpy twin (reference_movers.py), mask for mask, on
-seeded random tracks: speeds and distances scattered round the thresholds (and exactly on them),
-signed zeros, a robot on a track's position; and the check fails for a kernel broken by a hair."""
+"""``movers_kernels`` against their numpy twins (reference_movers.py): ``mover_mask``, mask for mask,
+on seeded random tracks (speeds and distances scattered round the thresholds and exactly on them,
+signed zeros, a robot on a track's position), and ``gaze_offset``, turn for turn, on seeded random
+bearings (on the 1 degree lattice, at +-pi, round the half-angle); each check fails for a kernel
+broken by a hair."""
 
 from __future__ import annotations
 
@@ -8,10 +10,10 @@ import math
 
 import numpy as np
 import pytest
-from tests.control.reference_movers import reference_mover_mask
+from tests.control.reference_movers import reference_gaze_offset, reference_mover_mask
 
 from omniant.control import movers_kernels
-from omniant.control.movers import split_movers
+from omniant.control.movers import _GAZE_STEPS, gaze_offset, split_movers
 from omniant.core.types import Clusters
 from omniant.perception.tracking import Tracks
 
@@ -96,3 +98,37 @@ def test_an_empty_or_static_set_has_no_movers(k: int) -> None:
         np.ones(k, dtype=np.bool_), np.zeros(k, dtype=np.bool_), z, z, z + 1,
     )  # fmt: skip
     assert not kernel_mask(tracks, est, 0.3, 0.05, 0.3).any()
+
+
+def gaze_cases(seed: int = 0, n: int = 3000):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        b = int(rng.integers(0, 7))
+        kind = rng.random()
+        if kind < 0.3:  # on the lattice of the headings tried, where the tests are on their edge
+            bearings = np.radians(rng.integers(-200, 200, b).astype(np.float64))
+        elif kind < 0.4:
+            bearings = rng.choice([math.pi, -math.pi, 0.0, -0.0, 2 * math.pi], b)
+        else:
+            bearings = rng.uniform(-4.0, 4.0, b)
+        halves = [0.0, 0.1, math.radians(105.0), math.radians(120.0), math.pi, rng.uniform(0, 2)]
+        half = float(rng.choice(halves))
+        yield [float(x) for x in bearings], int(rng.integers(0, 4)), half
+
+
+def test_the_gaze_kernel_gives_the_numpy_turns() -> None:
+    for bearings, keep, half in gaze_cases():
+        want = reference_gaze_offset(bearings, keep, half)
+        got = gaze_offset(bearings, keep, half)
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
+
+
+def test_a_gaze_kernel_broken_by_a_hair_fails_the_check() -> None:
+    """The 1e-9 tolerance left out of the test: some turn differs."""
+    broken = movers_kernels.gaze_offset.py_func
+    differs = sum(
+        broken(np.array(b, dtype=np.float64), keep, half - 1e-9, _GAZE_STEPS)
+        != reference_gaze_offset(b, keep, half)
+        for b, keep, half in gaze_cases(n=1500)
+    )
+    assert differs > 0

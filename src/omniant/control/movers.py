@@ -126,14 +126,7 @@ def gaze_offset(bearings: Sequence[float], keep: int, half_rad: float) -> float:
     A holonomic robot's heading is free of its motion: turning it keeps a walker that closes from
     the side or from behind in the LIDAR's 240 degrees, where its track would die unseen after
     ``max_misses`` scans (docs/avoidance.md, "Gaze")."""
-    steps = _GAZE_STEPS
-    ok = np.ones(steps.shape[0], dtype=np.bool_)
-    for i, b in enumerate(bearings):
-        inside = np.abs((b - steps + math.pi) % (2.0 * math.pi) - math.pi) <= half_rad + 1e-9
-        both = ok & inside
-        if i < keep or bool(np.any(both)):
-            ok = both
-    if not bool(np.any(ok)):
-        return 0.0
-    cost = np.where(ok, np.abs(steps), np.inf)
-    return float(steps[int(np.argmin(cost))])
+    from omniant.control import movers_kernels  # first use: compiles or loads numba's cache
+
+    b = np.array(bearings, dtype=np.float64).reshape(-1)
+    return float(movers_kernels.gaze_offset(b, int(keep), float(half_rad), _GAZE_STEPS))

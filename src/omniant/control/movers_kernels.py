@@ -47,3 +47,29 @@ def mover_mask(
         if keep:
             count += 1
     return count
+
+
+@njit
+def gaze_offset(bearings: np.ndarray, keep: int, half: float, steps: np.ndarray) -> float:
+    """``omniant.control.movers.gaze_offset`` of ``bearings`` ``(B,)`` over the headings ``steps``
+    ``(S,)``: the same tests in the same order (``abs((b - step + pi) % 2 pi - pi) <= half + 1e-9``,
+    the remainder Python's, as numpy's), and the first of the smallest ``|step|`` among the
+    headings left, as ``argmin`` takes it; 0 when none is left."""
+    n = steps.shape[0]
+    ok = np.ones(n, dtype=np.bool_)
+    both = np.empty(n, dtype=np.bool_)
+    bound = half + 1e-9
+    tau = 2.0 * math.pi
+    for i in range(bearings.shape[0]):
+        b = bearings[i]
+        some = False
+        for k in range(n):
+            both[k] = ok[k] and abs((b - steps[k] + math.pi) % tau - math.pi) <= bound
+            some = some or both[k]
+        if i < keep or some:
+            ok[:] = both
+    best, cost = -1, math.inf
+    for k in range(n):
+        if ok[k] and (best < 0 or abs(steps[k]) < cost):
+            best, cost = k, abs(steps[k])
+    return 0.0 if best < 0 else float(steps[best])
