@@ -1,7 +1,8 @@
 """The plan on the local occupancy grid (docs/navigation.md), a search that can pause.
 
 **The plan** (:func:`plan_path`). The grid's obstacle cells (unknown cells are free: optimistic)
-give each cell a lower bound of its surface clearance (``grid.surface_clearance``). A cell is
+give each cell a lower bound of its surface clearance (``grid.surface_clearance``'s, computed with the
+costs in one compiled pass, ``planner_kernels.box_costs``). A cell is
 passable when that clearance is at least the body radius plus ``clearance_m``; a passable cell costs
 ``1 + comfort_cost * f`` per cell length, ``f`` growing linearly from 0 at ``comfort_m`` of clearance
 beyond the body to 1 at ``clearance_m``, plus the stuck monitor's penalty. The least-cost path over
@@ -24,9 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from omniant.core.types import BoolArray, FloatArray
-from omniant.navigation.grid import LocalGrid, surface_clearance
+from omniant.navigation.grid import LocalGrid
 
 __all__ = ["ESCAPE_RADIUS_M", "GridPath", "PlanSearch", "plan_path"]
+
+_NO_PENALTY = np.zeros((0, 0))
 
 PLAN_BORDER_M = 2.0
 """The plan's box reaches this far beyond the robot and the goal."""
@@ -117,7 +120,9 @@ class PlanSearch:
         self.start = np.array((float(start[0]), float(start[1])))
         self.goal = np.array((float(goal[0]), float(goal[1])))
         self.origin = grid.origin.copy()
-        self.penalty = grid.penalty.copy()
+        self.penalty: FloatArray | None = grid.penalty.copy() if grid.penalty.any() else None
+        """The stuck penalties as the plan found them; None: none anywhere (a copy of the whole
+        window's zeros cost about 0.1 ms a plan)."""
         self.finished = False
         self.result: GridPath | None = None
         self.expanded = 0
@@ -175,7 +180,7 @@ class _Box:
 def _prepare(plan: PlanSearch, clearance_m: float, escape_m: float, tight: bool) -> _Box | None:
     """The box, clearances and costs of one try, and its search started; None when the start lies
     off the window or no cell of the box is passable."""
-    from omniant.navigation import planner_kernels  # first use: compiles or loads numba's cache
+    from omniant.navigation import grid_kernels, planner_kernels  # first use: numba's cache
 
     grid, occupied, body_radius_m = plan.grid, plan.occupied, plan.body_radius_m
     p, c, n = grid.params, grid.cell_m, grid.n
@@ -192,14 +197,13 @@ def _prepare(plan: PlanSearch, clearance_m: float, escape_m: float, tight: bool)
     occ = occupied[r0:r1, c0:c1]
     pad = math.ceil((body_radius_m + max(p.comfort_m, clearance_m)) / c) + 2  # obstacles beyond the box count
     q0, q1, k0, k1 = max(0, r0 - pad), min(n, r1 + pad), max(0, c0 - pad), min(n, c1 + pad)
-    clear = surface_clearance(occupied[q0:q1, k0:k1], c)[r0 - q0 : r1 - q0, c0 - k0 : c1 - k0]
-    spare = clear - body_radius_m
-    passable = spare >= clearance_m
-    cost = np.ones(occ.shape)
-    if p.comfort_cost > 0.0 and p.comfort_m > clearance_m:
-        f = np.clip((p.comfort_m - spare) / (p.comfort_m - clearance_m), 0.0, 1.0)
-        cost += p.comfort_cost * f
-    cost += plan.penalty[r0:r1, c0:c1]
+    d2 = grid_kernels.squared_distances(np.asarray(occupied[q0:q1, k0:k1], dtype=np.bool_))
+    clear, passable, cost = np.empty(occ.shape), np.empty(occ.shape, dtype=np.bool_), np.empty(occ.shape)
+    planner_kernels.box_costs(  # surface_clearance, the passable cells, the costs: numpy's numbers
+        d2, r0 - q0, c0 - k0, c, c * math.sqrt(0.5), body_radius_m, float(clearance_m), float(p.comfort_m),
+        float(p.comfort_cost), p.comfort_cost > 0.0 and p.comfort_m > clearance_m,
+        _NO_PENALTY if plan.penalty is None else plan.penalty[r0:r1, c0:c1], clear, passable, cost,
+    )  # fmt: skip
     ls, lj = si - r0, sj - c0
     if not passable[ls, lj]:
         reach = math.floor(escape_m / c)  # the cells within escape_m of the start's lie in this square

@@ -257,3 +257,39 @@ def least_cost_path(cost: np.ndarray, si: int, sj: int, gi: int, gj: int) -> tup
     g, came, closed, keys, order, cells, state = search_start(cost, si, sj, gi, gj)
     search_run(cost, g, came, closed, keys, order, cells, state, -1)
     return search_result(g, came, closed, state, cost.shape[1])
+
+
+@njit
+def box_costs(
+    d2: np.ndarray, ro: int, co: int, cell: float, half_diagonal: float, body: float, clearance: float,
+    comfort_m: float, comfort_cost: float, comfort: bool, penalty: np.ndarray, clear: np.ndarray,
+    passable: np.ndarray, cost: np.ndarray,
+) -> None:  # fmt: skip
+    """One try's clearances and costs over the planning box (``plan._prepare``), written to ``clear``,
+    ``passable`` and ``cost`` ``(R, C)``, from the squared distances ``d2`` of the padded box
+    (``grid_kernels.squared_distances``; the box starts at its row ``ro``, column ``co``):
+    ``clear = max(sqrt(d2) cell - half_diagonal, 0)`` (``grid.surface_clearance``), ``passable =
+    clear - body >= clearance``, and ``cost = 1 + comfort_cost f + penalty`` with ``f`` the comfort
+    term ``(comfort_m - spare) / (comfort_m - clearance)`` clipped to ``[0, 1]`` (``comfort``: the
+    term counts) and the stuck ``penalty`` ``(R, C)`` (empty: none). The numpy code's operations in
+    its order, elementwise, so the same numbers (``np.maximum`` and ``np.clip`` are selections);
+    its twin, that code, is ``tests/navigation/reference_plan.py``."""
+    rows, cols = clear.shape
+    use_penalty = penalty.shape[0] > 0
+    denom = comfort_m - clearance
+    for i in range(rows):
+        for j in range(cols):
+            x = math.sqrt(d2[i + ro, j + co]) * cell - half_diagonal
+            cl = x if (x >= 0.0 or math.isnan(x)) else 0.0  # np.maximum(x, 0.0)
+            clear[i, j] = cl
+            spare = cl - body
+            passable[i, j] = spare >= clearance
+            c = 1.0
+            if comfort:
+                f = (comfort_m - spare) / denom
+                f = f if (f > 0.0 or math.isnan(f)) else 0.0  # np.clip(f, 0.0, 1.0)
+                f = f if (f < 1.0 or math.isnan(f)) else 1.0
+                c += comfort_cost * f
+            if use_penalty:
+                c += penalty[i, j]
+            cost[i, j] = c
