@@ -360,7 +360,7 @@ class Controller:
         nav, full = self.params.navigation, self.params.avoidance.safety_margin_m
         speed = math.hypot(float(preferred[0]), float(preferred[1]))
         margin = None
-        if math.isfinite(guidance.clearance_m) and not clusters.has_velocity.any():
+        if math.isfinite(guidance.clearance_m) and np.count_nonzero(clusters.has_velocity) == 0:
             spare = guidance.clearance_m - self.params.robot.body_radius_m
             m = round(min(full, max(nav.min_margin_m, spare)), 2)
             if m < full:

@@ -29,8 +29,6 @@ from omniant.navigation.grid import LocalGrid
 
 __all__ = ["ESCAPE_RADIUS_M", "GridPath", "PlanSearch", "plan_path"]
 
-_NO_PENALTY = np.zeros((0, 0))
-
 PLAN_BORDER_M = 2.0
 """The plan's box reaches this far beyond the robot and the goal."""
 
@@ -120,9 +118,11 @@ class PlanSearch:
         self.start = np.array((float(start[0]), float(start[1])))
         self.goal = np.array((float(goal[0]), float(goal[1])))
         self.origin = grid.origin.copy()
-        self.penalty: FloatArray | None = grid.penalty.copy() if grid.penalty.any() else None
-        """The stuck penalties as the plan found them; None: none anywhere (a copy of the whole
-        window's zeros cost about 0.1 ms a plan)."""
+        self._cells = _box_cells(self.origin, self.start, self.goal, grid.cell_m, grid.n)
+        r0, r1, c0, c1 = self._cells[4:]
+        self.penalty = grid.penalty[r0:r1, c0:c1].copy()
+        """The stuck penalties of the planning box (the window's rows ``r0:r1``, columns ``c0:c1``,
+        which both tries plan in) as the plan found them: all a plan reads of them."""
         self.finished = False
         self.result: GridPath | None = None
         self.expanded = 0
@@ -177,6 +177,23 @@ class _Box:
     tight: bool
 
 
+def _box_cells(
+    origin: FloatArray, start: FloatArray, goal: FloatArray, c: float, n: int
+) -> tuple[int, int, int, int, int, int, int, int]:
+    """``(si, sj, gi, gj, r0, r1, c0, c1)``: the start's and the goal's cells in the window at
+    ``origin`` (cell ``c``, side ``n``; they may lie outside) and the planning box, the cells spanned
+    by both and ``PLAN_BORDER_M`` round them, clipped to the window."""
+    ox, oy = float(origin[0]), float(origin[1])
+    si, sj = math.floor((float(start[1]) - oy) / c), math.floor((float(start[0]) - ox) / c)
+    gi, gj = math.floor((float(goal[1]) - oy) / c), math.floor((float(goal[0]) - ox) / c)
+    border = math.ceil(PLAN_BORDER_M / c)
+    r0 = max(0, min(si, gi) - border)
+    r1 = min(n, max(si, gi) + border + 1)
+    c0 = max(0, min(sj, gj) - border)
+    c1 = min(n, max(sj, gj) + border + 1)
+    return si, sj, gi, gj, r0, r1, c0, c1
+
+
 def _prepare(plan: PlanSearch, clearance_m: float, escape_m: float, tight: bool) -> _Box | None:
     """The box, clearances and costs of one try, and its search started; None when the start lies
     off the window or no cell of the box is passable."""
@@ -184,16 +201,9 @@ def _prepare(plan: PlanSearch, clearance_m: float, escape_m: float, tight: bool)
 
     grid, occupied, body_radius_m = plan.grid, plan.occupied, plan.body_radius_m
     p, c, n = grid.params, grid.cell_m, grid.n
-    ox, oy = float(plan.origin[0]), float(plan.origin[1])
-    si, sj = math.floor((float(plan.start[1]) - oy) / c), math.floor((float(plan.start[0]) - ox) / c)
-    gi, gj = math.floor((float(plan.goal[1]) - oy) / c), math.floor((float(plan.goal[0]) - ox) / c)
+    si, sj, gi, gj, r0, r1, c0, c1 = plan._cells
     if not (0 <= si < n and 0 <= sj < n):
         return None
-    border = math.ceil(PLAN_BORDER_M / c)
-    r0 = max(0, min(si, gi) - border)
-    r1 = min(n, max(si, gi) + border + 1)
-    c0 = max(0, min(sj, gj) - border)
-    c1 = min(n, max(sj, gj) + border + 1)
     occ = occupied[r0:r1, c0:c1]
     pad = math.ceil((body_radius_m + max(p.comfort_m, clearance_m)) / c) + 2  # obstacles beyond the box count
     q0, q1, k0, k1 = max(0, r0 - pad), min(n, r1 + pad), max(0, c0 - pad), min(n, c1 + pad)
@@ -202,7 +212,7 @@ def _prepare(plan: PlanSearch, clearance_m: float, escape_m: float, tight: bool)
     planner_kernels.box_costs(  # surface_clearance, the passable cells, the costs: numpy's numbers
         d2, r0 - q0, c0 - k0, c, c * math.sqrt(0.5), body_radius_m, float(clearance_m), float(p.comfort_m),
         float(p.comfort_cost), p.comfort_cost > 0.0 and p.comfort_m > clearance_m,
-        _NO_PENALTY if plan.penalty is None else plan.penalty[r0:r1, c0:c1], clear, passable, cost,
+        plan.penalty, clear, passable, cost,
     )  # fmt: skip
     ls, lj = si - r0, sj - c0
     if not passable[ls, lj]:
