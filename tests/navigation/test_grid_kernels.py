@@ -166,3 +166,44 @@ def test_the_merged_walk_keeps_every_hit_and_lowers_only_cells_the_exact_walk_lo
     assert min(cov2) >= 0.85 and min(cov3) >= 0.92
     assert np.mean(cov1) < np.mean(cov2) < np.mean(cov3) < 1.0
     assert max(cov1) < 0.8
+
+
+def inline_and_called(seed: int, merge: int, shift: int = 0) -> bool:
+    """Seeded random scans (in angle order, near and far returns, none, errors) from random sensor
+    positions over a grid of random log odds: whether ``grid_kernels.scan_update``, whose merged walk
+    runs inline, leaves every array (log odds, seen, marks, values) as the function-per-beam kernel
+    before it (reference_merge_walk.py) with ``merge + shift`` does, scan after scan."""
+    from tests.navigation.reference_merge_walk import reference_scan_update
+
+    from omniant.navigation import grid_kernels
+
+    rng = np.random.default_rng(seed)
+    n, cell = 80, 0.05
+    lo = np.where(rng.random(n * n) < 0.3, rng.uniform(-2.0, 3.5, n * n), 0.0)
+    seen = lo != 0.0
+    values = np.where(seen, np.rint(100.0 / (1.0 + np.exp(-lo))), -1).astype(np.int8)
+    state = [lo, seen, np.zeros(n * n, dtype=np.int32), values]
+    ref = [a.copy() for a in state]
+    for stamp in range(1, 16):
+        beams = int(rng.choice([1, 50, 341, 682]))
+        a = np.sort(rng.uniform(-2.1, 2.1, beams))
+        r = rng.uniform(0.0, 4.5, beams)
+        r[rng.random(beams) < 0.1] = np.inf
+        r[rng.random(beams) < 0.05] = np.nan
+        rx, ry = rng.uniform(-0.5, n * cell + 0.5, 2)  # now and then outside the window
+        args = (np.cos(a), np.sin(a), r, 0.02, 4.0, float(rx), float(ry), cell, n, 3.5, 0.85, 0.4, -2.0, 3.5)
+        grid_kernels.scan_update(state[0], state[1], state[2], stamp, state[3], *args, merge)
+        reference_scan_update(ref[0], ref[1], ref[2], stamp, ref[3], *args, merge + shift)
+        if not all(np.array_equal(x, y) for x, y in zip(state, ref, strict=True)):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("merge", [1, 2, 3])
+def test_the_inline_merged_walk_is_the_called_one_bit_for_bit(seed: int, merge: int) -> None:
+    assert inline_and_called(seed, merge)
+
+
+def test_a_merged_walk_one_cell_longer_fails_the_comparison() -> None:
+    assert not all(inline_and_called(seed, 2, shift=1) for seed in range(3))

@@ -58,50 +58,6 @@ def advance(
 
 
 @njit
-def merge_walk(
-    lo: np.ndarray, seen: np.ndarray, mark: np.ndarray, hit: int, values: np.ndarray, ux: float,
-    uy: float, length: float, rx: float, ry: float, cell: float, n: int, i0: int, j0: int,
-    merge: int, miss_lo: float, min_lo: float,
-) -> None:  # fmt: skip
-    """One beam's free cells for ``scan_update`` with ``merge > 0``: the cells the segment from
-    ``(rx, ry)`` along ``(ux, uy)`` for ``length`` crosses, walked back from its end (the same
-    traversal, from the end's cell along ``(-ux, -uy)``) until the sensor's cell ``(i0, j0)``, or
-    until ``merge`` cells in a row were already crossed by this scan's beams (``mark == hit + 1``).
-
-    Beams come in angle order: a beam's neighbour ran down nearly the same line towards the
-    sensor, where the beams of a scan lie closer than a cell (the URG-04LX's 0.352° steps are
-    6 mm apart at 1 m, 25 mm at 4 m), so from there on its cells are, but for a few a beam only
-    clips, those already crossed. Cells a beam crosses less than ``TOUCH_M`` of do not count."""
-    done = hit + 1
-    back = length - 2.0 * TOUCH_M  # the last cell the forward walk enters holds this point
-    ex, ey = rx + ux * back, ry + uy * back
-    i, j = math.floor(ey / cell), math.floor(ex / cell)
-    sj, tx, dtx = axis_start(ex, j, -ux, cell)
-    si, ty, dty = axis_start(ey, i, -uy, cell)
-    run = 0
-    while True:
-        if 0 <= i < n and 0 <= j < n:
-            m = i * n + j
-            if mark[m] == done:
-                run += 1
-                if run >= merge:
-                    return
-            elif mark[m] < hit:
-                run = 0
-                mark[m] = done
-                v = max(lo[m] - miss_lo, min_lo)
-                if v != lo[m] or not seen[m]:
-                    lo[m] = v
-                    seen[m] = True
-                    values[m] = percent(v)
-            else:  # a return of this scan ends here: neither crossed nor lowered
-                run = 0
-        if (i == i0 and j == j0) or min(tx, ty) >= back - TOUCH_M:
-            return
-        i, j, tx, ty = advance(i, j, tx, ty, si, sj, dtx, dty)
-
-
-@njit
 def scan_update(
     lo: np.ndarray,
     seen: np.ndarray,
@@ -133,8 +89,19 @@ def scan_update(
     of scan ``stamp`` (a new number from 1 each scan) ends in it, ``2 stamp + 1`` it was updated.
 
     ``merge == 0``: every beam's crossed cells, walked from the sensor (exact). ``merge > 0``: each
-    beam is walked back from its end towards the sensor (``merge_walk``) and stops after ``merge``
-    cells in a row that beams of this scan already crossed."""
+    beam is walked back from its end towards the sensor and stops after ``merge`` cells in a row
+    that beams of this scan already crossed (below).
+
+    The walk back, cell by cell from the cell holding the point ``2 TOUCH_M`` short of the beam's
+    end, along ``(-ux, -uy)``: a cell already crossed by this scan's beams (``mark == hit + 1``)
+    counts towards the run of ``merge``; one not yet touched is lowered and marked crossed; one a
+    return of this scan ends in is neither. It stops at the sensor's cell, at the beam's start, or
+    after the run. Beams come in angle order: a beam's neighbour ran down nearly the same line
+    towards the sensor, where the beams of a scan lie closer than a cell (the URG-04LX's 0.352°
+    steps are 6 mm apart at 1 m, 25 mm at 4 m), so from there on its cells are, but for a few a
+    beam only clips, those already crossed. It runs inline (a function called per beam with the
+    five arrays cost more than its walk: their reference counts); its twin, the function it was, is
+    ``tests/navigation/reference_merge_walk.py``."""
     hit, done = 2 * stamp, 2 * stamp + 1
     for b in range(r.shape[0]):  # the cells beams end in
         if range_min <= r[b] <= range_max and r[b] <= map_range:
@@ -149,9 +116,33 @@ def scan_update(
         length = min(r[b], map_range) - cell / 2.0
         if length <= TOUCH_M:
             continue
-        if merge > 0:
-            merge_walk(lo, seen, mark, hit, values, ux[b], uy[b], length, rx, ry, cell, n, i0, j0,
-                       merge, miss_lo, min_lo)  # fmt: skip
+        if merge > 0:  # the walk back (the docstring), inline
+            back = length - 2.0 * TOUCH_M  # the last cell the forward walk enters holds this point
+            ex, ey = rx + ux[b] * back, ry + uy[b] * back
+            i, j = math.floor(ey / cell), math.floor(ex / cell)
+            sj, tx, dtx = axis_start(ex, j, -ux[b], cell)
+            si, ty, dty = axis_start(ey, i, -uy[b], cell)
+            run = 0
+            while True:
+                if 0 <= i < n and 0 <= j < n:
+                    m = i * n + j
+                    if mark[m] == done:
+                        run += 1
+                        if run >= merge:
+                            break
+                    elif mark[m] < hit:
+                        run = 0
+                        mark[m] = done
+                        v = max(lo[m] - miss_lo, min_lo)
+                        if v != lo[m] or not seen[m]:
+                            lo[m] = v
+                            seen[m] = True
+                            values[m] = percent(v)
+                    else:  # a return of this scan ends here: neither crossed nor lowered
+                        run = 0
+                if (i == i0 and j == j0) or min(tx, ty) >= back - TOUCH_M:
+                    break
+                i, j, tx, ty = advance(i, j, tx, ty, si, sj, dtx, dty)
             continue
         i, j = i0, j0
         sj, tx, dtx = axis_start(rx, j0, ux[b], cell)
