@@ -110,7 +110,7 @@ def cast(
             continue
         # candidate beams: the run of layout positions inside the widened angular interval
         if dist <= touch:
-            start, stop = 0, _search_right(ext, last)
+            start, stop = 0, _search_right(ext, last)  # once a cast at most: the call may stay
         else:
             a1 = math.atan2(py, px)
             if j < m:
@@ -123,8 +123,23 @@ def cast(
                 lo = a1 - half
             width = abs(np.fmod(a2 - a1 + 3.0 * math.pi, TWO_PI) - math.pi) + (half + half)
             lo_rel = np.fmod(lo + (shift - a0 - ANGLE_MARGIN), TWO_PI)
-            start = _search_right(ext, lo_rel)
-            stop = _search_right(ext, lo_rel + (width + 2.0 * ANGLE_MARGIN))
+            # _search_right twice, inline: a call per primitive, with its array, costs as much as
+            # the search (the array's reference count)
+            hi_rel = lo_rel + (width + 2.0 * ANGLE_MARGIN)
+            start, top = 0, ext.shape[0]
+            while start < top:
+                mid = (start + top) >> 1
+                if ext[mid] <= lo_rel:
+                    start = mid + 1
+                else:
+                    top = mid
+            stop, top = 0, ext.shape[0]
+            while stop < top:
+                mid = (stop + top) >> 1
+                if ext[mid] <= hi_rel:
+                    stop = mid + 1
+                else:
+                    top = mid
         if j < m:
             cws = px * sy - py * sx
             for pos in range(start, stop):
