@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -24,6 +25,18 @@ def test_laser_scan_angles_and_valid_beams() -> None:
     assert s.intensities.shape == (0,)
     with np.errstate(invalid="raise"):  # comparing nan raises nothing
         s.valid()
+
+
+def test_with_ranges_is_replace_on_every_field() -> None:
+    """``LaserScan.with_ranges`` gives what ``dataclasses.replace(scan, ranges=...)`` gives, field for
+    field (the same objects): a field added to ``LaserScan`` and left out of it fails here."""
+    fields = [f.name for f in dataclasses.fields(LaserScan)]
+    values = {name: object() for name in fields}  # a distinct value per field
+    s = LaserScan(**values)  # type: ignore[arg-type]
+    new = np.array([1.0, 2.0])
+    got, want = s.with_ranges(new), dataclasses.replace(s, ranges=new)
+    assert all(getattr(got, name) is getattr(want, name) for name in fields)
+    assert got.ranges is new
 
 
 def test_scene_from_primitives_marks_walls_and_numbers_circles() -> None:

@@ -51,6 +51,15 @@ class LaserScan:
         n = self.ranges.shape[0]
         return self.angle_min + self.angle_increment * np.arange(n, dtype=np.float64)
 
+    def with_ranges(self, ranges: FloatArray) -> LaserScan:
+        """This scan with ``ranges`` in place of its own: ``dataclasses.replace(self, ranges=ranges)``,
+        built field by field (``replace`` costs about 5 us, the controller's cleaning calls this every
+        cycle; tests/core/test_types.py holds the two equal on every field)."""
+        return LaserScan(
+            self.stamp, self.frame_id, self.angle_min, self.angle_max, self.angle_increment,
+            self.time_increment, self.scan_time, self.range_min, self.range_max, ranges, self.intensities,
+        )  # fmt: skip
+
     def as_carried(self) -> LaserScan:
         """This scan as a ``sensor_msgs/msg/LaserScan`` carries it: the ranges, intensities and float
         fields rounded to float32 (held in float64), the stamp and frame as they are. The controller

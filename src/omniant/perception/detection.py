@@ -13,7 +13,6 @@ beams' cosines and sines, which ``beam_trig`` computes once per scan geometry.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -162,7 +161,7 @@ def clean_scan(scan: LaserScan, params: DetectionParams) -> LaserScan:
         out = np.empty_like(r)
         detection_kernels.drop_isolated(r, params.isolated_jump_m, params.isolated_jump_per_m, out)
         r = out
-    return dataclasses.replace(scan, ranges=r)
+    return scan.with_ranges(r)
 
 
 def detect_lidar(scan: LaserScan, mount_pose: FloatArray, params: DetectionParams) -> FloatArray:
