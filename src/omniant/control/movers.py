@@ -55,15 +55,16 @@ def split_movers(
     is within ``near_m`` of the robot and whose estimated velocity closes on it at ``closing_mps`` or
     more is a mover too (a bin pushed at 0.07 m/s, too slow to test significant, into a robot that
     stands to look; the shifting faces of static things slide across the line of sight instead)."""
-    fast = np.hypot(tracks.velocity[:, 0], tracks.velocity[:, 1]) >= min_speed_mps
-    rel = np.asarray(est[:2]) - tracks.position
-    dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
-    closing = np.einsum("ij,ij->i", tracks.velocity, rel) / dist >= closing_mps
-    fast |= closing & (dist - tracks.radius <= near_m)
-    keep = tracks.confirmed & (tracks.moving | fast)
-    if not bool(np.any(keep)):
-        return Clusters(), clusters
+    from omniant.control import movers_kernels  # first use: compiles or loads numba's cache
+
     x, y, th = float(est[0]), float(est[1]), float(est[2])
+    keep = np.empty(len(tracks), dtype=np.bool_)
+    n = movers_kernels.mover_mask(
+        _f64(tracks.position), _f64(tracks.velocity), _f64(tracks.radius), _bool(tracks.confirmed),
+        _bool(tracks.moving), x, y, float(min_speed_mps), float(closing_mps), float(near_m), keep,
+    )  # fmt: skip
+    if n == 0:
+        return Clusters(), clusters
     c, s = math.cos(th), math.sin(th)
     d = tracks.position[keep] - np.array([x, y])
     v = tracks.velocity[keep]
@@ -87,6 +88,14 @@ def split_movers(
         clusters.centroid[rest], clusters.radius[rest], clusters.velocity[rest], clusters.has_velocity[rest]
     )
     return movers, static
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64)
+
+
+def _bool(a: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=np.bool_)
 
 
 _GAZE_STEPS = np.radians(np.arange(-180.0, 180.0))
@@ -117,14 +126,7 @@ def gaze_offset(bearings: Sequence[float], keep: int, half_rad: float) -> float:
     A holonomic robot's heading is free of its motion: turning it keeps a walker that closes from
     the side or from behind in the LIDAR's 240 degrees, where its track would die unseen after
     ``max_misses`` scans (docs/avoidance.md, "Gaze")."""
-    steps = _GAZE_STEPS
-    ok = np.ones(steps.shape[0], dtype=np.bool_)
-    for i, b in enumerate(bearings):
-        inside = np.abs((b - steps + math.pi) % (2.0 * math.pi) - math.pi) <= half_rad + 1e-9
-        both = ok & inside
-        if i < keep or bool(np.any(both)):
-            ok = both
-    if not bool(np.any(ok)):
-        return 0.0
-    cost = np.where(ok, np.abs(steps), np.inf)
-    return float(steps[int(np.argmin(cost))])
+    from omniant.control import movers_kernels  # first use: compiles or loads numba's cache
+
+    b = np.array(bearings, dtype=np.float64).reshape(-1)
+    return float(movers_kernels.gaze_offset(b, int(keep), float(half_rad), _GAZE_STEPS))
