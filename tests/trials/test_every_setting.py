@@ -264,6 +264,9 @@ SPECIAL: dict[tuple[str, str], str] = {
     ("stops", "degraded_speed_scale"): "frozen_encoder",
     ("conditions", "obscurant"): "fog",
     ("avoidance", "covered_only"): "radar",
+    **{("tracker", f): "radar" for f in ("radar_sigma_m", "radar_unambiguous_mps")},  # RADAR-only tracks
+    **{("tracker", f): "fog" for f in ("confirm_window", "jump_m")},  # fog's early returns: clutter
+    ("tracker", "jump_per_m"): "walkers",
     ("avoidance", "radar_face_motion"): "radar",
 }
 
@@ -356,6 +359,11 @@ PROBES: dict[str, dict[str, Any]] = {
 
 # values a perturbation would pick that break a relation with another field, or need a larger step
 PERTURB: dict[tuple[str, str], Any] = {
+    ("tracker", "moving_speed_mps"): 0.3,  # the course's movers (0.06-0.10 m/s) turn static
+    ("tracker", "max_object_radius_m"): 0.1,  # the bins and boxes are no objects
+    ("tracker", "object_range_m"): 1.0,
+    ("tracker", "max_tracks"): 1,
+    ("tracker", "split_prominence_m"): 0.02,  # parts at noise peaks
     ("fusion", "see_through_margin_m"): 0.6,  # a 50 % step moves no LIDAR-seen surface across it
     ("fusion", "see_through_range_m"): 0.8,  # farther points do not steer the avoidance
     ("fusion", "see_through_keep_s"): 0.2,  # longer ones keep what 5 s keeps in the probe's 12 s

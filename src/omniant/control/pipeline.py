@@ -40,7 +40,7 @@ from omniant.perception.radar import (
     detect_radar,
 )
 from omniant.perception.radar_evidence import RadarEvidence
-from omniant.perception.tracking import NO_VIEW, Tracker, Tracks
+from omniant.perception.tracking import NO_VIEW, Tracker, TrackerParams, Tracks
 from omniant.robot.kinematics import inverse_kinematics
 from omniant.robot.odometry import Odometry
 from omniant.robot.params import RobotParams
@@ -63,6 +63,7 @@ class ControlParams:
     max_turn_rate_rad_s: float
     navigation: NavigationParams = field(default_factory=NavigationParams)
     radar_evidence: RadarEvidenceParams = field(default_factory=RadarEvidenceParams)
+    tracker: TrackerParams = field(default_factory=TrackerParams)
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +141,7 @@ class Controller:
         self.navigator = (
             Navigator(nav, params.robot.body_radius_m, start, period_s) if nav.uses_map else None
         )
-        self.tracker = Tracker() if nav.uses_map else None
+        self.tracker = Tracker(params.tracker) if nav.uses_map else None
         fp = params.fusion
         self.see_through = (
             SeeThrough(

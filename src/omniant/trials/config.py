@@ -36,6 +36,7 @@ from omniant.navigation.params import PLANNERS, NavigationParams, Planner
 from omniant.perception.fusion import FusionParams
 from omniant.perception.params import ClusteringParams, DetectionParams, RadarEvidenceParams
 from omniant.perception.radar import RadarClusteringParams, RadarDetectionParams
+from omniant.perception.tracking import TrackerParams
 from omniant.robot.params import SINGULAR_DRIVES, RobotParams, drive_determinant
 from omniant.robot.sensors import SensorLayout
 from omniant.sim.conditions import ConditionParams
@@ -62,6 +63,7 @@ class TrialConfig:
     radar_clustering: RadarClusteringParams = field(default_factory=RadarClusteringParams)
     radar_evidence: RadarEvidenceParams = field(default_factory=RadarEvidenceParams)
     fusion: FusionParams = field(default_factory=FusionParams)
+    tracker: TrackerParams = field(default_factory=TrackerParams)
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     navigation: NavigationParams = field(default_factory=NavigationParams)
     loop: LoopParams = field(default_factory=LoopParams)
@@ -311,6 +313,7 @@ def control_config(config: TrialConfig) -> ControlConfig:
             radar_clustering=config.radar_clustering,
             radar_evidence=config.radar_evidence,
             fusion=config.fusion,
+            tracker=config.tracker,
             avoidance=config.avoidance,
             heading_gain_per_s=config.loop.heading_gain_per_s,
             max_turn_rate_rad_s=config.loop.max_turn_rate_rad_s,
