@@ -463,12 +463,8 @@ def test_bytewise_feed_does_linear_work() -> None:
     assert p.stats.bytes_scanned <= len(data) + 8 * len(chunks)  # each byte about once
 
 
-def test_bytewise_feed_time_grows_linearly() -> None:
-    small, large = big_frame(16_000), big_frame(64_000)
-    t_small = min(bytewise(small)[0] for _ in range(3))
-    t_large = min(bytewise(large)[0] for _ in range(3))
-    # 4x the bytes: about 4x the time when linear, about 16x when quadratic (the old parser: 13x)
-    assert t_large / t_small < 8.0, (t_small, t_large)
+# (The byte counts above are the check of linear work: a test that timed 16 000 against 64 000 bytes,
+# fed byte by byte, failed under a loaded machine, and speed is for benchmarks/, not tests.)
 
 
 # --- any chunking gives the same frames and counters as one feed -------------------------------------
