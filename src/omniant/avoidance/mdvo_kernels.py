@@ -30,6 +30,9 @@ tests every candidate speed against the step's ``Obstacles``: ``ray_mask`` and t
 ``blocks``, ``blocks_outside_view`` and ``blocks_hidden_within`` give the masks of the methods of those
 names, and fall back to the methods themselves where a test is ``UNSURE``; ``build_obstacles`` makes
 the ``Obstacles`` they test (``mdvo._obstacles``, bit for bit, or ``mdvo._obstacles`` itself).
+``ray_mask`` leaves out the tests that a disk's cone (as seen from the robot) and its nearest distance
+prove ``FALSE``, with the same status and mask as testing them (the proof in its docstring; the
+unpruned kernel is the twin in ``tests/avoidance/reference_ray_mask.py``).
 
 Why this file is over 400 lines: numba caches a kernel by its own file only, so a kernel that calls
 a kernel of another file would go on running that one's old code from the cache after it changed;
@@ -552,10 +555,46 @@ _NO_XY = np.zeros((0, 2))
 _NO_R = np.zeros(0)
 
 
+CONE_SLACK = 1e-7
+"""``ray_mask`` tests a static disk against a candidate only where the cosine of the angle between them
+is at least the cosine of the disk's cone (``sqrt(lim) / |c|``) less this: far more than the rounding
+of either (about 1e-15), far less than any cone a disk fills (its derivation: ``ray_mask``)."""
+REACH_SLACK = 1e-5
+"""``ray_mask`` tests a static disk against a candidate within a horizon only where the candidate's
+reach (``|v| h``) is at least the disk's nearest distance less this fraction of its centre's; the
+three-valued test's own margins are at most 2.2e-6 of it (``ray_mask``)."""
+INNER_SLACK = 1e-5
+"""``ray_mask`` leaves a test out for being beyond reach only where the cosine of the angle between
+candidate and disk exceeds the cosine of the disk's cone by this: there ``s^2 - |v|^2 lim`` clears the
+three-valued test's margin (at most 4.4e-12 of ``|v|^2 |c|^2``; ``1e-5^2`` is 1e-10), so that
+``static_one`` comes to its horizon test (on a grazing ray it returns ``UNSURE`` first)."""
+SAFE_MIN = 1e-60
+"""Smallest magnitude of a non-zero coordinate ``ray_mask`` prunes with: products of two are far from
+``TINY`` and squares of sums of them far from overflow."""
+SAFE_MAX = 1e60
+"""Largest magnitude of a coordinate ``ray_mask`` prunes with (see ``SAFE_MIN``)."""
+
+
+@njit
+def _safe(x: float) -> bool:
+    """``x`` is zero or of a magnitude within ``[SAFE_MIN, SAFE_MAX]`` (NaN and infinities are not)."""
+    a = abs(x)
+    return x == 0.0 or SAFE_MIN <= a <= SAFE_MAX
+
+
+@njit
+def _left_out(dot: float, v: float, cone: float, inner: float, reach_v: float, reach: float) -> bool:
+    """``ray_mask``'s test of one candidate (``dot`` = ``v . c / |c|``, ``v = |v|``, ``reach_v`` = ``|v|
+    h``) against one disk that it may leave out: outside the disk's cone, or within its inner cone
+    and beyond its reach."""
+    return dot < cone * v or (reach_v < reach and dot >= inner * v)
+
+
 @njit
 def ray_mask(
     cand: np.ndarray, cen: np.ndarray, lim: np.ndarray, vel: np.ndarray, k: int, gate: np.ndarray,
-    hidden: np.ndarray, horizon: float, near: float, out: np.ndarray,
+    hidden: np.ndarray, horizon: float, near: float, out: np.ndarray, cone_slack: float,
+    inner_slack: float, reach_slack: float,
 ) -> int:  # fmt: skip
     """The ray tests of ``mdvo.Obstacles`` (``blocks``, ``blocks_outside_view``,
     ``blocks_hidden_within``) for candidates ``cand`` ``(N, 2)`` against disks ``cen`` ``(T, 2)``, ``lim
@@ -568,24 +607,121 @@ def ray_mask(
     ``gate`` ``(N,)`` (empty: for none), and, those flagged in ``hidden`` ``(T - k,)`` (empty: none),
     within ``near`` for every candidate. A disk with ``lim = +inf`` (not considered) never blocks: the
     numpy test's ``s^2 > |v|^2 inf`` is false, and ``0 inf`` is nan. Non-finite candidates are
-    ``UNSURE``."""
+    ``UNSURE``. ``cone_slack``, ``inner_slack`` and ``reach_slack`` are ``CONE_SLACK``, ``INNER_SLACK``
+    and ``REACH_SLACK`` (arguments, so that the tests can run the kernel with bounds too narrow, and
+    see it).
+
+    **Pruned, with the same result.** A candidate's outcome is ``TRUE`` if some test of it is, else
+    ``UNSURE`` if some is, else ``FALSE``, whatever the order of the tests; so a test that would give
+    ``FALSE`` may be left out. The kernel leaves out the tests of a static disk (``vel`` zero or empty,
+    ``lim`` finite, ``0 < |c|`` and ``lim <= |c|^2 (1 + 1e-9)``) against a candidate ``v != 0`` whose
+    coordinates and the disk's are zero or of a magnitude in ``[SAFE_MIN, SAFE_MAX]`` (so that
+    ``static_one``'s products neither underflow nor overflow) in two cases, each shown below to be one
+    where ``static_one`` returns ``FALSE``. Write ``V = |v|``, ``D = |c|``, ``L = lim``, ``S = v . c``
+    and ``cos t = S / (V D)`` exactly; ``u`` = 1.1e-16. ``static_one``'s ``mag = |v_x c_x| + |v_y c_y| <=
+    1.42 V D`` (Cauchy-Schwarz), so its ``es <= 1.5e-12 V D`` and its ``s`` lies within ``1.3e-15 V D``
+    of ``S``; its ``m`` (the margin of ``s^2 > |v|^2 L``) is at most ``(2 |s| + es) es + 1e-15 (2 s^2 +
+    |rhs|)``.
+
+    1. *Outside the cone.* With ``k = sqrt(max(L, 0)) / D`` (the cosine of the cone's half-angle, for
+       ``L > 0``; ``c = k - cone_slack`` if ``k >= cone_slack``, else ``c = -cone_slack``), the test is
+       left out where ``v_x c_x / D + v_y c_y / D < c V`` as computed; the rounding of the two sides is
+       below 3e-15 V, so then ``cos t < c + 3e-15``. (a) If ``k >= cone_slack`` (so ``L > 0`` and
+       ``d = cone_slack D <= sqrt(L)``): where ``S > 0``, ``S < V (sqrt(L) - d')`` (``d'`` = ``d`` less
+       3e-15 D) and ``V^2 L - S^2 > V^2 d' (2 sqrt(L) - d') >= V^2 d' sqrt(L)`` = 1e-7 V^2 D sqrt(L),
+       while ``m`` and the rounding of ``s^2 - rhs`` are below 3.1e-12 V^2 D sqrt(L) (``|s| <= V
+       sqrt(L)``, ``es^2 <= 2.3e-24 V^2 D^2 <= 2.3e-17 V^2 D sqrt(L)``, ``L <= D sqrt(L)``): ``diff < -m``,
+       ``FALSE``. Where ``S <= 0``: ``s <= -es`` (``FALSE``), or else ``|s| <= 1.5e-12 V D`` and ``s^2 -
+       rhs`` is about ``-V^2 L <= -1e-14 V^2 D^2``, far below ``-m``: ``FALSE``. (b) If ``k <
+       cone_slack``: ``S < -(cone_slack - 3e-15) V D``, so ``s < -9.9e-8 V D < -es``: ``FALSE``.
+    2. *Beyond reach, within the inner cone* (a horizon ``h > 0``, ``L > 0``; ``R = sqrt(max(D^2 - L,
+       0))``, ``D - R`` the disk's nearest distance): the test is left out where ``fl(V) h < D - R -
+       reach_slack D`` and ``v_x c_x / D + v_y c_y / D >= (k + inner_slack) V`` as computed (rounding
+       below 3e-8 D and 3e-15 V). Then ``cos t >= k + 1e-5 - 3e-15``, so ``S^2 - V^2 L >= V^2 D^2
+       ((k + 0.99e-5)^2 - k^2) >= 0.98e-10 V^2 D^2``, and ``s > es`` and ``diff > m`` (``m <= 4.3e-12
+       V^2 D^2``, ``diff`` within 4e-15 V^2 D^2 of ``S^2 - V^2 L``): ``static_one`` comes to its horizon
+       test (it returns ``UNSURE`` before it on a grazing ray, which is why the inner cone). ``S -
+       sqrt(S^2 - V^2 L)`` is ``V`` times the distance at which the ray enters the circle, at least
+       ``D - R``; the computed ``lin - sq`` lies within 6.5e-8 V D of ``S - h V^2 - sqrt(S^2 - V^2 L)``
+       (the square root of ``diff``'s rounding), so above ``V (D - R - h V) - 6.5e-8 V D > 9.9e-6 V D``,
+       and the margin ``mc`` is below ``sqrt(m) + 1e-14 V D < 2.1e-6 V D``: ``lin - sq > mc``,
+       ``FALSE``.
+
+    Every other test is ``ray_one`` or ``static_one`` as before: the status is the unpruned kernel's,
+    and where it is ``TRUE`` so is the mask (``tests/avoidance/reference_ray_mask.py`` keeps that
+    kernel; ``test_ray_mask_pruning.py`` holds the two to each other, edges included, and shows that
+    a cone or a reach ``1e-9`` too narrow, or no inner cone, is caught)."""
     n = cand.shape[0]
     total = cen.shape[0]
     moving = vel.shape[0] > 0
     split = gate.shape[0] > 0
     use_hidden = hidden.shape[0] > 0
+    # the candidates: |v|, and whether the pruning's bounds hold for them
+    speed = np.empty(n)
+    prunes = np.empty(n, dtype=np.bool_)
     for i in range(n):
         vx, vy = cand[i, 0], cand[i, 1]
         if not (math.isfinite(vx) and math.isfinite(vy)):
             return UNSURE
+        speed[i] = math.sqrt(vx * vx + vy * vy)
+        prunes[i] = _safe(vx) and _safe(vy) and speed[i] > 0.0
+    # the disks: direction, cone and nearest distance (-inf: never left out), and the lists to test
+    ux = np.zeros(total)
+    uy = np.zeros(total)
+    cone = np.full(total, -math.inf)
+    inner = np.full(total, math.inf)
+    reach = np.full(total, -math.inf)
+    for j in range(total):
+        cx, cy, lj = cen[j, 0], cen[j, 1], lim[j]
+        if moving and (vel[j, 0] != 0.0 or vel[j, 1] != 0.0):
+            continue
+        if not (_safe(cx) and _safe(cy) and math.isfinite(lj)):
+            continue
+        d2 = cx * cx + cy * cy
+        if not (d2 > 0.0 and lj <= d2 * (1.0 + 1e-9)):
+            continue
+        d = math.sqrt(d2)
+        ux[j], uy[j] = cx / d, cy / d
+        kc = math.sqrt(max(lj, 0.0)) / d
+        cone[j] = kc - cone_slack if kc >= cone_slack else -cone_slack
+        inner[j] = kc + inner_slack
+        if lj > 0.0:
+            reach[j] = d - math.sqrt(max(d2 - lj, 0.0)) - reach_slack * d
+    now = np.empty(k, dtype=np.int64)
+    n_now = 0
+    for j in range(k):
+        if lim[j] != math.inf:
+            now[n_now] = j
+            n_now += 1
+    rem = np.empty(total - k, dtype=np.int64)
+    n_rem = 0
+    if split:
+        for j in range(k, total):
+            if lim[j] != math.inf:
+                rem[n_rem] = j
+                n_rem += 1
+    hid = np.empty(total - k, dtype=np.int64)
+    n_hid = 0
+    if use_hidden:
+        for j in range(k, total):
+            if hidden[j - k] and lim[j] != math.inf:
+                hid[n_hid] = j
+                n_hid += 1
+    for i in range(n):
+        vx, vy = cand[i, 0], cand[i, 1]
         vv = vx * vx + vy * vy
+        p = prunes[i]
+        sv = speed[i]
+        vh = sv * horizon if horizon > 0.0 else math.inf  # the reach (inf: no horizon, nothing is beyond)
+        vn = sv * near if near > 0.0 else math.inf
         t = FALSE
-        for j in range(k):
-            if lim[j] == math.inf:
-                continue
+        for a in range(n_now):
+            j = now[a]
             if moving and (vel[j, 0] != 0.0 or vel[j, 1] != 0.0):
                 u = ray_one(vx, vy, vv, cen[j, 0], cen[j, 1], lim[j], vel[j, 0], vel[j, 1], horizon)
             else:
+                if p and _left_out(vx * ux[j] + vy * uy[j], sv, cone[j], inner[j], vh, reach[j]):
+                    continue
                 u = static_one(vx, vy, vv, cen[j, 0], cen[j, 1], lim[j], horizon)
             if u == TRUE:
                 t = TRUE
@@ -593,8 +729,9 @@ def ray_mask(
             if u == UNSURE:
                 t = UNSURE
         if t != TRUE and split and gate[i]:
-            for j in range(k, total):
-                if lim[j] == math.inf:
+            for a in range(n_rem):
+                j = rem[a]
+                if p and _left_out(vx * ux[j] + vy * uy[j], sv, cone[j], inner[j], vh, reach[j]):
                     continue
                 u = static_one(vx, vy, vv, cen[j, 0], cen[j, 1], lim[j], horizon)
                 if u == TRUE:
@@ -603,8 +740,9 @@ def ray_mask(
                 if u == UNSURE:
                     t = UNSURE
         if t != TRUE and use_hidden:
-            for j in range(k, total):
-                if not hidden[j - k] or lim[j] == math.inf:
+            for a in range(n_hid):
+                j = hid[a]
+                if p and _left_out(vx * ux[j] + vy * uy[j], sv, cone[j], inner[j], vn, reach[j]):
                     continue
                 u = static_one(vx, vy, vv, cen[j, 0], cen[j, 1], lim[j], near)
                 if u == TRUE:
@@ -634,7 +772,10 @@ def _mask(
     if not (_fit(cand) and _fit(cen) and _fit(lim) and _fit(v)) or cand.ndim != 2 or cand.shape[1] != 2:
         return None
     out = np.empty(cand.shape[0], dtype=np.bool_)
-    status = ray_mask(cand, cen, lim, v, k, gate, hidden, float(horizon), float(near), out)
+    status = ray_mask(
+        cand, cen, lim, v, k, gate, hidden, float(horizon), float(near), out, CONE_SLACK, INNER_SLACK,
+        REACH_SLACK,
+    )
     return out if status == TRUE else None
 
 
