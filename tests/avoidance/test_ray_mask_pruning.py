@@ -104,7 +104,8 @@ def raw_cases(seed: int, n: int) -> Iterator[Case]:
         vel = np.zeros((0, 2))
         if rng.random() < 0.3:
             vel = rng.normal(0.0, 0.2, (t, 2)) * (rng.random((t, 1)) < 0.5)
-            vel[k:] = 0.0  # the remembered disks are static
+            if rng.random() < 0.7:
+                vel[k:] = 0.0  # the remembered disks are static (else: tested as static all the same)
         gate = rng.random(cand_a.shape[0]) < 0.5 if rng.random() < 0.7 else np.zeros(0, dtype=np.bool_)
         hidden = rng.random(t - k) < 0.5 if rng.random() < 0.7 else np.zeros(0, dtype=np.bool_)
         yield cand_a, cen, lim, vel, k, gate, hidden, h, near
