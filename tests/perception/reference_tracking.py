@@ -10,10 +10,10 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from omniant.core.sensors import SensorFov
+from omniant.core.sensors import SensorFov, in_view
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 from omniant.perception.radar import RadarDetections
-from omniant.perception.tracking import Source, TrackerParams, Tracks, in_view
+from omniant.perception.tracking import Source, TrackerParams, Tracks
 
 _INFEASIBLE = 1e12
 

@@ -169,7 +169,7 @@ def test_the_controller_builds_its_memory_of_them_from_the_fusion_settings() -> 
     )  # fmt: skip
     st = ctl.see_through  # type: ignore[attr-defined]
     assert st is not None
-    assert (st.keep_steps, st.misses, st.match_m, st.reach_m, st.confirm) == (20, 7, 0.3, 1.2, 3)
+    assert (st.keep_steps, st.misses, st.match_m, st.view.range_m, st.confirm) == (20, 7, 0.3, 1.2, 3)
     assert controller("lidar").see_through is None  # type: ignore[attr-defined]
     assert controller("fusion", see_through=False).see_through is None  # type: ignore[attr-defined]
     assert controller("fusion", "thesis").see_through is None  # type: ignore[attr-defined]  # velocities only

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from omniant.core.errors import ConfigError
-from omniant.core.sensors import SensorFov
+from omniant.core.sensors import SensorFov, in_view
 from omniant.core.types import Clusters
 from omniant.perception.objects import lidar_objects
 from omniant.perception.radar import RadarDetections
-from omniant.perception.tracking import NO_VIEW, Tracker, TrackerParams, Tracks, in_view
+from omniant.perception.tracking import NO_VIEW, Tracker, TrackerParams, Tracks
 
 DT = 0.1
 

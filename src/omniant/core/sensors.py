@@ -12,12 +12,16 @@ avoidance needs to know about a sensor and what the robot's configuration says o
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
-from omniant.core.errors import ConfigError
+import numpy as np
 
-__all__ = ["SENSOR_SETS", "SensorFov", "SensorSet"]
+from omniant.core.errors import ConfigError
+from omniant.core.types import BoolArray, FloatArray
+
+__all__ = ["SENSOR_SETS", "SensorFov", "SensorSet", "in_view"]
 
 
 class SensorSet(StrEnum):
@@ -68,3 +72,17 @@ class SensorFov:
     yaw: float
     half_angle_rad: float
     range_m: float
+
+
+def in_view(position: FloatArray, pose: FloatArray, view: SensorFov) -> BoolArray:
+    """Which odometry-frame points ``position`` ``(K, 2)`` lie in ``view`` (a robot-frame field of
+    view) from pose ``[x, y, theta]``: within ``view.range_m`` of the sensor and at most
+    ``view.half_angle_rad`` off its boresight."""
+    th = float(pose[2])
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = position[:, 0] - float(pose[0]), position[:, 1] - float(pose[1])
+    fx, fy = c * dx + s * dy - view.x, -s * dx + c * dy - view.y
+    off = np.arctan2(fy, fx) - view.yaw
+    off = np.abs((off + math.pi) % (2.0 * math.pi) - math.pi)
+    inside: BoolArray = (np.hypot(fx, fy) <= view.range_m) & (off <= view.half_angle_rad)
+    return inside

@@ -25,12 +25,15 @@ from a gap until its time ran out).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from omniant.core.config import check_fields
+from omniant.core.sensors import SensorFov, in_view
 from omniant.core.types import BoolArray, Clusters, FloatArray, LaserScan
+from omniant.perception.detection import to_robot_frame
 from omniant.perception.radar import RadarDetections
 
 
@@ -127,18 +130,18 @@ class SeeThrough:
     ``update(pose, points)`` each cycle with that cycle's (robot frame, ``lidar_sees_through``) and
     returns every kept point in the robot frame: the new ones, and the older ones that are neither
     older than ``keep_steps`` cycles nor looked for ``misses`` cycles in a row in vain: in the
-    RADAR's view (``radar_mount`` ``[x, y, yaw]``, ``half_fov_rad``, out to ``reach_m``) with no new
-    point within ``match_m`` (a ghost, or something that left). A new point within ``match_m`` of
-    kept ones stands for them and counts one find more than the most of theirs; only points found
-    ``confirm`` times are returned. ``None`` points: the RADAR gave nothing this cycle, so nothing
-    is looked for."""
+    RADAR's view (``view``: ``radar_mount`` ``[x, y, yaw]``, ``half_fov_rad``, out to ``reach_m``)
+    with no new point within ``match_m`` (a ghost, or something that left). A new point within
+    ``match_m`` of kept ones stands for them and counts one find more than the most of theirs; only
+    points found ``confirm`` times are returned. ``None`` points: the RADAR gave nothing this cycle,
+    so nothing is looked for."""
 
     def __init__(
         self, radar_mount: FloatArray, half_fov_rad: float, reach_m: float, keep_steps: int, match_m: float,
         misses: int = 1, confirm: int = 1,
     ) -> None:  # fmt: skip
-        self.mount = np.asarray(radar_mount, dtype=np.float64)
-        self.half_fov_rad, self.reach_m = float(half_fov_rad), float(reach_m)
+        x, y, yaw = (float(v) for v in radar_mount[:3])
+        self.view = SensorFov(x, y, yaw, float(half_fov_rad), float(reach_m))
         self.keep_steps, self.match_m, self.misses = int(keep_steps), float(match_m), int(misses)
         self.confirm = int(confirm)
         self.clear()
@@ -149,32 +152,23 @@ class SeeThrough:
         self._miss = np.zeros(0, dtype=np.int64)
         self._found = np.zeros(0, dtype=np.int64)
 
-    def __len__(self) -> int:
-        return int(self._age.shape[0])
-
     def update(self, pose: FloatArray, points: FloatArray | None) -> FloatArray:
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        c, s = np.cos(th), np.sin(th)
         w, age, miss, found = self._world, self._age + 1, self._miss.copy(), self._found
-        if w.shape[0]:  # the old ones in the robot frame
-            d = w - np.array([x, y])
-            rel = np.column_stack((c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]))
-            if points is not None:
-                fx, fy = rel[:, 0] - self.mount[0], rel[:, 1] - self.mount[1]
-                off = np.abs((np.arctan2(fy, fx) - self.mount[2] + np.pi) % (2.0 * np.pi) - np.pi)
-                looked = (off <= self.half_fov_rad) & (np.hypot(fx, fy) <= self.reach_m)
-                if points.shape[0]:
-                    gap = np.hypot(rel[:, None, 0] - points[None, :, 0], rel[:, None, 1] - points[None, :, 1])
+        new = None if points is None else to_robot_frame(points, pose)  # this cycle's, odometry frame
+        gap = np.zeros((w.shape[0], 0))  # old to new
+        if new is not None and w.shape[0] and new.shape[0]:
+            gap = np.hypot(w[:, None, 0] - new[None, :, 0], w[:, None, 1] - new[None, :, 1])
+        if w.shape[0]:
+            if new is not None:
+                looked = in_view(w, pose, self.view)
+                if new.shape[0]:
                     looked &= gap.min(axis=1) > self.match_m
                 miss = np.where(looked, miss + 1, 0)
             keep = (age <= self.keep_steps) & (miss < self.misses)
-            w, age, miss, found = w[keep], age[keep], miss[keep], found[keep]
-        if points is not None and points.shape[0]:
-            p = np.asarray(points, dtype=np.float64)
-            new = np.column_stack((x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]))
+            w, age, miss, found, gap = w[keep], age[keep], miss[keep], found[keep], gap[keep]
+        if new is not None and new.shape[0]:
             finds = np.ones(new.shape[0], dtype=np.int64)
             if w.shape[0]:  # a new point stands for the old ones it lies on
-                gap = np.hypot(w[:, None, 0] - new[None, :, 0], w[:, None, 1] - new[None, :, 1])
                 near = gap <= self.match_m
                 finds += np.max(np.where(near, found[:, None], 0), axis=0)
                 stale = near.any(axis=1)
@@ -183,8 +177,8 @@ class SeeThrough:
             w, age = np.concatenate((w, new)), np.concatenate((age, zeros))
             miss, found = np.concatenate((miss, zeros)), np.concatenate((found, finds))
         self._world, self._age, self._miss, self._found = w, age, miss, found
-        w = w[found >= self.confirm]
-        d = w - np.array([x, y])
+        c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+        d = w[found >= self.confirm] - np.asarray(pose[:2], dtype=np.float64)
         out: FloatArray = np.column_stack((c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]))
         return out
 

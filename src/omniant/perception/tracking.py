@@ -61,11 +61,11 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from omniant.core.config import check_fields, check_order
-from omniant.core.sensors import SensorFov
+from omniant.core.sensors import SensorFov, in_view
 from omniant.core.types import BoolArray, Clusters, FloatArray, IntArray
 from omniant.perception.radar import RadarDetections
 
-__all__ = ["NO_VIEW", "Tracker", "TrackerParams", "Tracks", "in_view"]
+__all__ = ["NO_VIEW", "Tracker", "TrackerParams", "Tracks"]
 
 Source = Literal["lidar", "radar"]
 
@@ -296,7 +296,7 @@ class Tracker:
 
         ``clusters`` (robot frame) are position measurements from ``source``; ``detections`` (robot
         frame, ``omniant.perception.radar.detect_radar``), if given, add their radial velocities to
-        the tracks whose gate they fall in. ``view``: where the clusters came from (:func:`in_view`;
+        the tracks whose gate they fall in. ``view``: where the clusters came from (``core.sensors.in_view``;
         ``NO_VIEW`` when the sensor gave nothing this cycle); a track predicted outside it is
         coasted up to ``max_coast_misses``; None: every track is in view. Returns every track after
         the update. A singular innovation covariance raises ``numpy.linalg.LinAlgError``."""
@@ -395,19 +395,6 @@ class Tracker:
 
 NO_VIEW = SensorFov(0.0, 0.0, 0.0, 0.0, 0.0)
 """The view of a cycle in which the sensor gave nothing: no track is in it."""
-
-def in_view(position: FloatArray, pose: FloatArray, view: SensorFov) -> BoolArray:
-    """Which odometry-frame points ``position`` ``(K, 2)`` lie in ``view`` (a robot-frame field of
-    view) from pose ``[x, y, theta]``: within ``view.range_m`` of the sensor and at most
-    ``view.half_angle_rad`` off its boresight."""
-    th = float(pose[2])
-    c, s = math.cos(th), math.sin(th)
-    dx, dy = position[:, 0] - float(pose[0]), position[:, 1] - float(pose[1])
-    fx, fy = c * dx + s * dy - view.x, -s * dx + c * dy - view.y
-    off = np.arctan2(fy, fx) - view.yaw
-    off = np.abs((off + math.pi) % (2.0 * math.pi) - math.pi)
-    inside: BoolArray = (np.hypot(fx, fy) <= view.range_m) & (off <= view.half_angle_rad)
-    return inside
 
 
 _KERNELS: list[ModuleType] = []
