@@ -153,7 +153,7 @@ def test_a_worker_crash_exits_1_and_keeps_the_previous_outputs(
     def die(*args: object, **kwargs: object) -> None:
         os._exit(3)  # a worker killed mid-run (out of memory, a segfault)
 
-    monkeypatch.setattr("omniant.trials.runner.simulate", die)  # inherited by the forked workers
+    monkeypatch.setattr("omniant.trials.runner.TrialRun.run", die)  # inherited by the forked workers
     code = main(["bench-nav", "--worlds", "2", "--timeout", "3", "--jobs", "2", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 1
@@ -221,6 +221,29 @@ def test_crowd_scenes_with_the_straight_baseline_and_the_kind_of_each_collision(
         assert r["collision"] in (None, "towards", "unseen", "walked_into", "static")
     rows = {r["planner"]: r for r in doc["summary"]}
     assert sum(rows["straight"]["collisions_by_kind"].values()) == rows["straight"]["collisions"]
+
+
+def test_reactive_walkers_are_recorded_and_react_to_the_robot(tmp_path: Path) -> None:
+    """--walkers reactive: the same scenes, walkers that avoid the robot (the straight robot among
+    them comes out differently from the replay: its nearest walker is not where the replay's is);
+    recorded in both files; refused (exit 2) on the cluttered worlds."""
+    pytest.importorskip("pyrvo")
+    common = ["bench-nav", "--scenes", "crowds", "--worlds", "3", "--timeout", "40", "--jobs", "1",
+              "--planner", "straight", "--walker-speed", "0.3", "0.5"]  # fmt: skip
+    docs = {}
+    for walkers in ("replay", "reactive"):
+        out = tmp_path / walkers
+        assert main([*common, "--walkers", walkers, "--out", str(out)]) == 0
+        docs[walkers] = json.loads((out / "results.json").read_text(encoding="utf-8"))
+        assert docs[walkers]["walkers"] == walkers
+    assert "reacting to the robot" in (tmp_path / "reactive" / "summary.md").read_text(encoding="utf-8")
+    assert "reacting" not in (tmp_path / "replay" / "summary.md").read_text(encoding="utf-8")
+    replay, reactive = (
+        [(r["end_reason"], r["min_distance_m"]) for r in docs[w]["runs"]] for w in ("replay", "reactive")
+    )
+    assert replay != reactive
+    assert main([*TINY, "--walkers", "reactive", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
 
 
 def test_walker_speeds_out_of_range_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

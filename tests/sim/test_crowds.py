@@ -4,14 +4,19 @@ avoiding each other (ORCA), and the course checks they pass."""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
 
 from omniant.core.errors import ConfigError
+from omniant.sim.course import Course
 from omniant.sim.crowds import ROBOT_SPEED_MPS, CrowdParams, crowd_scene, crowd_scenes
-from omniant.sim.motion import Lifetime, TrajectoryMotion
+from omniant.sim.motion import Lifetime, LiveMotion, TrajectoryMotion
+from omniant.sim.world import World
 
 pytest.importorskip("pyrvo")
 
@@ -93,3 +98,125 @@ def test_bad_crowd_parameters_are_refused_where_they_are_built() -> None:
                 dict(sample_s=0.0), dict(neighbour_distance_m=-1.0)):  # fmt: skip
         with pytest.raises(ConfigError, match=r"^CrowdParams\."):
             CrowdParams(**bad)  # type: ignore[arg-type]
+
+
+# -- walkers that react to the robot (CrowdParams.reactive, sim.crowds.ReactiveCrowd) ------------------
+
+
+def standing_robot_gaps(scene: Course, spots: list[tuple[float, float]], t_end: float = 100.0) -> list[float]:
+    """For a robot (0.15 m) standing still at each of ``spots`` through a run of ``scene``, the least
+    distance from its centre to a walker's surface: a world of its own per spot, advanced every
+    0.1 s as the trial loop does."""
+    out = []
+    for xy in spots:
+        world = scene.world(True)
+        t, least = 0.0, math.inf
+        while t < t_end - 1e-9:
+            world.advance(t + 0.1, xy, (0.0, 0.0), 0.15)
+            times = np.linspace(t, t + 0.1, 11)
+            least = min(least, float(world.distance(np.tile(xy, (11, 1)), times).min()))
+            t += 0.1
+        out.append(least)
+    return out
+
+
+def crossing_spots(scene: Course, n: int) -> list[tuple[float, float]]:
+    """Where the first ``n`` crossing walkers of a replay scene cross the robot's path (y = 0)."""
+    spots = []
+    for m in scene.moving:
+        pts = m.motion.points
+        k = int(np.argmin(np.abs(pts[:, 1])))
+        if abs(pts[k, 1]) < 0.05 and 0.5 < pts[k, 0] < 10.0:
+            spots.append((float(pts[k, 0]), 0.0))
+        if len(spots) == n:
+            break
+    return spots
+
+
+def test_reactive_walkers_go_round_a_robot_standing_in_their_way_replayed_ones_walk_through_it() -> None:
+    """A robot that stands where replayed walkers cross the path is walked through (their surface
+    reaches its centre); the same walkers reacting to it (ORCA, the robot one more agent) keep it
+    outside their disk plus most of its body."""
+    p, robot_radius = CrowdParams(min_speed_mps=0.3, max_speed_mps=0.5), 0.15
+    replay = crowd_scene(1, seed=0, params=p)
+    spots = crossing_spots(replay, 4)
+    assert len(spots) == 4
+    through = standing_robot_gaps(replay, spots)
+    reactive = crowd_scene(1, seed=0, params=dataclasses.replace(p, reactive=True))
+    around = standing_robot_gaps(reactive, spots)
+    assert max(through) < 0.0  # every replayed walker went over the spot
+    assert min(around) > robot_radius - 0.03  # ORCA's step may let a walker graze, not walk into it
+
+
+def test_a_reactive_scene_moves_only_as_far_as_its_run_has_advanced_it() -> None:
+    scene = crowd_scene(2, seed=0, params=CrowdParams(reactive=True))
+    assert all(isinstance(m.motion, LiveMotion) for m in scene.moving)
+    a, b = scene.world(True), scene.world(True)  # each world its own crowd, at the start
+    assert a.live is not None and b.live is not None and a.live is not b.live
+    for k in range(300):
+        a.advance(0.1 * (k + 1), (0.02 * k, 0.0), (0.2, 0.0), 0.15)
+    assert a.live.time_s == pytest.approx(30.0) and b.live.time_s == 0.0
+    with pytest.raises(RuntimeError, match=r"at 0\.000 s; asked for 1\.000 s"):
+        b.distance([[0.0, 0.0]], 1.0)
+    with pytest.raises(RuntimeError, match=r"at 30\.000 s"):
+        a.scene_at(30.5)
+    a.advance(20.0, (0.0, 0.0), (0.0, 0.0), 0.15)  # behind it: nothing moves
+    assert a.live.time_s == pytest.approx(30.0)
+
+
+def test_a_copy_of_a_reactive_crowd_goes_on_as_the_original_does() -> None:
+    """copy.deepcopy and pickle mid-run carry ORCA's whole state: both go on to the same positions
+    given the same robot; given another robot they differ (so the comparison can see a difference)."""
+    scene = crowd_scene(4, seed=0, params=CrowdParams(min_speed_mps=0.3, max_speed_mps=0.5, reactive=True))
+    world = scene.world(True)
+
+    def drive(w: World, t0: float, t1: float, dy: float = 0.0) -> None:
+        t = t0
+        while t < t1 - 1e-9:
+            w.advance(t + 0.1, (0.2 * t, dy), (0.2, 0.0), 0.15)
+            t += 0.1
+
+    drive(world, 0.0, 25.0)
+    twins = [copy.deepcopy(world), pickle.loads(pickle.dumps(world)), copy.deepcopy(world)]
+    for w in (world, *twins[:2]):
+        drive(w, 25.0, 60.0)
+    drive(twins[2], 25.0, 60.0, dy=0.3)  # another robot
+    t = np.arange(0.0, 60.0, 0.05)
+    x0, y0 = world.live.positions_xy(t)  # type: ignore[union-attr]
+    for w in twins[:2]:
+        x, y = w.live.positions_xy(t)  # type: ignore[union-attr]
+        assert np.array_equal(x, x0) and np.array_equal(y, y0)
+    x, y = twins[2].live.positions_xy(t)  # type: ignore[union-attr]
+    assert not np.array_equal(x, x0)
+
+
+def test_replayed_scenes_are_the_same_whatever_the_robot_does() -> None:
+    """The default scene is a replay: its walkers are fixed trajectories, and a world of it has
+    nothing to advance."""
+    scene = crowd_scene(2, seed=0)
+    world = scene.world(True)
+    assert world.live is None and all(isinstance(m.motion, Lifetime) for m in scene.moving)
+    before = world.distance([[3.0, 0.0]] * 5, [10.0, 20.0, 30.0, 40.0, 50.0])
+    world.advance(60.0, (3.0, 0.0), (0.0, 0.0), 0.15)
+    assert np.array_equal(before, world.distance([[3.0, 0.0]] * 5, [10.0, 20.0, 30.0, 40.0, 50.0]))
+
+
+def test_a_trial_among_reactive_walkers_advances_them_and_its_fork_has_its_own() -> None:
+    """The trial loop moves the walkers on each cycle to its period's end; a fork of the run copies
+    them (a replay's world, which never changes, is shared) and goes on as the run does."""
+    from omniant.trials.config import resolve_config
+    from omniant.trials.runner import TrialRun
+
+    p = CrowdParams(min_speed_mps=0.3, max_speed_mps=0.5)
+    scene = crowd_scene(1, seed=0, params=dataclasses.replace(p, reactive=True))
+    config = resolve_config(scene, "ideal", {"loop": {"timeout_s": 40.0}})
+    run = TrialRun(scene, config, moving=True, seed=0)
+    run.run_until(15.0)
+    assert run.world.live is not None
+    assert run.world.live.time_s == pytest.approx(run.t)  # the last period's end
+    twin = run.fork()
+    assert twin.world is not run.world and twin.world.live is not run.world.live
+    a, b = run.run(), twin.run()
+    assert np.array_equal(a.phys_pose, b.phys_pose) and a.end_reason == b.end_reason
+    replay = TrialRun(crowd_scene(1, seed=0, params=p), config, moving=True, seed=0)
+    assert replay.fork().world is replay.world

@@ -60,6 +60,8 @@ DEFAULT_PLANNERS: tuple[str, ...] = ("thesis", "omniant")
 BASELINE = "straight"
 """``--planner straight``: no avoidance (a baseline, not a navigation preset)."""
 SCENES = ("cluttered", "crowds")
+WALKERS = ("replay", "reactive")
+"""How crowd scenes' walkers move (``--walkers``): a replay, or reacting to the robot."""
 RUN_KEYS = ("world", "seed", "planner", "end_reason", "success", "time_s", "path_length_m",
             "min_distance_m", "collided", "collision")  # fmt: skip
 """The keys of each run in ``results.json``."""
@@ -116,6 +118,13 @@ def add_bench_nav_parser(subparsers: Any) -> None:
         default=(0.3, 1.4),
         metavar=("MIN", "MAX"),
         help="walkers' speeds in crowd scenes, m/s (default: 0.3 1.4)",
+    )
+    p.add_argument(
+        "--walkers",
+        choices=WALKERS,
+        default="replay",
+        help="crowd scenes: replay (walkers do not react to the robot, as recorded pedestrians) or "
+        "reactive (they avoid it too: ORCA with the robot as one more agent) (default: replay)",
     )
     p.add_argument(
         "--goal-changes",
@@ -185,29 +194,25 @@ def goal_changes(
 
 
 def _run_job(job: Job) -> dict[str, Any]:
-    """One ``simulate`` (with ``job.changes``, a ``TrialRun`` given them on the way); the run's row
+    """One run (a ``TrialRun``, given ``job.changes`` on the way); the run's row
     of ``results.json``."""
     import numpy as np
 
     from omniant.trials.config import resolve_config
     from omniant.trials.metrics import compute_metrics
     from omniant.trials.redirect import apply_goal_changes
-    from omniant.trials.runner import TrialRun, simulate
+    from omniant.trials.runner import TrialRun
 
     config = resolve_config(job.course, job.plant, job.overrides)
     drive = _blind if job.planner == BASELINE else None
     goal = np.asarray(job.course.waypoints, dtype=np.float64)[-1]
-    if not job.changes:
-        trace = simulate(
-            job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive
-        )
-    else:
-        run = TrialRun(job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive)
+    run = TrialRun(job.course, config, moving=job.moving, seed=job.seed, sensors=job.sensors, drive=drive)
+    if job.changes:
         given = apply_goal_changes(run, job.changes)
-        trace = run.run()
         goal = job.changes[-1].waypoints[-1]
+    trace = run.run()
     m = compute_metrics(trace, config.robot.body_radius_m, goal)
-    collision = _collision_kind(job, config, trace) if m["collided"] else None
+    collision = _collision_kind(job, config, trace, run.world) if m["collided"] else None
     row = {"world": job.course.name, "seed": job.seed, "planner": job.planner, **m, "collision": collision}
     out = {k: row[k] for k in RUN_KEYS}
     if job.changes:
@@ -235,18 +240,18 @@ def _blind(build: Any, period_s: float) -> _Blind:
     return _Blind(build())
 
 
-def _collision_kind(job: Job, config: Any, trace: Any) -> str:
+def _collision_kind(job: Job, config: Any, trace: Any, world: Any) -> str:
     """How the run's collision happened: ``static`` (an obstacle that does not move), or with the
     walker nearest the robot then: ``towards`` (the robot's commanded velocity had a component
     towards the walker's centre), ``unseen`` (else: it moved into a direction outside every active
-    sensor's field of view) or ``walked_into`` (it was still or moving away, and the walker came)."""
+    sensor's field of view) or ``walked_into`` (it was still or moving away, and the walker came).
+    ``world`` is the run's (its walkers where they went, if they reacted to the robot)."""
     import math
 
     from omniant.trials.config import control_config
 
     t = float(trace.end_time_s)
     x, y, th = (float(v) for v in trace.phys_pose[-1])
-    world = job.course.world(job.moving)
     if world.distance_static([[x, y]])[0] <= float(trace.phys_distance[-1]) + 1e-9:
         return "static"
     alive = [m for m in world.moving if m.alive(t)]
@@ -340,6 +345,10 @@ def _check_args(args: argparse.Namespace) -> int:
         raise OmniantError(
             f"--goal-changes: expected 0 (none) to {MAX_GOAL_CHANGES} changes, got {args.goal_changes}"
         )
+    if args.walkers != "replay" and args.scenes != "crowds":
+        raise OmniantError(
+            f"--walkers {args.walkers}: for --scenes crowds only (the cluttered worlds have no walkers)"
+        )
     if args.goal_changes and args.scenes == "crowds":
         raise OmniantError(
             "--goal-changes: for the cluttered worlds only (crowd scenes have no static obstacles to put "
@@ -377,7 +386,8 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         from omniant.sim.crowds import CrowdParams, crowd_scenes
 
         lo, hi = args.walker_speed
-        worlds = crowd_scenes(args.worlds, WORLD_SEED, CrowdParams(min_speed_mps=lo, max_speed_mps=hi))
+        crowd = CrowdParams(min_speed_mps=lo, max_speed_mps=hi, reactive=args.walkers == "reactive")
+        worlds = crowd_scenes(args.worlds, WORLD_SEED, crowd)
     else:  # worlds with a path for the robot that runs them (--set robot.body_radius_m)
         worlds = cluttered_worlds(args.worlds, WORLD_SEED)
         radius = resolve_config(worlds[0], args.plant, layers[planners[0]]).robot.body_radius_m
@@ -422,7 +432,8 @@ def run_bench_nav(args: argparse.Namespace) -> int:
     for_robot = "" if r == RobotParams().body_radius_m else f", body_radius_m={r:g}"
     what = (
         f"{args.worlds} crowd scenes (crowd_scenes(n, seed={WORLD_SEED}), walkers "
-        f"{args.walker_speed[0]:g}-{args.walker_speed[1]:g} m/s)"
+        f"{args.walker_speed[0]:g}-{args.walker_speed[1]:g} m/s"
+        + (", reacting to the robot)" if args.walkers == "reactive" else ")")
         if moving
         else f"{args.worlds} worlds (cluttered_worlds(n, seed={WORLD_SEED}{for_robot}))"
     )
@@ -444,6 +455,7 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         "worlds": args.worlds,
         "world_seed": WORLD_SEED,
         "walker_speed_mps": list(args.walker_speed) if moving else None,
+        "walkers": args.walkers if moving else None,
         "goal_changes": n_changes or None,
         "seeds": args.seeds,
         "sensors": args.sensors,

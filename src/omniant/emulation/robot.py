@@ -109,6 +109,9 @@ class EmulatedRobot:
                     continue
                 last += n * dt
                 with self.lock:
+                    if self.world.live is not None:  # walkers that react to the robot: on to the step's end
+                        pose, v = self.plant.pose, self.plant.twist_world
+                        self.world.advance(self.plant.time + n * dt, (pose[0], pose[1]), (v[0], v[1]), body)
                     trace = self.base.advance(n * dt)
                 d = self.world.distance(trace.poses[:, :2], trace.times)
                 k = int(np.argmin(d))

@@ -32,6 +32,7 @@ from omniant.core.types import FloatArray
 from omniant.robot.params import RobotParams
 from omniant.sim.conditions import ConditionParams
 from omniant.sim.materials import DEFAULT, Material, MaterialMap, parse_material
+from omniant.sim.motion import fresh_movers
 from omniant.sim.params import LidarParams, PlantParams
 from omniant.sim.radar import RadarParams
 from omniant.sim.world import (
@@ -118,8 +119,10 @@ class Course:
         return ConfigError(e.where, f"{e.message} (line {self.lines[path]})") if path else e
 
     def world(self, moving: bool = False) -> World:
-        """The course's world: walls and static obstacles, plus the moving obstacles if ``moving``."""
-        return World(self.walls, self.static, self.moving if moving else ())
+        """The course's world: walls and static obstacles, plus the moving obstacles if ``moving``
+        (walkers that react to the robot, a ``LiveGroup``, as a fresh copy at their start: the
+        world then belongs to one run, which advances it)."""
+        return World(self.walls, self.static, fresh_movers(self.moving) if moving else ())
 
 
 # -------------------------------------------------------------------------------------- YAML + lines

@@ -42,24 +42,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omniant.core.config import check_fields, check_order
-from omniant.core.errors import ConfigError
 from omniant.robot.params import RobotParams
 from omniant.sim.course import Course
-from omniant.sim.motion import Lifetime, TrajectoryMotion
+from omniant.sim.motion import Lifetime, LiveMotion, TrajectoryMotion
+from omniant.sim.orca import OrcaSteps, ReactiveCrowd, Walker
 from omniant.sim.params import LidarParams
 from omniant.sim.shapes import Circle
 from omniant.sim.world import MovingObstacle
 
-__all__ = ["ROBOT_SPEED_MPS", "CrowdParams", "crowd_scene", "crowd_scenes"]
+__all__ = ["ROBOT_SPEED_MPS", "CrowdParams", "ReactiveCrowd", "crowd_scene", "crowd_scenes"]
 
 GOAL_DISTANCE_M = 10.0
 """The robot's goal lies this far ahead of its start, as in the cluttered worlds."""
 
 ROBOT_SPEED_MPS = 0.2
 """The speed at which the timing expects the robot (the avoidance's default cruise)."""
-
-_PARK_SPACING_M = 50.0
-"""Walkers not yet in the scene wait this far apart in ORCA's simulation, out of each other's reach."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,21 +95,18 @@ class CrowdParams:
         },
     )
 
+    reactive: bool = field(
+        default=False,
+        metadata={"doc": "walkers avoid the robot too (ORCA with the robot as an agent), not a replay"},
+    )
+
     def __post_init__(self) -> None:
         check_fields(self)
         check_order(self, "min_walkers", "max_walkers", strict=False)
         check_order(self, "min_speed_mps", "max_speed_mps", strict=False)
 
 
-@dataclass(frozen=True, slots=True)
-class _Walker:
-    start: tuple[float, float]
-    goal: tuple[float, float]
-    speed: float
-    appear_s: float
-
-
-def _draw_walkers(rng: np.random.Generator, p: CrowdParams) -> list[_Walker]:
+def _draw_walkers(rng: np.random.Generator, p: CrowdParams) -> list[Walker]:
     walkers = []
     for _ in range(int(rng.integers(p.min_walkers, p.max_walkers + 1))):
         v = float(rng.uniform(p.min_speed_mps, p.max_speed_mps))
@@ -131,54 +125,22 @@ def _draw_walkers(rng: np.random.Generator, p: CrowdParams) -> list[_Walker]:
             t_robot, t_walker = at[0] / ROBOT_SPEED_MPS, math.dist(start, at) / v
         spread = float(rng.uniform(-p.timing_spread_s, p.timing_spread_s))
         appear = max(0.0, t_robot - t_walker + spread)
-        walkers.append(_Walker(start, goal, v, round(appear / p.sample_s) * p.sample_s))
+        walkers.append(Walker(start, goal, v, round(appear / p.sample_s) * p.sample_s))
     return walkers
 
 
-def _walk(walkers: list[_Walker], p: CrowdParams) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+def _walk(walkers: list[Walker], p: CrowdParams) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """ORCA among the walkers: per walker its sample times, positions, appear and leave times."""
-    try:
-        import pyrvo
-    except ImportError:
-        raise ConfigError(
-            "crowd", "crowd scenes need RVO2's bindings: pip install 'omniant[crowds]' (pyrvo)"
-        ) from None
-    vmax = max(w.speed for w in walkers)
-    sim = pyrvo.RVOSimulator(p.sample_s, p.neighbour_distance_m, 10, 2.0, 2.0, p.radius_m, vmax)
-    park = [(1.0e4 + _PARK_SPACING_M * k, 1.0e4) for k in range(len(walkers))]
-    ids = [sim.add_agent(list(xy)) for xy in park]
-    for i, w in zip(ids, walkers, strict=True):
-        sim.set_agent_max_speed(i, w.speed)
-    steps = round(p.duration_s / p.sample_s)
-    active = [False] * len(walkers)
-    done = [False] * len(walkers)
-    tracks: list[list[tuple[float, float, float]]] = [[] for _ in walkers]
-    leave = [p.duration_s] * len(walkers)
-    for k in range(steps + 1):
-        t = k * p.sample_s
-        for n, (i, w) in enumerate(zip(ids, walkers, strict=True)):
-            if not active[n] and not done[n] and t >= w.appear_s - 1e-9:
-                active[n] = True
-                sim.set_agent_position(i, list(w.start))
-            if active[n]:
-                x, y = sim.get_agent_position(i).to_tuple()
-                tracks[n].append((t, float(x), float(y)))
-                gx, gy = w.goal[0] - x, w.goal[1] - y
-                d = math.hypot(gx, gy)
-                if d < 0.1 or k == steps:
-                    active[n], done[n], leave[n] = False, True, t
-                    sim.set_agent_position(i, list(park[n]))
-                    sim.set_agent_pref_velocity(i, [0.0, 0.0])
-                else:
-                    s = min(w.speed, d / p.sample_s)
-                    sim.set_agent_pref_velocity(i, [gx / d * s, gy / d * s])
-        sim.do_step()
+    orca = OrcaSteps(tuple(walkers), p, robot=False)
+    for _ in range(orca.steps + 1):
+        orca.record()
+        orca.step()
     out = []
     for n, w in enumerate(walkers):
-        arr = np.array(tracks[n], dtype=np.float64).reshape(-1, 3)
+        arr = np.array(orca.tracks[n], dtype=np.float64).reshape(-1, 3)
         if arr.shape[0] < 2:
             continue  # appeared at the very end: never in the scene
-        out.append((arr[:, 0], arr[:, 1:], w.appear_s, leave[n]))
+        out.append((arr[:, 0], arr[:, 1:], w.appear_s, orca.leave[n]))
     return out
 
 
@@ -187,23 +149,37 @@ def crowd_scene(index: int, seed: int = 0, params: CrowdParams | None = None) ->
     p = params or CrowdParams()
     rng = np.random.default_rng([seed, index])
     walkers = _draw_walkers(rng, p)
+    speeds = [w.speed for w in walkers]
+    if p.reactive:
+        group = ReactiveCrowd(tuple(walkers), p)
+        live = tuple(
+            MovingObstacle(Circle(np.zeros(2), p.radius_m), LiveMotion(group, k)) for k in range(len(walkers))
+        )
+        return _scene(
+            index, seed, p, live, speeds, "ORCA among themselves and with the robot, reacting to it"
+        )
     moving = []
     for times, points, appear, leave in _walk(walkers, p):
         if leave <= appear:
             continue
         motion = Lifetime(TrajectoryMotion(times, points), appear, leave)
         moving.append(MovingObstacle(Circle(np.zeros(2), p.radius_m), motion))
-    speeds = [w.speed for w in walkers]
+    return _scene(index, seed, p, tuple(moving), speeds, "ORCA among themselves, not reacting to the robot")
+
+
+def _scene(
+    index: int, seed: int, p: CrowdParams, moving: tuple[MovingObstacle, ...], speeds: list[float], how: str
+) -> Course:
     return Course(
         name=f"crowd-{index:04d}",
         description=(
             f"crowd scene: seed {seed}, {len(moving)} walkers at {min(speeds):.2f}-{max(speeds):.2f} m/s "
-            "crossing and approaching the path, ORCA among themselves, not reacting to the robot"
+            f"crossing and approaching the path, {how}"
         ),
-        source=f"omniant.sim.crowds.crowd_scene({index}, seed={seed})",
+        source=f"omniant.sim.crowds.crowd_scene({index}, seed={seed}{', reactive' if p.reactive else ''})",
         walls=np.zeros((0, 4)),
         static=(),
-        moving=tuple(moving),
+        moving=moving,
         start_pose=np.zeros(3),
         waypoints=np.array([[GOAL_DISTANCE_M, 0.0]]),
         goal_tolerance_m=0.1,

@@ -6,10 +6,19 @@ to the time between an obstacle's appearing and its leaving. A :class:`MovingObs
 shape given relative to its own origin plus one of these motions; obstacles translate, they never
 rotate.
 
+Those are fixed in advance. A :class:`LiveMotion` is not: it is one member of a :class:`LiveGroup`
+(a crowd whose walkers also avoid the robot, ``sim.orca.ReactiveCrowd``) whose motion is computed
+as the trial runs, from the robot's state. A course holds the group as drawn, at its start; every
+world built from the course gets a fresh copy (:func:`fresh_movers`), which its run advances
+(``World.advance``) and which answers only for the times it has been advanced to.
+
 Every motion answers in two ways: vectorised over ``(n,)`` times (:meth:`positions_xy`,
 :meth:`positions`, :meth:`velocities`), which the world's distance query uses for the physics
 substeps of a control period, and for one time in plain Python floats (:meth:`state`), which is
 what building a scene at one instant needs; numpy's per-call overhead would dominate there.
+
+Over 400 lines because the world dispatches on these types: every kind of motion it takes, fixed
+and live, and the batch that packs the fixed ones for its compiled kernel, belong together.
 """
 
 from __future__ import annotations
@@ -17,7 +26,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
-from typing import Literal, TypeAlias
+from typing import Literal, Protocol, TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -312,7 +321,103 @@ class Lifetime(_Queries):
         return (*PARKED_XY, 0.0, 0.0)
 
 
-Motion: TypeAlias = PathMotion | TrajectoryMotion | Lifetime
+class LiveGroup(Protocol):
+    """Obstacles whose motion depends on the robot, computed as a run goes (``sim.orca.ReactiveCrowd``).
+
+    A group answers for times up to :attr:`time_s`, how far it has been advanced, and raises
+    ``RuntimeError`` beyond (a programming error: the run advances its world before it asks)."""
+
+    @property
+    def time_s(self) -> float:
+        """The latest time the group can answer for (s)."""
+        ...
+
+    @property
+    def size(self) -> int:
+        """The number of members."""
+        ...
+
+    def fresh(self) -> LiveGroup:
+        """The same group at its start, with nothing of any run: what a new world gets."""
+        ...
+
+    def advance(
+        self, t_s: float, xy: tuple[float, float], velocity: tuple[float, float], radius_m: float
+    ) -> None:
+        """Go on to time ``t_s`` with the robot at ``xy`` (m), moving at ``velocity`` (m/s, world frame),
+        a disk of ``radius_m``; nothing if the group is there already."""
+        ...
+
+    def positions_xy(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Every member's origin ``x`` and ``y`` ``(K, n)`` at ``times`` ``(n,)``; parked
+        (:data:`PARKED_XY`) outside its lifetime."""
+        ...
+
+    def member_state(self, k: int, t: float) -> State:
+        """``(x, y, vx, vy)`` of member ``k`` at ``t``."""
+        ...
+
+    def member_alive(self, k: int, t: float) -> bool:
+        """Whether member ``k`` is in the scene at ``t``."""
+        ...
+
+    def member_points(self, k: int) -> FloatArray:
+        """Where member ``k`` can be, as far as is known: ``(m, 2)`` points."""
+        ...
+
+    def member_max_speed_mps(self, k: int) -> float:
+        """Member ``k``'s speed bound (m/s)."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class LiveMotion(_Queries):
+    """Member ``index`` of ``group``: its motion as the group computes it (see the module docstring)."""
+
+    group: LiveGroup
+    index: int
+
+    @property
+    def points(self) -> FloatArray:
+        """Where the member can be, as far as is known (its path so far, its start and its goal)."""
+        return self.group.member_points(self.index)
+
+    @property
+    def max_speed_mps(self) -> float:
+        """The member's speed bound (m/s)."""
+        return self.group.member_max_speed_mps(self.index)
+
+    def alive(self, t: float) -> bool:
+        """Whether the member is in the scene at ``t``."""
+        return self.group.member_alive(self.index, t)
+
+    def positions_xy(self, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Origin coordinates ``x``, ``y`` ``(n,)`` at ``times`` ``(n,)``."""
+        x, y = self.group.positions_xy(np.asarray(times, dtype=np.float64).reshape(-1))
+        return x[self.index], y[self.index]
+
+    def state(self, t: float) -> State:
+        """``(x, y, vx, vy)`` at one time ``t``."""
+        return self.group.member_state(self.index, t)
+
+
+def fresh_movers(moving: tuple[MovingObstacle, ...]) -> tuple[MovingObstacle, ...]:
+    """``moving`` with every :class:`LiveGroup` replaced by a fresh copy at its start (one copy per
+    group, shared by its members), for a new world; the other obstacles as they are."""
+    copies: dict[int, LiveGroup] = {}
+    out = []
+    for m in moving:
+        if isinstance(m.motion, LiveMotion):
+            g = m.motion.group
+            if id(g) not in copies:
+                copies[id(g)] = g.fresh()
+            out.append(MovingObstacle(m.shape, LiveMotion(copies[id(g)], m.motion.index)))
+        else:
+            out.append(m)
+    return tuple(out)
+
+
+Motion: TypeAlias = PathMotion | TrajectoryMotion | Lifetime | LiveMotion
 
 
 @dataclass(frozen=True, eq=False)
@@ -327,8 +432,9 @@ class MovingObstacle:
         return self.shape.translated(self.motion.position(t))
 
     def alive(self, t: float) -> bool:
-        """Whether the obstacle is in the scene at time ``t`` (always, without a :class:`Lifetime`)."""
-        return not isinstance(self.motion, Lifetime) or self.motion.alive(t)
+        """Whether the obstacle is in the scene at time ``t`` (always, without a :class:`Lifetime` or
+        a :class:`LiveMotion`)."""
+        return not isinstance(self.motion, Lifetime | LiveMotion) or self.motion.alive(t)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,6 +452,10 @@ class MotionBatch:
     def __post_init__(self) -> None:
         rows, knots, xs, ys, offsets = [], [], [], [], [0]
         for m in self.motions:
+            if isinstance(m, LiveMotion):
+                raise ValueError(
+                    "MotionBatch packs motions fixed in advance; a LiveMotion's group answers itself"
+                )
             appear, leave = (m.appear_s, m.leave_s) if isinstance(m, Lifetime) else (-math.inf, math.inf)
             inner = m.motion if isinstance(m, Lifetime) else m
             if isinstance(inner, PathMotion):

@@ -24,6 +24,8 @@ from numpy.typing import ArrayLike
 from omniant.core.types import BoolArray, FloatArray, IntArray, Scene
 from omniant.sim.motion import (
     Lifetime,
+    LiveGroup,
+    LiveMotion,
     Motion,
     MotionBatch,
     MovingObstacle,
@@ -135,7 +137,10 @@ class World:
     depth (any negative value is a collision either way).
 
     Everything a query needs is packed once here; nothing changes afterwards, so queries are pure
-    functions of their input (and a world may be shared between threads).
+    functions of their input (and a world may be shared between threads). The exception is a world
+    with a :class:`LiveGroup` (walkers that react to the robot, ``sim.orca.ReactiveCrowd``): its
+    run moves it on with :meth:`advance`, and it answers only for times up to there. Such a world
+    belongs to one run.
     """
 
     def __init__(
@@ -147,11 +152,28 @@ class World:
         n_static, n_moving = len(self.static_shapes), len(self.moving)
         s_pidx, s_edges, s_cidx, s_circles = _split(self.static_shapes)
         m_pidx, m_edges, m_cidx, m_circles = _split([m.shape for m in self.moving])
-        # distance: static surfaces in world coordinates, moving ones relative to their origins
+        # distance: static surfaces in world coordinates, moving ones relative to their origins;
+        # the members of a live group (disks) apart, the group giving all their origins at once
         self._static = _Surfaces.build(s_edges, self.walls, s_circles)
-        self._moving_all = _MovingGroup.build(self.moving)
+        fixed = [m for m in self.moving if not isinstance(m.motion, LiveMotion)]
+        self._moving_all = _MovingGroup.build(fixed)
+        self.live: LiveGroup | None = None
+        self._live_disks = np.zeros((0, 3))  # per member: its disk's centre relative to its origin, radius
+        members = [(m.motion, m.shape) for m in self.moving if isinstance(m.motion, LiveMotion)]
+        if members:
+            group = self.live = members[0][0].group
+            if any(motion.group is not group for motion, _ in members):
+                raise ValueError("a world takes one live group; these movers belong to two")
+            if sorted(motion.index for motion, _ in members) != list(range(group.size)):
+                raise ValueError("a live group's members must each be in the world once")
+            disks = {}
+            for motion, shape in members:
+                if not isinstance(shape, Circle):
+                    raise ValueError("a live group's members are disks (Circle shapes)")
+                disks[motion.index] = (shape.center[0], shape.center[1], shape.radius)
+            self._live_disks = np.array([disks[k] for k in range(group.size)], dtype=np.float64)
         own = self._moving_all.owner
-        self._owner = np.arange(n_moving, dtype=np.int64) if own is None else np.ascontiguousarray(own)
+        self._owner = np.arange(len(fixed), dtype=np.int64) if own is None else np.ascontiguousarray(own)
         # the kernel's empty arguments (a world without movers, distance_static)
         self._no_rows = np.zeros((TABLE_ROWS, 0))
         self._no_starts = np.zeros(0, dtype=np.int64)
@@ -176,6 +198,25 @@ class World:
             c = first_circ + circ_of[k] if k in circ_of else 0
             rows.append((a, b, c, c + 1 if k in circ_of else c))
         self._scene_rows: tuple[tuple[int, int, int, int], ...] = tuple(rows)
+
+    def advance(
+        self, t_s: float, xy: tuple[float, float], velocity: tuple[float, float], radius_m: float
+    ) -> None:
+        """Move a live group on to time ``t_s`` with the robot at ``xy`` (m) going at ``velocity``
+        (m/s, world frame), a disk of ``radius_m``: what the trial loop calls once a cycle, before
+        it asks for that cycle's times. Nothing for a world without a live group."""
+        if self.live is not None:
+            self.live.advance(t_s, xy, velocity, radius_m)
+
+    def _live_distance(self, p: FloatArray, t: FloatArray | None, d: FloatArray) -> FloatArray:
+        """``d`` lowered to the signed distance to a live group's disks where they are nearer."""
+        if self.live is None or t is None:
+            return d
+        ox, oy = self.live.positions_xy(np.ascontiguousarray(t, dtype=np.float64))
+        c = self._live_disks
+        g = np.hypot(p[None, :, 0] - ox - c[:, 0:1], p[None, :, 1] - oy - c[:, 1:2]) - c[:, 2:3]
+        out: FloatArray = np.minimum(d, g.min(axis=0))
+        return out
 
     # -- geometry at one instant -------------------------------------------------------------------
     def scene_at(self, t: float) -> Scene:
@@ -251,7 +292,8 @@ class World:
             t = np.asarray(times, dtype=np.float64)
             if t.shape != (p.shape[0],):
                 t = np.full(p.shape[0], float(t)) if t.ndim == 0 else np.broadcast_to(t, (p.shape[0],))
-        return self._culled(p, t) if cull else self._unculled(p, t)
+        d = self._culled(p, t) if cull else self._unculled(p, t)
+        return self._live_distance(p, t, d)
 
     def _unculled(self, p: FloatArray, t: FloatArray | None) -> FloatArray:
         """Every primitive for every point: points ``p`` ``(n, 2)``, times ``t`` ``(n,)`` or ``None``

@@ -258,6 +258,11 @@ class TrialRun:
         observation: a set ``end`` is kept)."""
         plant, t, sensors = self.plant, self.t, self.sensors
         true_pose = plant.pose
+        if self.world.live is not None:  # walkers that react to the robot: on to this period's end
+            v = plant.twist_world
+            self.world.advance(
+                t + self.period_s, (true_pose[0], true_pose[1]), (v[0], v[1]), self.config.robot.body_radius_m
+            )
         scene = self.world.scene_at(t)
         before = self._scan
         if self._due:
@@ -389,8 +394,11 @@ class TrialRun:
 
     def fork(self) -> TrialRun:
         """An independent copy of the run in its present state (the world, the course and the
-        configuration, which never change, are shared; an observer is not carried over)."""
-        memo = {id(self.world): self.world, id(self.config): self.config, id(self.course): self.course}
+        configuration, which never change, are shared, except a world whose walkers react to the
+        robot, which is copied; an observer is not carried over)."""
+        memo = {id(self.config): self.config, id(self.course): self.course}
+        if self.world.live is None:  # a world with walkers that react to this run is the run's own
+            memo[id(self.world)] = self.world
         twin: TrialRun = copy.deepcopy(self, memo | {id(self.observer): None})
         return twin
 
