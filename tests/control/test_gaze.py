@@ -1,7 +1,8 @@
 """The gaze (``avoidance.gaze_range_m``, ``gaze_margin_deg``) in the controller's cycle: a tracked
 walker closing from behind-right turns the heading reference so that it comes into the LIDAR's view
 with the way ahead; with the gaze off, or the walker leaving, the heading holds. Over seeded walker
-positions the walker and the way both end up inside the view less the margin."""
+positions the walker and the way both end up inside the view less the margin. A long turn goes the
+way round that keeps a closing walker in view (``control.movers.turn_way``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from omniant.control.factory import build_controller
+from omniant.control.movers import _out_of_view, turn_way
 from omniant.core.types import Clusters
 from omniant.perception.tracking import Tracks
 from omniant.trials.config import TrialConfig, control_config, with_preset
@@ -57,3 +59,52 @@ def test_seeded_walkers_end_up_in_view_with_the_way(seed: int) -> None:
         ref = _turned(pos, vel)
         for bearing in (b, 0.0):
             assert abs((bearing - ref + math.pi) % (2 * math.pi) - math.pi) <= math.radians(100.0) + 1e-9
+
+
+# -- the way round of a long turn (control.movers.turn_way) --------------------------------------------
+
+
+def test_a_long_turn_goes_the_way_round_that_keeps_a_closing_walker_in_view() -> None:
+    r = math.radians
+    assert math.degrees(turn_way(r(173.0), [r(-107.0)], r(120.0))) == pytest.approx(-170.0)
+    assert turn_way(r(173.0), [r(107.0)], r(120.0)) == r(173.0)  # the short way keeps it in view
+    assert turn_way(r(173.0), [], r(120.0)) == r(173.0)
+    assert turn_way(r(60.0), [r(-107.0)], r(120.0)) == r(60.0)  # short turns are not weighed
+    assert math.degrees(turn_way(r(-150.0), [r(100.0)], r(120.0))) == pytest.approx(170.0)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_seeded_turns_never_hold_walkers_longer_out_of_view(seed: int) -> None:
+    """Over seeded turns and walkers: the way given holds the walkers outside the view for no more
+    degrees than the short way; a long way is given as at most 170 degrees of it, the other sign."""
+    rng = np.random.default_rng(seed)
+    half = math.radians(120.0)
+    longs = 0
+    for _ in range(40):
+        turn = math.radians(rng.uniform(90.0, 180.0)) * rng.choice([-1.0, 1.0])
+        bearings = list(np.radians(rng.uniform(-180.0, 180.0, int(rng.integers(1, 4)))))
+        way = turn_way(turn, bearings, half)
+        if way == turn:
+            continue
+        longs += 1
+        assert math.copysign(1.0, way) != math.copysign(1.0, turn) and abs(way) <= math.radians(170.0) + 1e-12
+        long = turn - math.copysign(2 * math.pi, turn)
+        assert _out_of_view(long, bearings, half) < _out_of_view(turn, bearings, half)
+    assert longs >= 3  # the cases do include long ways
+
+
+def test_the_controller_turns_to_look_behind_the_way_round_that_keeps_the_walker() -> None:
+    """The goal behind and a little to the left: the robot turns left (the short way) to look; with
+    a walker closing from its right, it turns right, which keeps the walker in view, where the left
+    turn would sweep it through the blind sector behind."""
+    config = with_preset(TrialConfig(), {"navigation": {"planner": "omniant"}})
+
+    def omega(tracks: Tracks | None) -> float:
+        ctl = build_controller(control_config(config), "lidar", np.array([[-4.0, 0.4]]), np.zeros(3))
+        out = ctl.plan(np.zeros(3), Clusters(), tracks)
+        assert out.decision.mode == "look"
+        return float(out.twist[2])
+
+    walker = _tracks((0.3, -1.5), (0.0, 0.3))  # at -79 deg, closing at 0.3 m/s
+    assert omega(None) > 0.0 and omega(_tracks((0.3, 1.5), (0.0, -0.3))) > 0.0  # left, or from the left
+    assert omega(walker) < 0.0

@@ -13,7 +13,7 @@ import numpy as np
 from omniant.core.types import Clusters, FloatArray
 from omniant.perception.tracking import Tracks
 
-__all__ = ["MOVER_MATCH_M", "crowd_limited", "gaze_bearings", "gaze_offset", "split_movers"]
+__all__ = ["MOVER_MATCH_M", "crowd_limited", "gaze_bearings", "gaze_offset", "split_movers", "turn_way"]
 
 
 def crowd_limited(preferred: FloatArray, movers: Clusters, speed_mps: float, range_m: float) -> FloatArray:
@@ -130,3 +130,39 @@ def gaze_offset(bearings: Sequence[float], keep: int, half_rad: float) -> float:
 
     b = np.array(bearings, dtype=np.float64).reshape(-1)
     return float(movers_kernels.gaze_offset(b, int(keep), float(half_rad), _GAZE_STEPS))
+
+
+LONG_WAY_STEP_RAD = math.radians(170.0)
+"""The most of a long way round :func:`turn_way` gives at once: below 180 degrees, so that the
+heading hold, which turns the short way to any reference, turns the way it is given."""
+
+
+def _out_of_view(turn: float, bearings: Sequence[float], half_rad: float) -> int:
+    """Degree steps, summed over ``bearings``, that a turn through ``turn`` (rad) holds them outside
+    ``half_rad`` of the heading (the start and every whole degree on the way, the end included)."""
+    n = max(1, math.ceil(abs(turn) / math.radians(1.0)))
+    out = 0
+    for k in range(n + 1):
+        phi = turn * k / n
+        for b in bearings:
+            out += abs((b - phi + math.pi) % (2.0 * math.pi) - math.pi) > half_rad
+    return out
+
+
+def turn_way(turn: float, bearings: Sequence[float], half_rad: float) -> float:
+    """The turn to give the heading hold for a reference ``turn`` (rad, the short way, in
+    ``[-pi, pi]``) away: ``turn`` itself, unless turning the long way round holds the ``bearings``
+    (rad, relative to the view's centre now: the closing movers) less outside ``half_rad`` on the
+    way; then the first :data:`LONG_WAY_STEP_RAD` of the long way (the rest comes as the robot turns).
+
+    The heading hold turns the short way. A robot that turns to look behind it, or to keep one
+    walker in view, may so sweep another walker, closing on it, through the blind sector behind
+    (crowd 4 seed 2 of the reactive crowd scenes: a tracked walker at -107 degrees, a turn of +173
+    degrees, the walker then behind it until it touched): the other way round keeps it in view."""
+    if not bearings or abs(turn) < math.radians(90.0):
+        return turn  # the long way is over three times as long: not weighed
+    long = turn - math.copysign(2.0 * math.pi, turn)
+    if _out_of_view(long, bearings, half_rad) < _out_of_view(turn, bearings, half_rad):
+        return math.copysign(min(abs(long), LONG_WAY_STEP_RAD), long)
+    return turn
+

@@ -23,7 +23,7 @@ import numpy as np
 from omniant.avoidance.controller import AvoidanceController, Decision
 from omniant.avoidance.params import AvoidanceParams
 from omniant.avoidance.waypoints import WaypointFollower
-from omniant.control.movers import crowd_limited, gaze_bearings, gaze_offset, split_movers
+from omniant.control.movers import crowd_limited, gaze_bearings, gaze_offset, split_movers, turn_way
 from omniant.core.sensors import SENSOR_SETS, SensorFov, SensorSet
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 from omniant.navigation.params import NavigationParams
@@ -340,6 +340,11 @@ class Controller:
             if movers is not None and can_turn:
                 self._gaze_at(est, preferred, decision.velocity, movers)
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
+        if movers is not None and can_turn and self._gaze is not None and av.gaze_range_m > 0.0:
+            threats = gaze_bearings(movers, av.gaze_range_m)  # a long turn: the way that keeps them in view
+            way = turn_way(-heading_error, [b - self._gaze[0] for b in threats], self._gaze[1])
+            if way != -heading_error:
+                heading_error = -way
         limit = self.params.max_turn_rate_rad_s
         omega = min(max(-self.params.heading_gain_per_s * heading_error, -limit), limit)
         done = self.follower.done
