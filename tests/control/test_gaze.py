@@ -6,6 +6,7 @@ way round that keeps a closing walker in view (``control.movers.turn_way``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -96,7 +97,8 @@ def test_seeded_turns_never_hold_walkers_longer_out_of_view(seed: int) -> None:
 def test_the_controller_turns_to_look_behind_the_way_round_that_keeps_the_walker() -> None:
     """The goal behind and a little to the left: the robot turns left (the short way) to look; with
     a walker closing from its right, it turns right, which keeps the walker in view, where the left
-    turn would sweep it through the blind sector behind."""
+    turn would sweep it through the blind sector behind; a track the tracker is not sure moves (a
+    mover by its estimated speed only) does not turn it the long way."""
     config = with_preset(TrialConfig(), {"navigation": {"planner": "omniant"}})
 
     def omega(tracks: Tracks | None) -> float:
@@ -108,3 +110,5 @@ def test_the_controller_turns_to_look_behind_the_way_round_that_keeps_the_walker
     walker = _tracks((0.3, -1.5), (0.0, 0.3))  # at -79 deg, closing at 0.3 m/s
     assert omega(None) > 0.0 and omega(_tracks((0.3, 1.5), (0.0, -0.3))) > 0.0  # left, or from the left
     assert omega(walker) < 0.0
+    unsure = dataclasses.replace(walker, moving=np.zeros(1, dtype=np.bool_))  # a mover by its speed only
+    assert omega(unsure) > 0.0  # the way round is kept for the movers the tracker is sure of

@@ -341,7 +341,13 @@ class Controller:
                 self._gaze_at(est, preferred, decision.velocity, movers)
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
         if movers is not None and can_turn and self._gaze is not None and av.gaze_range_m > 0.0:
-            threats = gaze_bearings(movers, av.gaze_range_m)  # a long turn: the way that keeps them in view
+            # a long turn: the way round that keeps in view the closing movers the tracker is sure of
+            # (not the unsure ones: in static worlds those are mostly the shifting faces of boxes)
+            sure = movers.has_velocity
+            threats = gaze_bearings(
+                Clusters(movers.centroid[sure], movers.radius[sure], movers.velocity[sure], sure[sure]),
+                av.gaze_range_m,
+            )
             way = turn_way(-heading_error, [b - self._gaze[0] for b in threats], self._gaze[1])
             if way != -heading_error:
                 heading_error = -way
