@@ -65,7 +65,7 @@ def test_the_campaign_spec_of_the_docs_plans_the_trials_it_says(tmp_path: Path) 
     (tmp_path / "my_course.yaml").write_text(Path(load_course("course2").source).read_text())
     (tmp_path / "my_spec.yaml").write_text(spec.group(1))
     plan = plan_campaign(load_spec(tmp_path / "my_spec.yaml"))
-    assert len(plan) == int(stated.group(1).replace(" ", "")) == 5760
+    assert len(plan) == int(stated.group(1).replace(" ", "")) == 9600
 
 
 def test_gym_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

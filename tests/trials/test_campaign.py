@@ -370,6 +370,27 @@ BAD: list[tuple[str, str, str]] = [
         "courses: [course1]",
         "courses[0].cluttered.seed: a seed",
     ),
+    (
+        "courses: [{crowds: {count: 2, reactiv: true}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].crowds.reactiv: unknown key 'reactiv' (did you mean 'reactive'",
+    ),
+    (
+        "courses: [{crowds: {count: 2, reactive: 1}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].crowds.reactive: expected true or false",
+    ),
+    (
+        "courses: [{crowds: {count: 2, max_speed_mps: fast}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].crowds.max_speed_mps: expected a number",
+    ),
+    (
+        "courses: [{crowds: {count: 2, min_speed_mps: 1.0, max_speed_mps: 0.5}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].crowds.",
+    ),
+    ("courses: [{crowds: {seed: 1}}]", "courses: [course1]", "s.yaml: courses[0].crowds: missing required"),
     ("courses: [{maze: {}}]", "courses: [course1]", "s.yaml: courses[0]: expected a shipped course name"),
     ("courses: []", "courses: [course1]", "s.yaml: courses: expected a non-empty list"),
     ("obstacles: [static, movers]", "name: tiny", "s.yaml: obstacles[1]: unknown obstacle set 'movers'"),

@@ -45,7 +45,7 @@ from omniant.core.config import check_fields, check_order
 from omniant.robot.params import RobotParams
 from omniant.sim.course import Course
 from omniant.sim.motion import Lifetime, LiveMotion, TrajectoryMotion
-from omniant.sim.orca import OrcaSteps, ReactiveCrowd, Walker
+from omniant.sim.orca import OrcaSteps, ReactiveCrowd, Walker, require_pyrvo
 from omniant.sim.params import LidarParams
 from omniant.sim.shapes import Circle
 from omniant.sim.world import MovingObstacle
@@ -151,6 +151,7 @@ def crowd_scene(index: int, seed: int = 0, params: CrowdParams | None = None) ->
     walkers = _draw_walkers(rng, p)
     speeds = [w.speed for w in walkers]
     if p.reactive:
+        require_pyrvo()  # now, not in the trial that first steps it
         group = ReactiveCrowd(tuple(walkers), p)
         live = tuple(
             MovingObstacle(Circle(np.zeros(2), p.radius_m), LiveMotion(group, k)) for k in range(len(walkers))

@@ -24,7 +24,7 @@ from omniant.core.errors import ConfigError
 from omniant.core.types import FloatArray, IntArray
 from omniant.sim.motion import PARKED_XY, State
 
-__all__ = ["OrcaSteps", "ReactiveCrowd", "Walker"]
+__all__ = ["OrcaSteps", "ReactiveCrowd", "Walker", "require_pyrvo"]
 
 _PARK_SPACING_M = 50.0
 """Walkers not yet in the scene wait this far apart in ORCA's simulation, out of each other's reach."""
@@ -57,6 +57,17 @@ class Walker:
     appear_s: float
 
 
+def require_pyrvo() -> Any:
+    """RVO2's bindings, or a ``ConfigError`` saying how to install them (the ``crowds`` extra)."""
+    try:
+        import pyrvo
+    except ImportError:
+        raise ConfigError(
+            "crowd", "crowd scenes need RVO2's bindings: pip install 'omniant[crowds]' (pyrvo)"
+        ) from None
+    return pyrvo
+
+
 class OrcaSteps:
     """ORCA among the walkers, one sample at a time: :meth:`record` (walkers appear, are sampled,
     leave at their goals, and are steered to them), then :meth:`step`. With ``robot`` the robot is
@@ -64,12 +75,7 @@ class OrcaSteps:
     is not steered by ORCA."""
 
     def __init__(self, walkers: tuple[Walker, ...], p: OrcaSettings, *, robot: bool) -> None:
-        try:
-            import pyrvo
-        except ImportError:
-            raise ConfigError(
-                "crowd", "crowd scenes need RVO2's bindings: pip install 'omniant[crowds]' (pyrvo)"
-            ) from None
+        pyrvo = require_pyrvo()
         vmax = max(w.speed for w in walkers)
         self.sim = pyrvo.RVOSimulator(p.sample_s, p.neighbour_distance_m, 10, 2.0, 2.0, p.radius_m, vmax)
         self.walkers, self.p = walkers, p
@@ -226,6 +232,11 @@ class ReactiveCrowd:
     def time_s(self) -> float:
         """The latest time the crowd can answer for (s)."""
         return self._sim().k * self._params.sample_s
+
+    def content(self) -> dict[str, Any]:
+        """What the crowd is drawn as (its walkers and settings), whatever a run has done with it: a
+        campaign's content hash of a course holds this."""
+        return {"walkers": self._walkers, "params": self._params}
 
     def fresh(self) -> ReactiveCrowd:
         """The same walkers at the scene's start."""

@@ -50,6 +50,7 @@ from omniant.core.config import to_dict
 from omniant.core.errors import ConfigError
 from omniant.core.files import check_output_dir, finite_or_none, staged_outputs, strict_json
 from omniant.sim.course import Course
+from omniant.sim.orca import ReactiveCrowd
 from omniant.sim.params import PlantParams
 from omniant.trials.config import merge_overrides, resolve_config, split_set_key
 from omniant.trials.executors import Executor
@@ -89,6 +90,8 @@ trials."""
 def _canonical(obj: Any) -> Any:
     """A JSON-ready, order-free view of ``obj``: dataclasses by their init fields (and type name),
     arrays as nested lists, mappings with sorted string keys, non-finite floats as strings."""
+    if isinstance(obj, ReactiveCrowd):  # walkers that react to the robot: what they are drawn as
+        return {"__type__": "ReactiveCrowd", **_canonical(obj.content())}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         fields = {f.name: _canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
         return {"__type__": type(obj).__name__, **fields}

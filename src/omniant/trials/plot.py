@@ -44,7 +44,7 @@ def plot_trial(result: TrialResult, path: Path | None = None) -> Figure:
     from matplotlib.figure import Figure
 
     trace, nominal = result.trace, result.nominal
-    world = result.course.world(result.moving)
+    world = result.world if result.world is not None else result.course.world(result.moving)
     fig = Figure(figsize=(13, 6.2), layout="constrained")
     grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1.0])
     ax = fig.add_subplot(grid[:, 0])

@@ -8,6 +8,7 @@
       - course1
       - my_course.yaml
       - cluttered: {count: 4, seed: 0}    # omniant.sim.worlds.cluttered_worlds(4, seed=0)
+      - crowds: {count: 4, seed: 0, max_speed_mps: 0.5, reactive: true}   # sim.crowds.crowd_scenes
     obstacles: [static, moving]     # optional; default [static]
     sensors: [lidar, radar, fusion]
     plants: [prototype]
@@ -72,7 +73,7 @@ MAX_SEEDS = 100_000
 MAX_WORLDS = 10_000
 MAX_TRIALS = 10_000_000
 """More trials than a campaign accepts: months of computing on a workstation, a typo."""
-GENERATORS = ("cluttered",)
+GENERATORS = ("cluttered", "crowds")
 
 
 @dataclass(frozen=True, slots=True)
@@ -274,7 +275,9 @@ def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
                 f"expected a shipped course name, a course file or a generator "
                 f"({', '.join(GENERATORS)}: {{count: N, seed: S}}), got {quote(entry)}",
             )
-        out.extend(_cluttered(r, entry["cluttered"], f"{path}.cluttered"))
+        name = next(iter(entry))
+        make = _cluttered if name == "cluttered" else _crowds
+        out.extend(make(r, entry[name], f"{path}.{name}"))
         where.extend([path] * (len(out) - len(where)))
     seen: dict[str, int] = {}
     for j, course in enumerate(out):
@@ -289,12 +292,18 @@ def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
 def _cluttered(r: _Reader, value: Any, path: str) -> list[Course]:
     from omniant.sim.worlds import cluttered_worlds
 
+    count, seed = _count_seed(r, value, path, ("count", "seed"))
+    return cluttered_worlds(count, seed)
+
+
+def _count_seed(r: _Reader, value: Any, path: str, keys: tuple[str, ...]) -> tuple[int, int]:
+    """A generator's mapping: only ``keys``, a ``count`` from 1 to ``MAX_WORLDS``, a ``seed``."""
     if not isinstance(value, dict):
         raise r.error(path, f"expected a mapping {{count: N, seed: S}}, got {quote(value)}")
     for key in value:
-        if key not in ("count", "seed"):
-            raise r.error(f"{path}.{key}", f"unknown key {quote(key)}{suggest(str(key), ('count', 'seed'))}; "
-                          "allowed: count, seed")  # fmt: skip
+        if key not in keys:
+            raise r.error(f"{path}.{key}", f"unknown key {quote(key)}{suggest(str(key), keys)}; "
+                          f"allowed: {', '.join(keys)}")  # fmt: skip
     if "count" not in value:
         raise r.error(path, "missing required key 'count'")
     count = value["count"]
@@ -304,7 +313,34 @@ def _cluttered(r: _Reader, value: Any, path: str) -> list[Course]:
         seed = check_seed(value.get("seed", 0), "")
     except ConfigError as e:
         raise r.error(f"{path}.seed", e.message) from None
-    return cluttered_worlds(count, seed)
+    return count, seed
+
+
+def _crowds(r: _Reader, value: Any, path: str) -> list[Course]:
+    """``crowds: {count, seed, ...}``: ``sim.crowds.crowd_scenes(count, seed, CrowdParams(...))``, any
+    ``CrowdParams`` field besides (``reactive: true`` for walkers that avoid the robot)."""
+    import dataclasses
+
+    from omniant.sim.crowds import CrowdParams, crowd_scenes
+
+    fields = tuple(f.name for f in dataclasses.fields(CrowdParams))
+    count, seed = _count_seed(r, value, path, ("count", "seed", *fields))
+    given = {k: v for k, v in value.items() if k in fields}
+    for k, v in given.items():
+        default = getattr(CrowdParams(), k)
+        if isinstance(default, bool) and not isinstance(v, bool):
+            raise r.error(f"{path}.{k}", f"expected true or false, got {quote(v)}")
+        if not isinstance(default, bool) and (isinstance(v, bool) or not isinstance(v, int | float)):
+            raise r.error(f"{path}.{k}", f"expected a number, got {quote(v)}")
+    try:
+        params = CrowdParams(**given)
+    except ConfigError as e:
+        field = e.where.rpartition(".")[2]
+        raise r.error(f"{path}.{field}" if field in given else path, e.message) from None
+    try:
+        return crowd_scenes(count, seed, params)
+    except ConfigError as e:  # the crowds extra is not installed
+        raise r.error(path, e.message) from None
 
 
 def _overrides(r: _Reader, value: Any, key: str, *, lists: bool) -> dict[str, Any]:

@@ -12,7 +12,7 @@ the nominal simulation.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +23,11 @@ from omniant.core.config import check_seed, to_dict
 from omniant.core.files import staged_outputs, strict_json
 from omniant.sim.course import Course
 from omniant.sim.params import PlantParams
+from omniant.sim.world import World
 from omniant.trials.config import TrialConfig, resolve_config
 from omniant.trials.faults import Fault, fault_metrics
 from omniant.trials.metrics import compute_metrics
-from omniant.trials.runner import Drive, Observer, TrialTrace, simulate
+from omniant.trials.runner import Drive, Observer, TrialRun, TrialTrace, simulate
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +44,9 @@ class TrialResult:
     trace: TrialTrace
     nominal: TrialTrace | None
     fault: Fault | None = None
+    world: World | None = field(default=None, repr=False, compare=False)
+    """The run's world: where its walkers went if they reacted to the robot (a ``LiveGroup``), which a
+    world built afresh from the course cannot say; None: build it from the course."""
 
     def to_json(self, *, config: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The ``result.json`` document (as numbers: ``min_distance_m`` is ``inf`` when the course has
@@ -97,9 +101,10 @@ def run_trial(
     mid-trial (``trials.faults``); ``twin``: run the nominal model (on a non-ideal plant)."""
     seed = check_seed(seed, "seed")
     config = resolve_config(course, plant_preset, overrides)
-    trace = simulate(
+    run = TrialRun(
         course, config, moving=moving, seed=seed, sensors=sensors, observer=observer, drive=drive, fault=fault
     )
+    trace = run.run()
     nominal: TrialTrace | None = None
     if config.plant == PlantParams() and drive is None:
         nominal = trace  # the same configuration and seed: the same run
@@ -111,7 +116,10 @@ def run_trial(
     metrics.update(protective_stops=trace.protective_stops, stop_cycles=int(trace.stop_t.size))
     reached = bool(metrics["success"])
     metrics.update(fault_metrics(trace.fault_onset_s, trace.stop_t, trace.end_time_s, reached))
-    return TrialResult(course, moving, sensors, plant_preset, seed, config, metrics, trace, nominal, fault)
+    live = run.world if run.world.live is not None else None  # a fixed world is rebuilt where needed
+    return TrialResult(
+        course, moving, sensors, plant_preset, seed, config, metrics, trace, nominal, fault, world=live
+    )
 
 
 def summary_line(result: TrialResult) -> str:
