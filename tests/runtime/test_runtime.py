@@ -531,3 +531,22 @@ def test_the_robot_judges_a_silent_wheel_from_its_scans_as_the_simulator_does(fa
     else:
         assert "wheel 1 not turning" in faults and rt.counters.wheel_stops == 1
         assert rt.stops.degraded_episodes == 0
+
+
+def test_the_emulated_robot_moves_walkers_that_react_to_it_along_with_its_physics() -> None:
+    """A crowd scene with reactive walkers on the emulator: its physics thread advances the crowd
+    with the plant (never behind it), and the sensors' scenes of the running world raise nothing."""
+    import time
+
+    pytest.importorskip("pyrvo")
+    from omniant.emulation.robot import EmulatedRobot
+    from omniant.sim.crowds import CrowdParams, crowd_scene
+
+    course = crowd_scene(1, seed=0, params=CrowdParams(reactive=True))
+    with EmulatedRobot(course, resolve_config(course, "ideal"), moving=True) as emu:
+        time.sleep(1.0)
+        with emu.lock:
+            t_plant, live = emu.plant.time, emu.world.live
+            assert live is not None and live.time_s >= t_plant - 1e-9
+            emu.world.scene_at(t_plant)
+    assert emu.error is None and t_plant > 0.5
