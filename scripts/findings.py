@@ -16,6 +16,11 @@ per campaign, a line of what was measured, then
   observations (a)-(f), each with the statistic that supports or contradicts it and the verdict the
   data gives (``holds`` / ``does not hold`` at the 5 % level, two sided).
 
+With ``--pool`` the generated worlds of one family (``cluttered-0000``, ``cluttered-0001``, ...; the
+crowd scenes ``crowd-NNNN``) count as one course, ``cluttered-*``: each of their cells and the
+comparisons between sensor sets pool the family's worlds (a campaign of 36 scenes and 3 seeds has
+then one cell of 108 trials per sensor set, not 36 of 3).
+
 With ``--page docs/findings.md`` the Markdown replaces what lies between the page's two marker lines
 (``BEGIN`` and ``END``) instead, the rest of the page kept. Bad input (a folder without a database,
 an unreadable one, a page without its markers) is one line on standard error, exit 2, nothing
@@ -27,6 +32,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -96,9 +102,11 @@ def measured_line(folder: Path, commit: str | None, rows: Sequence[Mapping[str, 
     for r in rows:
         per_cell[r["cell"]] = per_cell.get(r["cell"], 0) + 1
     versions = ", ".join(sorted({str(r["omniant_version"]) for r in rows}))
+    pools = sorted({str(r["course"]) for r in rows if str(r["course"]).endswith("-*")})
+    what = "trials a cell (pooled: " + ", ".join(pools) + "; " if pools else "seeds a cell ("
     return (
         f"{len(rows)} trials in {len(per_cell)} cells, {min(per_cell.values())}–{max(per_cell.values())} "
-        f"seeds a cell (seeds {seeds[0]}–{seeds[-1]}); newest row stored {when} UTC, "
+        f"{what}seeds {seeds[0]}–{seeds[-1]}); newest row stored {when} UTC, "
         f"commit {commit or 'not given'}, omniant {versions}."
     )
 
@@ -318,8 +326,28 @@ def _odometry(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     ]
 
 
-def fragment(folder: Path, commit: str | None) -> str:
-    rows = load(folder)
+GENERATED = re.compile(r"^(?P<family>.+)-(?P<index>\d{4})$")
+"""A generated world's or scene's name (``cluttered-0012``, ``crowd-0007``): its family and index."""
+
+
+def pooled(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """``rows`` with every generated world of a family counted as one course (``crowd-*``): the cells
+    and conditions of the statistics then pool its worlds (``--pool``); other courses as they are."""
+    out = []
+    for r in rows:
+        m = GENERATED.match(str(r["course"]))
+        if m is None:
+            out.append(dict(r))
+            continue
+        family = f"{m['family']}-*"
+        cell = str(r["cell"])
+        assert cell.startswith(f"{r['course']} "), cell  # trials.campaign.cell_name: the course first
+        out.append({**r, "course": family, "cell": family + cell[len(str(r["course"])) :]})
+    return out
+
+
+def fragment(folder: Path, commit: str | None, pool: bool = False) -> str:
+    rows = pooled(load(folder)) if pool else load(folder)
     stats = campaign_statistics(rows)
     lines = [f"### `{folder.name}`", "", measured_line(folder, commit, rows), ""]
     faults = faults_table(stats, rows)
@@ -328,7 +356,8 @@ def fragment(folder: Path, commit: str | None) -> str:
     else:
         lines += [*cell_table(stats, rows), ""]
     lines += ["Between the sensor sets:", "", *tests_table(stats), ""]
-    if {"lidar", "radar"} <= {r["sensors"] for r in rows} and not faults:
+    thesis_courses = {"course1", "course2"} <= {r["course"] for r in rows}  # the thesis' matrix
+    if {"lidar", "radar"} <= {r["sensors"] for r in rows} and not faults and thesis_courses:
         lines += ["The thesis' observations against these trials:", "", *observations(rows), ""]
     return "\n".join(lines)
 
@@ -353,12 +382,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("campaigns", nargs="+", metavar="DIR[:COMMIT]", help="campaign folders")
     ap.add_argument("--page", type=Path, help="write into this page between its markers, not to stdout")
+    ap.add_argument(
+        "--pool", action="store_true",
+        help="count the generated worlds of a family (cluttered-NNNN, crowd-NNNN) as one course",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     try:
         parts = []
         for item in args.campaigns:
             folder, _, commit = item.partition(":")
-            parts.append(fragment(Path(folder), commit or None))
+            parts.append(fragment(Path(folder), commit or None, pool=args.pool))
         if args.page is not None:
             splice(args.page, "\n".join(parts))
             return 0

@@ -91,3 +91,30 @@ def test_page_mode_replaces_only_what_lies_between_the_markers(
     bare.write_text("no markers\n")
     assert findings.main([str(tiny), "--page", str(bare)]) == 2
     assert "needs one" in capsys.readouterr().err and bare.read_text() == "no markers\n"
+
+
+def test_pool_counts_a_family_of_generated_worlds_as_one_course(tmp_path: Path, capsys: Any) -> None:
+    """Three cluttered worlds x LIDAR and RADAR x 2 seeds: 6 cells of 2 trials, or with --pool 2 cells
+    of 6 (the counts the rows give), compared once; no thesis observations for these courses."""
+    (tmp_path / "w.yaml").write_text(
+        "format: 1\ncourses: [{cluttered: {count: 3, seed: 0}}]\nsensors: [lidar, radar]\nplants: [ideal]\n"
+        "planners: [thesis]\nset: {loop.timeout_s: 2}\nfigures: false\nseeds: 2\n"
+    )
+    spec = load_spec(tmp_path / "w.yaml")
+    run_campaign(spec, tmp_path / "out", LocalExecutor(jobs=1), plan=plan_campaign(spec))
+    findings = _script()
+    assert findings.main([str(tmp_path / "out")]) == 0
+    each = capsys.readouterr().out
+    assert "12 trials in 6 cells, 2–2 seeds a cell" in each and "| cluttered-0002 | static |" in each
+    assert findings.main([str(tmp_path / "out"), "--pool"]) == 0
+    out = capsys.readouterr().out
+    assert "12 trials in 2 cells, 6–6 trials a cell (pooled: cluttered-*; seeds 0–1)" in out
+    assert "cluttered-0000" not in out
+    rows = findings.load(tmp_path / "out")
+    for sensors in ("lidar", "radar"):
+        k = sum(bool(r["collided"]) for r in rows if r["sensors"] == sensors)
+        low, high = wilson(k, 6)
+        head = f"| cluttered-* | static | thesis | {sensors} |"
+        line = next(ln for ln in out.splitlines() if ln.startswith(head))
+        assert f"| {k}/6 ({100 * low:.1f}–{100 * high:.1f} %) |" in line
+    assert "3 comparisons" in out and "**(a)" not in out
