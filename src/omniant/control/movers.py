@@ -141,12 +141,9 @@ def _out_of_view(turn: float, bearings: Sequence[float], half_rad: float) -> int
     """Degree steps, summed over ``bearings``, that a turn through ``turn`` (rad) holds them outside
     ``half_rad`` of the heading (the start and every whole degree on the way, the end included)."""
     n = max(1, math.ceil(abs(turn) / math.radians(1.0)))
-    out = 0
-    for k in range(n + 1):
-        phi = turn * k / n
-        for b in bearings:
-            out += abs((b - phi + math.pi) % (2.0 * math.pi) - math.pi) > half_rad
-    return out
+    phi = turn * np.arange(n + 1) / n
+    rel = (np.asarray(bearings, dtype=np.float64)[:, None] - phi[None, :] + math.pi) % (2.0 * math.pi)
+    return int(np.count_nonzero(np.abs(rel - math.pi) > half_rad))
 
 
 def turn_way(turn: float, bearings: Sequence[float], half_rad: float) -> float:
