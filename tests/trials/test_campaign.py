@@ -391,6 +391,11 @@ BAD: list[tuple[str, str, str]] = [
         "s.yaml: courses[0].crowds.",
     ),
     ("courses: [{crowds: {seed: 1}}]", "courses: [course1]", "s.yaml: courses[0].crowds: missing required"),
+    (
+        "courses: [{cluttered: {count: 2, pool: 1}}]",
+        "courses: [course1]",
+        "s.yaml: courses[0].cluttered.pool: expected true or false",
+    ),
     ("courses: [{maze: {}}]", "courses: [course1]", "s.yaml: courses[0]: expected a shipped course name"),
     ("courses: []", "courses: [course1]", "s.yaml: courses: expected a non-empty list"),
     ("obstacles: [static, movers]", "name: tiny", "s.yaml: obstacles[1]: unknown obstacle set 'movers'"),
@@ -550,3 +555,41 @@ def test_the_cached_config_documents_are_the_uncached_ones(tmp_path: Path) -> No
         texts = dict(sqlite3.connect(tmp_path / DB_NAME).execute("SELECT config_sha256, config FROM trials"))
     for digest, text in texts.items():  # each row's stored text is its own configuration's
         assert hashlib.sha256(canonical_json(json.loads(text)).encode()).hexdigest() == digest
+
+
+POOLED = """\
+format: 1
+name: pooled
+courses: [{cluttered: {count: 3, seed: 0, pool: true}}]
+sensors: [lidar, radar]
+plants: [ideal]
+planners: [thesis]
+set: {loop.timeout_s: 1.5}
+figures: false
+seeds: 2
+"""
+
+
+def test_a_pooled_family_is_one_cell_per_condition_and_pooling_relabels_stored_rows(tmp_path: Path) -> None:
+    """``pool: true`` on a generator: its worlds share their cells (2 cells of 6 trials, not 6 of 2),
+    the statistics compare the sensor sets once over all of them, and the rows keep each world's
+    name; turning it on over a stored campaign runs nothing and relabels the exported rows."""
+    from omniant.trials.stats import campaign_statistics
+
+    apart = run_campaign(_spec(POOLED.replace(", pool: true", "")), tmp_path / "out", LocalExecutor(1))
+    assert apart.ran == 12 and len({r["cell"] for r in apart.rows}) == 6
+    pooled = run_campaign(_spec(POOLED), tmp_path / "out", LocalExecutor(1))
+    assert (pooled.ran, pooled.skipped) == (0, 12)
+    assert {r["cell"] for r in pooled.rows} == {
+        "cluttered-* static lidar ideal thesis",
+        "cluttered-* static radar ideal thesis",
+    }
+    assert {r["course"] for r in pooled.rows} == {"cluttered-0000", "cluttered-0001", "cluttered-0002"}
+    stats = campaign_statistics(pooled.rows)
+    assert [c["trials"] for c in stats["cells"]] == [6, 6]
+    assert {c["condition"] for c in stats["cells"]} == {"cluttered-* static ideal thesis"}
+    assert stats["comparisons"]["count"] == 3  # one pair, three metrics, over the pooled condition
+    k = sum(bool(r["collided"]) for r in pooled.rows if r["sensors"] == "radar")
+    assert stats["cells"][1]["collided"]["count"] == k and stats["cells"][1]["collided"]["n"] == 6
+    assert "cluttered-*" in (tmp_path / "out" / "summary.md").read_text()
+

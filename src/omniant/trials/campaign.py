@@ -199,8 +199,9 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
         dict(zip(grid_keys, values, strict=True)) for values in itertools.product(*(v for _, v in spec.grid))
     ]
     out: list[PlannedTrial] = []
-    for course in spec.courses:
+    for i, course in enumerate(spec.courses):
         digest = course_digest(course)
+        label = (spec.pools[i] if i < len(spec.pools) else None) or course.name  # pool: the family's
         for moving, plant, planner, point in itertools.product(
             spec.moving, spec.plants, spec.planners, points
         ):
@@ -223,8 +224,8 @@ def plan_campaign(spec: CampaignSpec) -> list[PlannedTrial]:
                 used = sensors.uses_lidar if fault is None or fault.sensor != "radar" else sensors.uses_radar
                 if fault is not None and fault.sensor is not None and not used:
                     continue  # a fault of a sensor this set does not use: crossed with the sets that do
-                label = fault.label if fault is not None else None
-                cell = cell_name(course.name, moving, sensors.value, plant, chosen, point, label)
+                failing = fault.label if fault is not None else None
+                cell = cell_name(label, moving, sensors.value, plant, chosen, point, failing)
                 for seed in spec.seeds:
                     key = trial_key(
                         digest, resolved, moving=moving, sensors=sensors.value, plant=plant, seed=seed,
@@ -358,7 +359,8 @@ def run_campaign(
             store.insert(pending[i].key, row)
             if progress is not None:
                 progress(row)
-        rows = store.rows([t.key for t in trials])
+        cell_of = {t.key: t.cell for t in trials}  # the spec's cells now (a pool: changed relabels)
+        rows = [{**r, "cell": cell_of[r["key"]]} for r in store.rows([t.key for t in trials])]
         configs = store.configs(r["config_sha256"] for r in rows)
         paths = export_rows(rows, configs, out_dir, spec, plan=trials, executor=executor)
     return CampaignRun(len(trials), skipped, len(pending), time.perf_counter() - t0, rows, paths)

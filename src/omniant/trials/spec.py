@@ -8,7 +8,7 @@
       - course1
       - my_course.yaml
       - cluttered: {count: 4, seed: 0}    # omniant.sim.worlds.cluttered_worlds(4, seed=0)
-      - crowds: {count: 4, seed: 0, max_speed_mps: 0.5, reactive: true}   # sim.crowds.crowd_scenes
+      - crowds: {count: 4, seed: 0, max_speed_mps: 0.5, reactive: true, pool: true}   # crowd_scenes
     obstacles: [static, moving]     # optional; default [static]
     sensors: [lidar, radar, fusion]
     plants: [prototype]
@@ -82,7 +82,7 @@ class CampaignSpec:
     ``set:`` overrides as ``{section: {field: value}}``; ``planners``: ``(None,)`` when the spec
     names none (each course's own preset); ``moving``: the ``obstacles:`` as flags; ``faults``:
     ``(None,)`` (no fault) when the spec names none; ``figures``: draw the report's trial figures;
-    ``twin``: run each trial's nominal model (``trials.trial.run_trial``)."""
+    ``twin``: run each trial's nominal model (``trials.trial.run_trial``); ``pools``: see below."""
 
     source: str
     name: str
@@ -97,6 +97,10 @@ class CampaignSpec:
     faults: tuple[Fault | None, ...] = (None,)
     figures: bool = True
     twin: bool = True
+    pools: tuple[str | None, ...] = ()
+    """Per course (``courses``' order), the label its cells carry instead of its name when its
+    generator entry says ``pool: true`` (``crowd-*``: the family's worlds pooled into one cell per
+    condition); None (or no entry): its own name."""
 
 
 class _Reader:
@@ -169,7 +173,7 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name.strip():
         raise r.error("name", f"expected a non-empty string, got {quote(name)}")
-    courses = _courses(r, r.items(data, "courses"), base if base is not None else Path("."))
+    courses, pools = _courses(r, r.items(data, "courses"), base if base is not None else Path("."))
     obstacles = r.items(data, "obstacles", default=["static"])
     for i, o in enumerate(obstacles):
         if o not in OBSTACLE_SETS:
@@ -239,6 +243,7 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
         source=source,
         name=name.strip(),
         courses=courses,
+        pools=pools,
         moving=tuple(OBSTACLE_SETS[o] for o in obstacles),
         sensors=tuple(sensors),
         plants=tuple(plants),
@@ -252,9 +257,12 @@ def parse_spec(text: str, source: str = "<string>", base: Path | None = None) ->
     )
 
 
-def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
+def _courses(
+    r: _Reader, entries: list[Any], base: Path
+) -> tuple[tuple[Course, ...], tuple[str | None, ...]]:
     out: list[Course] = []
     where: list[str] = []
+    pools: list[str | None] = []
     for i, entry in enumerate(entries):
         path = f"courses[{i}]"
         if isinstance(entry, str) and entry.strip():
@@ -268,6 +276,7 @@ def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
             except ConfigError as e:
                 raise r.error(path, str(e)) from None
             where.append(path)
+            pools.append(None)
             continue
         if not isinstance(entry, dict) or len(entry) != 1 or next(iter(entry)) not in GENERATORS:
             raise r.error(
@@ -277,8 +286,14 @@ def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
             )
         name = next(iter(entry))
         make = _cluttered if name == "cluttered" else _crowds
-        out.extend(make(r, entry[name], f"{path}.{name}"))
-        where.extend([path] * (len(out) - len(where)))
+        value = entry[name]
+        pool = value.pop("pool", False) if isinstance(value, dict) else False
+        if not isinstance(pool, bool):
+            raise r.error(f"{path}.{name}.pool", f"expected true or false, got {quote(pool)}")
+        made = make(r, value, f"{path}.{name}")
+        out.extend(made)
+        where.extend([path] * len(made))
+        pools.extend([_family(made[0].name) if pool else None] * len(made))
     seen: dict[str, int] = {}
     for j, course in enumerate(out):
         if course.name in seen:
@@ -286,7 +301,12 @@ def _courses(r: _Reader, entries: list[Any], base: Path) -> tuple[Course, ...]:
                 where[j], f"course {course.name!r} is already in the list ({where[seen[course.name]]})"
             )
         seen[course.name] = j
-    return tuple(out)
+    return tuple(out), tuple(pools)
+
+
+def _family(name: str) -> str:
+    """``crowd-0003`` -> ``crowd-*``: the label of a generated family's pooled cells."""
+    return name.rpartition("-")[0] + "-*"
 
 
 def _cluttered(r: _Reader, value: Any, path: str) -> list[Course]:

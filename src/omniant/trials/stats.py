@@ -193,10 +193,15 @@ def _float(v: Any) -> float:
 
 
 def _condition(row: Mapping[str, Any]) -> str:
+    """The row's cell without its sensor set. The cell's course part is the course's name, or the
+    label of a pooled family of generated worlds (``crowd-*``, ``trials.spec``: ``pool: true``)."""
     from omniant.trials.campaign import cell_name
 
+    course, cell = str(row["course"]), str(row.get("cell", ""))
+    if cell and not cell.startswith(f"{course} "):
+        course = cell.split(" ", 1)[0]
     return cell_name(
-        row["course"], row["moving"], None, row["plant"], row["planner"], row["params"], row.get("fault")
+        course, row["moving"], None, row["plant"], row["planner"], row["params"], row.get("fault")
     )
 
 
