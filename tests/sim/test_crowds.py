@@ -220,3 +220,23 @@ def test_a_trial_among_reactive_walkers_advances_them_and_its_fork_has_its_own()
     assert np.array_equal(a.phys_pose, b.phys_pose) and a.end_reason == b.end_reason
     replay = TrialRun(crowd_scene(1, seed=0, params=p), config, moving=True, seed=0)
     assert replay.fork().world is replay.world
+
+
+def test_one_long_advance_is_the_advances_of_its_samples_with_the_robot_moved_on() -> None:
+    """A cycle of three samples (a 3.3 Hz loop) gives the walkers the steps that three cycles of one
+    sample would, the robot's agent moved on at its velocity; holding it still for the three gives
+    others (so the comparison sees the robot's position)."""
+    scene = crowd_scene(4, seed=0, params=CrowdParams(min_speed_mps=0.3, max_speed_mps=0.5, reactive=True))
+    long, short, still = scene.world(True), scene.world(True), scene.world(True)
+    v = (0.25, 0.05)
+    for c in range(100):
+        t0 = 0.3 * c
+        xy = (v[0] * t0, v[1] * t0)
+        long.advance(t0 + 0.3, xy, v, 0.15)
+        for k in range(3):
+            short.advance(t0 + 0.1 * (k + 1), (xy[0] + v[0] * 0.1 * k, xy[1] + v[1] * 0.1 * k), v, 0.15)
+            still.advance(t0 + 0.1 * (k + 1), xy, v, 0.15)
+    t = np.arange(0.0, 30.0, 0.05)
+    a, b, c_ = (w.live.positions_xy(t) for w in (long, short, still))  # type: ignore[union-attr]
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c_[0])

@@ -245,13 +245,17 @@ class ReactiveCrowd:
     def advance(
         self, t_s: float, xy: tuple[float, float], velocity: tuple[float, float], radius_m: float
     ) -> None:
-        """ORCA's steps until the last sample reaches ``t_s``, each with the robot's agent at ``xy``
-        (m) going at ``velocity`` (m/s), a disk of ``radius_m`` (once a cycle, the cycle's period is
-        one sample: the robot's state at the cycle's start)."""
+        """ORCA's steps until the last sample reaches ``t_s``, the robot's agent a disk of
+        ``radius_m`` going at ``velocity`` (m/s) from ``xy`` (m), where it is at the crowd's time now
+        (the trial loop's cycle start: with the default 10 Hz, one sample a cycle); a cycle longer
+        than a sample moves the agent on at that velocity for the steps after the first."""
         orca = self._sim()
-        robot = (float(xy[0]), float(xy[1]), float(velocity[0]), float(velocity[1]), float(radius_m))
-        while orca.k * self._params.sample_s < t_s - 1e-9:
-            orca.step(robot)
+        dt = self._params.sample_s
+        x, y, vx, vy = float(xy[0]), float(xy[1]), float(velocity[0]), float(velocity[1])
+        k0 = orca.k
+        while orca.k * dt < t_s - 1e-9:
+            ahead = (orca.k - k0) * dt
+            orca.step((x + vx * ahead, y + vy * ahead, vx, vy, float(radius_m)))
             self._record()
 
     def _where(self, times: FloatArray) -> tuple[IntArray, FloatArray]:
