@@ -137,7 +137,9 @@ class ReferenceTracker:
         pv = self._p[:, 2:, 2:]
         speed = np.hypot(v[:, 0], v[:, 1])
         sig = np.einsum("ni,nij,nj->n", v, np.linalg.inv(pv), v) if v.shape[0] else np.zeros(0)
-        fresh = self._confirmed & (speed > self.params.moving_speed_mps) & (sig > self.params.gate_chi2)
+        stays = self._moving & (sig > self.params.moving_hold_chi2)  # hysteresis
+        turns = sig > self.params.gate_chi2
+        fresh = self._confirmed & (speed > self.params.moving_speed_mps) & (turns | stays)
         self._moving = np.where(self._hit, fresh, self._moving)
         return self.tracks()
 

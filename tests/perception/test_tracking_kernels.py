@@ -82,14 +82,23 @@ def assert_same_tracks(got: Tracks, want: Tracks, where: str) -> None:
             np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL, err_msg=f"{where}: {f}")
 
 
+def _hold_factor(gate: float) -> float:
+    """``moving_hold_chi2 / gate_chi2``: 1 (no hysteresis) or less, from a generator of its own
+    seeded by the gate (the scenarios' stream keeps its draws)."""
+    side = np.random.default_rng([int(gate * 1e6) % 2**32, 7])
+    return 1.0 if side.random() < 0.4 else float(side.uniform(0.0, 1.0))
+
+
 def random_params(rng: np.random.Generator) -> TrackerParams:
     hits = int(rng.integers(1, 4))
+    gate = float(rng.choice([9.21, rng.uniform(1.0, 40.0)]))
     return TrackerParams(
         accel_sigma_mps2=float(rng.choice([0.5, rng.uniform(0.05, 3.0)])),
         lidar_sigma_m=float(rng.choice([0.05, rng.uniform(0.01, 0.3)])),
         radar_sigma_m=float(rng.choice([0.15, rng.uniform(0.02, 0.5)])),
         radial_sigma_mps=float(rng.choice([0.07, rng.uniform(0.01, 0.5)])),
-        gate_chi2=float(rng.choice([9.21, rng.uniform(1.0, 40.0)])),
+        gate_chi2=gate,
+        moving_hold_chi2=gate * _hold_factor(gate),
         radial_gate_chi2=float(rng.choice([6.63, 1e4, rng.uniform(0.5, 20.0)])),
         radar_unambiguous_mps=float(rng.choice([0.970, 0.0, rng.uniform(0.3, 3.0)])),
         init_speed_sigma_mps=float(rng.choice([0.6, rng.uniform(0.05, 2.0)])),

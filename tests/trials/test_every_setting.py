@@ -364,6 +364,7 @@ PERTURB: dict[tuple[str, str], Any] = {
     ("tracker", "object_range_m"): 1.0,
     ("tracker", "max_tracks"): 1,
     ("tracker", "split_prominence_m"): 0.02,  # parts at noise peaks
+    ("tracker", "moving_hold_chi2"): 1.0,  # a moving track stays so while its speed is 1 sigma
     ("fusion", "see_through_margin_m"): 0.6,  # a 50 % step moves no LIDAR-seen surface across it
     ("fusion", "see_through_range_m"): 0.8,  # farther points do not steer the avoidance
     ("fusion", "see_through_keep_s"): 0.2,  # longer ones keep what 5 s keeps in the probe's 12 s

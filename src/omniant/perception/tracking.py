@@ -210,10 +210,21 @@ class TrackerParams:
         },
     )
 
+    moving_hold_chi2: float = field(
+        default=9.21,
+        metadata={
+            "min": 0.0,
+            "max": 1e4,
+            "doc": "a moving track stays moving while its velocity's significance is above this "
+            "(hysteresis; at most gate_chi2, which turns a track moving; equal: none)",
+        },
+    )
+
     def __post_init__(self) -> None:
         check_fields(self)
         check_order(self, "confirm_hits", "confirm_window")
         check_order(self, "max_misses", "max_coast_misses")
+        check_order(self, "moving_hold_chi2", "gate_chi2", strict=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -338,8 +349,8 @@ class Tracker:
             self._counts, ti, zi, cost, z, radius, hit, used, keep, moving, seen, points, los, rv, pts, d2,
             acc, tgt, c, sn, ox, oy, var, float(p.radar_sigma_m**2), float(p.gate_chi2), _INFEASIBLE,
             float(p.radar_unambiguous_mps), float(p.radial_sigma_mps**2), float(p.radial_gate_chi2),
-            float(p.moving_speed_mps), p.confirm_hits, p.confirm_window, p.max_misses, p.max_coast_misses,
-            p.max_tracks,
+            float(p.moving_speed_mps), float(p.moving_hold_chi2), p.confirm_hits, p.confirm_window,
+            p.max_misses, p.max_coast_misses, p.max_tracks,
         )  # fmt: skip
         _check(ok)
         n_used, kept = int(self._counts[0]), int(self._counts[1])

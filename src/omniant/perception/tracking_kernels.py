@@ -211,8 +211,8 @@ def back(
     los: np.ndarray,
     rv: np.ndarray, pts: np.ndarray, d2: np.ndarray, acc: np.ndarray, tgt: np.ndarray, c: float,
     s: float, ox: float, oy: float, var: float, radar_var: float, gate_chi2: float, infeasible: float,
-    unambiguous: float, radial_var: float, radial_gate: float, min_speed: float, confirm_hits: int,
-    confirm_window: int, max_misses: int, max_coast_misses: int, max_tracks: int,
+    unambiguous: float, radial_var: float, radial_gate: float, min_speed: float, hold_chi2: float,
+    confirm_hits: int, confirm_window: int, max_misses: int, max_coast_misses: int, max_tracks: int,
 ) -> bool:  # fmt: skip
     """``Tracker.update`` after the assignment, on the tracks ``x``, ``p`` (in place); False if a
     covariance on the way is singular (numpy's ``LinAlgError``).
@@ -231,9 +231,9 @@ def back(
        left to confirm) nor lost (once confirmed, ``max_misses`` in a row and ``seen``: predicted in
        the view, or ``max_coast_misses`` in a row), ``counts[1]`` of them.
     4. ``moving`` of the kept tracks that were hit, ``Tracks.moving``: confirmed, faster than
-       ``min_speed`` and ``v' P_v⁻¹ v > gate_chi2``, as numpy sums it over the tracks there will be
-       after the births (up to ``max_tracks``; a new track is at rest); the others keep the value
-       ``moving`` came in with.
+       ``min_speed`` and ``v' P_v⁻¹ v > gate_chi2`` (or, for a track that was moving, ``>
+       hold_chi2``), as numpy sums it over the tracks there will be after the births (up to
+       ``max_tracks``; a new track is at rest); the others keep the value ``moving`` came in with.
     """
     nt = x.shape[0]
     four = work.shape[1]  # 4: see the module docstring
@@ -373,7 +373,9 @@ def back(
         v0, v1 = x[t, 2], x[t, 3]
         i00, i01, i10, i11 = work[sinv, 0, 0], work[sinv, 0, 1], work[sinv, 1, 0], work[sinv, 1, 1]
         sig = quad(v0, v1, i00, i01, i10, i11, v0, v1, n_after == 1)
-        if hit[t]:
-            moving[t] = confirmed[t] & (hypot(v0, v1) > min_speed) & (sig > gate_chi2)
+        if hit[t]:  # significant to turn moving; to stay moving, above hold_chi2 (hysteresis)
+            moving[t] = confirmed[t] & (hypot(v0, v1) > min_speed) & (
+                (sig > gate_chi2) | (moving[t] & (sig > hold_chi2))
+            )
     counts[0], counts[1] = n_used, kept
     return ok
