@@ -113,6 +113,14 @@ class TrackerParams:
       phantom 2.6 m on). At most ``max_misses``: no coasting.
     - ``moving_speed_mps = 0.05``: below this a track is static (the course's slowest mover is
       0.06 m/s).
+    - ``moving_hold_chi2 = 9.21`` (``gate_chi2``: no hysteresis). Walkers jammed round the robot
+      slow, their velocity's significance falls and their tracks turn static; a lower hold keeps
+      them moving. Measured (docs/avoidance.md, "Crowds", ``--set tracker.moving_hold_chi2``): at
+      1.0 the tuned crowd scenes gave 206/216 (replays) and 212/216 (reactive walkers) against
+      205 and 209, the cluttered worlds 107/108 against 106, but the held-out crowd scenes 36-107
+      185/216 with 11 collisions ``towards`` a walker against 192 and 6; at 4.61 (90 % of χ²(2))
+      the cluttered worlds 108/108, the replays 202/216 (3 ``towards``), reactive 211/216. Not
+      kept.
     - ``max_object_radius_m = 0.4``: **assumption**. A person seen by a LIDAR at leg or hip height is
       0.2-0.3 m across per leg and 0.5 m across the hips; the course's bins and boxes are 0.24-0.45 m
       across. A group more than 0.8 m across is structure.

@@ -29,6 +29,10 @@
 ``grid:`` and ``set:`` keys and values go through the same checks as ``--set``
 (``trials.config.split_set_key``, ``core.config.apply_overrides``); the relations between sections
 are checked when the campaign resolves each cell's configuration (``trials.campaign.plan_campaign``).
+
+Over 400 lines because a spec is one document checked in one pass: every key's checks, the
+generators' included (worlds, crowds, their pooling), report the file, the field and its line
+through one reader, which the parts would otherwise pass among themselves.
 """
 
 from __future__ import annotations
