@@ -17,6 +17,7 @@ from omniant.commands.benchnav import (
     DEFAULT_PLANNERS,
     GOAL_CHANGE_KEYS,
     RUN_KEYS,
+    failed_runs,
     goal_changes,
     summary_rows,
     summary_table,
@@ -69,6 +70,13 @@ def test_writes_results_and_summary_with_one_row_per_run(
     assert (
         len([ln for ln in table.splitlines() if ln.startswith("| omniant") or ln.startswith("| thesis")]) == 2
     )
+    failed = [r for r in runs if not r["success"]]
+    assert failed  # 3 s runs: none reaches the goal 10 m away
+    listed = summary.split("## Runs that failed", 1)[1].splitlines()
+    for r in failed:  # each failed run once, in the runs' order, with how and when it ended
+        row = f"| {r['planner']} | {r['world']} | {r['seed']} | {r['end_reason']} | {r['collision'] or '–'} |"
+        assert sum(ln.startswith(row) for ln in listed) == 1
+    assert failed_runs([{**r, "success": True} for r in runs]) == ""
 
 
 def test_the_presets_run_on_the_same_worlds_with_their_own_settings(tmp_path: Path) -> None:

@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DEFAULT_PLANNERS",
     "add_bench_nav_parser",
+    "failed_runs",
     "goal_changes",
     "run_bench_nav",
     "summary_rows",
@@ -331,6 +332,26 @@ def summary_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def failed_runs(runs: Sequence[Mapping[str, Any]]) -> str:
+    """The runs that did not succeed, as a Markdown table in the runs' order (what to replay first);
+    an empty string when every run succeeded."""
+    bad = [r for r in runs if not r["success"]]
+    if not bad:
+        return ""
+    lines = [
+        "## Runs that failed",
+        "",
+        "| planner | world | seed | end | collision | at |",
+        "|---|---|--:|---|---|--:|",
+        *(
+            f"| {r['planner']} | {r['world']} | {r['seed']} | {r['end_reason']} | {r['collision'] or '–'} "
+            f"| {r['time_s']:.1f} s |"
+            for r in bad
+        ),
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def _check_args(args: argparse.Namespace) -> int:
     if not 1 <= args.worlds <= MAX_WORLDS:
         raise OmniantError(f"--worlds: expected 1 to {MAX_WORLDS} worlds, got {args.worlds}")
@@ -466,7 +487,9 @@ def run_bench_nav(args: argparse.Namespace) -> int:
         "summary": summary,
         "runs": runs,
     }
+    failed = failed_runs(runs)
     text = f"# Navigation benchmark (omniant bench-nav)\n\n{settings}.\n\n{table}"
+    text += f"\n{failed}" if failed else ""
     try:
         with staged_outputs(args.out) as stage:
             (stage / "results.json").write_text(strict_json(document), encoding="utf-8")
