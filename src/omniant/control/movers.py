@@ -13,7 +13,10 @@ import numpy as np
 from omniant.core.types import Clusters, FloatArray
 from omniant.perception.tracking import Tracks
 
-__all__ = ["MOVER_MATCH_M", "crowd_limited", "gaze_bearings", "gaze_offset", "split_movers", "turn_way"]
+__all__ = [
+    "LONG_TURN_RAD", "MOVER_MATCH_M", "crowd_limited", "gaze_bearings", "gaze_offset", "split_movers",
+    "turn_way",
+]  # fmt: skip
 
 
 def crowd_limited(preferred: FloatArray, movers: Clusters, speed_mps: float, range_m: float) -> FloatArray:
@@ -132,6 +135,9 @@ def gaze_offset(bearings: Sequence[float], keep: int, half_rad: float) -> float:
     return float(movers_kernels.gaze_offset(b, int(keep), float(half_rad), _GAZE_STEPS))
 
 
+LONG_TURN_RAD = math.radians(90.0)
+"""A turn at least this large is weighed both ways round by :func:`turn_way`; below it the long way
+is over three times as long."""
 LONG_WAY_STEP_RAD = math.radians(170.0)
 """The most of a long way round :func:`turn_way` gives at once: below 180 degrees, so that the
 heading hold, which turns the short way to any reference, turns the way it is given."""
@@ -156,8 +162,8 @@ def turn_way(turn: float, bearings: Sequence[float], half_rad: float) -> float:
     walker in view, may so sweep another walker, closing on it, through the blind sector behind
     (crowd 4 seed 2 of the reactive crowd scenes: a tracked walker at -107 degrees, a turn of +173
     degrees, the walker then behind it until it touched): the other way round keeps it in view."""
-    if not bearings or abs(turn) < math.radians(90.0):
-        return turn  # the long way is over three times as long: not weighed
+    if not bearings or abs(turn) < LONG_TURN_RAD:
+        return turn
     long = turn - math.copysign(2.0 * math.pi, turn)
     if _out_of_view(long, bearings, half_rad) < _out_of_view(turn, bearings, half_rad):
         return math.copysign(min(abs(long), LONG_WAY_STEP_RAD), long)

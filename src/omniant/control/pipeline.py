@@ -23,7 +23,14 @@ import numpy as np
 from omniant.avoidance.controller import AvoidanceController, Decision
 from omniant.avoidance.params import AvoidanceParams
 from omniant.avoidance.waypoints import WaypointFollower
-from omniant.control.movers import crowd_limited, gaze_bearings, gaze_offset, split_movers, turn_way
+from omniant.control.movers import (
+    LONG_TURN_RAD,
+    crowd_limited,
+    gaze_bearings,
+    gaze_offset,
+    split_movers,
+    turn_way,
+)
 from omniant.core.sensors import SENSOR_SETS, SensorFov, SensorSet
 from omniant.core.types import Clusters, FloatArray, IntArray, LaserScan, RadarPointCloud
 from omniant.navigation.params import NavigationParams
@@ -340,7 +347,8 @@ class Controller:
             if movers is not None and can_turn:
                 self._gaze_at(est, preferred, decision.velocity, movers)
         heading_error = (float(est[2]) - self._theta_ref + math.pi) % (2.0 * math.pi) - math.pi
-        if movers is not None and can_turn and self._gaze is not None and av.gaze_range_m > 0.0:
+        long_turn = abs(heading_error) >= LONG_TURN_RAD  # the rest of the cycles: nothing to weigh
+        if long_turn and movers is not None and can_turn and self._gaze is not None and av.gaze_range_m > 0.0:
             # a long turn: the way round that keeps in view the closing movers the tracker is sure of
             # (not the unsure ones: in static worlds those are mostly the shifting faces of boxes)
             sure = movers.has_velocity

@@ -132,12 +132,15 @@ def _draw_walkers(rng: np.random.Generator, p: CrowdParams) -> list[Walker]:
 def _walk(walkers: list[Walker], p: CrowdParams) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """ORCA among the walkers: per walker its sample times, positions, appear and leave times."""
     orca = OrcaSteps(tuple(walkers), p, robot=False)
+    tracks: list[list[tuple[float, float, float]]] = [[] for _ in walkers]
     for _ in range(orca.steps + 1):
-        orca.record()
+        sample = orca.record()
+        for n, x, y in sample.where:
+            tracks[n].append((sample.t_s, x, y))
         orca.step()
     out = []
     for n, w in enumerate(walkers):
-        arr = np.array(orca.tracks[n], dtype=np.float64).reshape(-1, 3)
+        arr = np.array(tracks[n], dtype=np.float64).reshape(-1, 3)
         if arr.shape[0] < 2:
             continue  # appeared at the very end: never in the scene
         out.append((arr[:, 0], arr[:, 1:], w.appear_s, orca.leave[n]))

@@ -24,7 +24,7 @@ from omniant.core.errors import ConfigError
 from omniant.core.types import FloatArray, IntArray
 from omniant.sim.motion import PARKED_XY, State
 
-__all__ = ["OrcaSteps", "ReactiveCrowd", "Walker", "require_pyrvo"]
+__all__ = ["OrcaSteps", "ReactiveCrowd", "Sample", "Walker", "require_pyrvo"]
 
 _PARK_SPACING_M = 50.0
 """Walkers not yet in the scene wait this far apart in ORCA's simulation, out of each other's reach."""
@@ -68,6 +68,18 @@ def require_pyrvo() -> Any:
     return pyrvo
 
 
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One sample of :meth:`OrcaSteps.record`: its time ``t_s``; ``where``: ``(walker, x, y)`` of each
+    walker in the scene then (one that leaves at it included, at its goal); ``appeared`` and
+    ``left``: the walkers that appeared and left at it."""
+
+    t_s: float
+    where: list[tuple[int, float, float]]
+    appeared: list[int]
+    left: list[int]
+
+
 class OrcaSteps:
     """ORCA among the walkers, one sample at a time: :meth:`record` (walkers appear, are sampled,
     leave at their goals, and are steered to them), then :meth:`step`. With ``robot`` the robot is
@@ -89,36 +101,35 @@ class OrcaSteps:
         self.active = [False] * len(walkers)
         self.done = [False] * len(walkers)
         self.leave = [p.duration_s] * len(walkers)
-        self.tracks: list[list[tuple[float, float, float]]] = [[] for _ in walkers]
-        self.appeared: list[int] = []  # walkers that appeared at the last sample
-        self.left: list[int] = []  # walkers that left at it
 
-    def record(self) -> None:
-        """The next sample ``k``, at ``k * sample_s``."""
+    def record(self) -> Sample:
+        """The next sample ``k``, at ``k * sample_s``: where the walkers in the scene are, and which
+        of them appeared and which left at it."""
         self.k += 1
         k, p, sim = self.k, self.p, self.sim
         t = k * p.sample_s
-        self.appeared, self.left = [], []
+        out = Sample(t, [], [], [])
         if k > self.steps:
-            return  # the scene's duration is over: every walker has gone
+            return out  # the scene's duration is over: every walker has gone
         for n, (i, w) in enumerate(zip(self.ids, self.walkers, strict=True)):
             if not self.active[n] and not self.done[n] and t >= w.appear_s - 1e-9:
                 self.active[n] = True
-                self.appeared.append(n)
+                out.appeared.append(n)
                 sim.set_agent_position(i, list(w.start))
             if self.active[n]:
                 x, y = sim.get_agent_position(i).to_tuple()
-                self.tracks[n].append((t, float(x), float(y)))
+                out.where.append((n, float(x), float(y)))
                 gx, gy = w.goal[0] - x, w.goal[1] - y
                 d = math.hypot(gx, gy)
                 if d < 0.1 or k == self.steps:
                     self.active[n], self.done[n], self.leave[n] = False, True, t
-                    self.left.append(n)
+                    out.left.append(n)
                     sim.set_agent_position(i, list(self.park[n]))
                     sim.set_agent_pref_velocity(i, [0.0, 0.0])
                 else:
                     s = min(w.speed, d / p.sample_s)
                     sim.set_agent_pref_velocity(i, [gx / d * s, gy / d * s])
+        return out
 
     def step(self, robot: tuple[float, float, float, float, float] | None = None) -> None:
         """ORCA's step to the next sample; ``robot`` ``(x, y, vx, vy, radius)`` for the robot's agent."""
@@ -184,26 +195,25 @@ class ReactiveCrowd:
     def _record(self) -> None:
         orca = self._orca
         assert orca is not None
-        orca.record()
+        sample = orca.record()
         k = orca.k
         if k + 2 > self._x.shape[1]:  # a run longer than the scene: room for more (parked) samples
             grow = self._x.shape[1]
             self._x = np.hstack([self._x, np.full((self._x.shape[0], grow), PARKED_XY[0])])
             self._y = np.hstack([self._y, np.full((self._y.shape[0], grow), PARKED_XY[1])])
-        for n in orca.appeared:
+        for n in sample.appeared:
             if k > 0:  # held at its start just before it appears, as a trajectory holds its first sample
                 self._x[n, k - 1], self._y[n, k - 1] = orca.walkers[n].start
-        for n, track in enumerate(orca.tracks):
-            if track and track[-1][0] == k * self._params.sample_s and (orca.active[n] or n in orca.left):
-                self._x[n, k], self._y[n, k] = track[-1][1], track[-1][2]
-        for n in orca.left:
-            self._leave[n] = orca.leave[n]
+        for n, x, y in sample.where:
+            self._x[n, k], self._y[n, k] = x, y
+        for n in sample.left:
+            self._leave[n] = sample.t_s
 
     def __getstate__(self) -> dict[str, Any]:
         state = {k: v for k, v in self.__dict__.items() if k != "_orca"}
         orca = self._orca
         if orca is not None:
-            keep = ("k", "active", "done", "leave", "tracks", "appeared", "left")
+            keep = ("k", "active", "done", "leave")
             state["_orca_state"] = (
                 {name: copy.deepcopy(getattr(orca, name)) for name in keep},
                 orca.agents(),
@@ -289,7 +299,7 @@ class ReactiveCrowd:
         i_arr, w_arr = self._where(np.array([float(t)]))
         i, w, dt = int(i_arr[0]), float(w_arr[0]), self._params.sample_s
         x0, y0, x1, y1 = self._x[k, i], self._y[k, i], self._x[k, i + 1], self._y[k, i + 1]
-        if t >= self._leave[k] - dt - 1e-9 and x1 == PARKED_XY[0]:
+        if x1 == PARKED_XY[0]:  # no next sample in the scene (not yet known, or it leaves): held
             return (float(x0), float(y0), 0.0, 0.0)
         return (
             float(x0 + w * (x1 - x0)),
@@ -301,7 +311,8 @@ class ReactiveCrowd:
     def member_points(self, k: int) -> FloatArray:
         """Walker ``k``'s start, goal and samples so far."""
         w = self._walkers[k]
-        xs, ys = self._x[k, : self._sim().k + 1], self._y[k, : self._sim().k + 1]
+        last = self._sim().k
+        xs, ys = self._x[k, : last + 1], self._y[k, : last + 1]
         keep = xs != PARKED_XY[0]
         return np.vstack([np.array([w.start, w.goal]), np.column_stack([xs[keep], ys[keep]])])
 

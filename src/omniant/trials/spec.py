@@ -291,9 +291,11 @@ def _courses(
         name = next(iter(entry))
         make = _cluttered if name == "cluttered" else _crowds
         value = entry[name]
-        pool = value.pop("pool", False) if isinstance(value, dict) else False
+        pool = value.get("pool", False) if isinstance(value, dict) else False
         if not isinstance(pool, bool):
             raise r.error(f"{path}.{name}.pool", f"expected true or false, got {quote(pool)}")
+        if isinstance(value, dict):
+            value = {k: v for k, v in value.items() if k != "pool"}  # the generator's own keys
         made = make(r, value, f"{path}.{name}")
         out.extend(made)
         where.extend([path] * len(made))
@@ -350,8 +352,9 @@ def _crowds(r: _Reader, value: Any, path: str) -> list[Course]:
     fields = tuple(f.name for f in dataclasses.fields(CrowdParams))
     count, seed = _count_seed(r, value, path, ("count", "seed", *fields))
     given = {k: v for k, v in value.items() if k in fields}
+    defaults = CrowdParams()
     for k, v in given.items():
-        default = getattr(CrowdParams(), k)
+        default = getattr(defaults, k)
         if isinstance(default, bool) and not isinstance(v, bool):
             raise r.error(f"{path}.{k}", f"expected true or false, got {quote(v)}")
         if not isinstance(default, bool) and (isinstance(v, bool) or not isinstance(v, int | float)):
